@@ -14,7 +14,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import geardyn
-from geardyn.integrate import run_adaptive, run_fixed
+from geardyn.integrate import STATUS_MAX_STEPS, run_adaptive, run_fixed
 from geardyn.model import DimensionlessSystem
 
 SMOOTH = dict(b=0, b_1=0, b_2=0, b_3=0, b_4=0, k_a=0, omega=0.8)
@@ -251,6 +251,7 @@ def test_members_are_independent_and_runs_restart_exactly():
 def test_step_budget_is_reported():
     system = geardyn.load("locomotive").with_params(omega=0.75)
     run = single(system, n_periods=4, max_steps=50)
-    assert run.stats["status"][0] == 1
+    assert run.status[0] == STATUS_MAX_STEPS and run.status_names[0] == "max_steps"
+    assert run.stats["status"][0] == STATUS_MAX_STEPS
     assert run.stats["accepted"][0] + run.stats["rejected"][0] == 50
     assert np.isnan(run.section_x[-1]).all()

@@ -1,27 +1,40 @@
-"""Thin numpy drivers around the compiled kernels: allocate, call, wrap.
+"""The numpy side of the integration core: allocate, call the specialised kernel, wrap.
 
-This is the only module that calls into geardyn.kernels; analysis and sweeps use
-the results objects defined here.
+This is the only module that calls into geardyn.kernels; analysis and sweeps use the
+results objects defined here. One kernel per gear train (see kernels/specialise.py)
+serves every path: fixed or adaptive steps, one member or an ensemble, with or without
+tangents (Lyapunov vector or the full monodromy matrix), with or without extremes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 
-import numba
 import numpy as np
 
 from geardyn.errors import GeardynInputError
-from geardyn.kernels.fixed import LANES, integrate_fixed, integrate_fixed_serial
-from geardyn.kernels.tableaus import ADAPTIVE_METHODS, FIXED_METHODS
+from geardyn.kernels import arguments
+from geardyn.kernels.arguments import Controls, Outputs, Problem, Workspace
+from geardyn.kernels.specialise import kernel_module
+from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, ButcherTableau
+from geardyn.model.codegen import GeneratedEquations, generate
 from geardyn.model.compiled import CompiledSystem
 
 #: steps per forcing period are chosen so that h * omega_max <= this (RK4 accuracy)
 DEFAULT_RESOLUTION = 0.2
 MIN_STEPS_PER_PERIOD = 64
-DIVERGENCE_LIMIT = 1e6
+DIVERGENCE_LIMIT = arguments.DIVERGENCE_LIMIT
+STATUS_OK, STATUS_DIVERGED, STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW = (
+    arguments.OK, arguments.DIVERGED, arguments.MAX_STEPS, arguments.STEP_UNDERFLOW)
+STATUS_NAMES = arguments.STATUS_NAMES
+#: members per thread task at least (smaller tasks cost more in set-up than they gain)
+MIN_TASK = 4
 
 
 def steps_per_period(omega: float, omega_max: float, resolution: float = DEFAULT_RESOLUTION,
@@ -33,7 +46,7 @@ def steps_per_period(omega: float, omega_max: float, resolution: float = DEFAULT
     return int(4 * math.ceil(n / 4))
 
 
-def phase_tables(tableau, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
+def phase_tables(tableau: ButcherTableau, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
     """cos, sin of omega*tau at every stage of every step in one period: (n_steps, stages)."""
     phase = 2 * math.pi * (np.arange(n_steps)[:, None] + tableau.c[None, :]) / n_steps
     return np.ascontiguousarray(np.cos(phase)), np.ascontiguousarray(np.sin(phase))
@@ -41,7 +54,7 @@ def phase_tables(tableau, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class FixedRun:
-    """Output of one call of the fixed-step kernel, arrays indexed (..., mesh, member)."""
+    """Output of one kernel call, arrays indexed (..., mesh, member)."""
 
     state: np.ndarray            # (n_state, M) final state
     tangent: np.ndarray          # (n_state, M) final unit tangent vector
@@ -53,79 +66,238 @@ class FixedRun:
     kv_max: np.ndarray           # (P, nm, M)
     kv_min: np.ndarray
     log_growth: np.ndarray       # (P, M) log of tangent growth per period (with_tangent)
+    status: np.ndarray           # (M,) STATUS_* code per member
+    stats: dict                  # per-member arrays: accepted, rejected, events, rhs_evaluations, status
     series_tau: np.ndarray | None = None   # (S, M)
     series_x: np.ndarray | None = None     # (S, nm, M)
     series_v: np.ndarray | None = None
     series_kv: np.ndarray | None = None
     crossings: dict = field(default_factory=dict)  # per member: arrays tau, mesh, side, direction, v
+    monodromy: np.ndarray | None = None    # (n_state, n_state, M): d state(end) / d state(start)
+    mesh_x_min: np.ndarray | None = None   # (nm, M) extremes over the run (extremes=True), and their times
+    mesh_x_max: np.ndarray | None = None
+    mesh_x_min_tau: np.ndarray | None = None
+    mesh_x_max_tau: np.ndarray | None = None
+    bearing_x_min: np.ndarray | None = None  # (nb, M)
+    bearing_x_max: np.ndarray | None = None
+    bearing_x_min_tau: np.ndarray | None = None
+    bearing_x_max_tau: np.ndarray | None = None
 
     @property
     def diverged(self) -> np.ndarray:
-        finite = np.isfinite(self.state).all(axis=0)
-        return ~finite | (np.abs(np.where(np.isfinite(self.state), self.state, 0)).max(axis=0) > DIVERGENCE_LIMIT)
+        return self.status == STATUS_DIVERGED
+
+    @property
+    def status_names(self) -> np.ndarray:
+        return np.array(STATUS_NAMES)[self.status]
+
+
+Run = FixedRun
+
+
+# ------------------------------------------------------------------ kernels per gear train
+_equations_lock = threading.Lock()
+_equations: dict[str, GeneratedEquations] = {}
+
+
+def structure_key(system: CompiledSystem) -> str:
+    """Hash of everything that shapes the generated equations (not the parameter column)."""
+    digest = hashlib.sha256(system.form.encode())
+    for array in (system.bearing_coord, system.bearing_idx, system.bearing_val, system.G_idx, system.G_val,
+                  system.B_idx, system.B_val, system.te_accel_coord):
+        digest.update(np.ascontiguousarray(array).tobytes())
+        digest.update(str(np.shape(array)).encode())
+    digest.update(repr(float(system.te_in_deformation)).encode())
+    return digest.hexdigest()
+
+
+def equations(system: CompiledSystem) -> GeneratedEquations:
+    """The generated equations of a compiled system (generated once per structure)."""
+    key = structure_key(system)
+    with _equations_lock:
+        if key not in _equations:
+            _equations[key] = generate(system)
+        return _equations[key]
+
+
+def kernel(system: CompiledSystem):
+    """The compiled core specialised for this system's structure."""
+    return kernel_module(equations(system))
+
+
+# ------------------------------------------------------------------ drivers
+def _controls(tableau: ButcherTableau, **kw) -> Controls:
+    stages = tableau.stages
+    values = dict(a=tableau.a, b=tableau.b, c=tableau.c,
+                  b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
+                  dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
+                  tangent_needed=tableau.tangent_stages(), fsal=tableau.fsal, error_exponent=tableau.error_exponent,
+                  adaptive=False, n_periods=0, n_steps=1, table_cos=np.ones((1, stages)),
+                  table_sin=np.zeros((1, stages)), rtol=1e-9, atol=1e-11, h0=0.0, fixed_steps=0,
+                  locate_events=False, max_steps=0, series_stride=0, samples_per_period=0, renormalise=False,
+                  track_extremes=False)
+    values.update(kw)
+    for name in ("n_periods", "n_steps", "fixed_steps", "max_steps", "series_stride", "samples_per_period"):
+        values[name] = int(values[name])
+    for name in ("rtol", "atol", "h0", "error_exponent"):
+        values[name] = float(values[name])
+    for name in ("fsal", "adaptive", "locate_events", "renormalise", "track_extremes"):
+        values[name] = bool(values[name])
+    return Controls(**values)
+
+
+def _outputs(system: CompiledSystem, M: int, P: int, n_series: int, capacity: int, extremes: bool) -> Outputs:
+    nm, nb = system.n_mesh, len(system.bearing_coord)
+    n_ext = nm + nb if extremes else 0
+    cap = max(int(capacity), 1)
+    return Outputs(
+        section_x=np.full((P + 1, nm, M), np.nan), section_v=np.full((P + 1, nm, M), np.nan),
+        impacts_drive=np.zeros((P, nm, M), dtype=np.int32), impacts_back=np.zeros((P, nm, M), dtype=np.int32),
+        kv_max=np.full((max(P, 1), nm, M), -np.inf), kv_min=np.full((max(P, 1), nm, M), np.inf),
+        log_growth=np.zeros((max(P, 1), M)),
+        series_x=np.full((n_series, nm, M), np.nan), series_v=np.full((n_series, nm, M), np.nan),
+        series_kv=np.full((n_series, nm, M), np.nan),
+        cross_tau=np.zeros((cap, M)), cross_mesh=np.zeros((cap, M), dtype=np.int64),
+        cross_side=np.zeros((cap, M), dtype=np.int64), cross_dir=np.zeros((cap, M), dtype=np.int64),
+        cross_v=np.zeros((cap, M)), cross_count=np.zeros(M, dtype=np.int64),
+        extreme_min=np.full((n_ext, M), np.inf), extreme_max=np.full((n_ext, M), -np.inf),
+        extreme_min_tau=np.full((n_ext, M), np.nan), extreme_max_tau=np.full((n_ext, M), np.nan),
+        stats=np.zeros((arguments.N_STATS, M), dtype=np.int64))
+
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _threads() -> int:
+    return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)
+
+
+def _workspace(system: CompiledSystem, problem: Problem, controls: Controls) -> Workspace:
+    n, stages = 2 * system.n_coord, len(controls.b)
+    nm, nb = system.n_mesh, len(system.bearing_coord)
+    n_tan, n_obs, n_sw = problem.tangent.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
+    vectors = {name: np.zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp", "w_stage")}
+    return Workspace(p=np.zeros(problem.par.shape[0]), K=np.zeros((stages, n)), Z=np.zeros((stages, n)),
+                     cw=np.zeros(stages), sw=np.zeros(stages), W=np.zeros((n_tan, n)), W1=np.zeros((n_tan, n)),
+                     KW=np.zeros((stages, n)), obs0=np.zeros(n_obs), obs1=np.zeros(n_obs), obs_tmp=np.zeros(n_obs),
+                     side=np.zeros(n_sw, dtype=np.int64), surface_position=np.zeros(n_sw, dtype=np.int64),
+                     surface_rate=np.zeros(n_sw, dtype=np.int64), surface_level=np.zeros(n_sw),
+                     surface_tol=np.zeros(n_sw), recent_tau=np.zeros(2), recent_kv=np.zeros((2, nm)),
+                     recent_kink=np.zeros(nm, dtype=np.bool_), engaged=np.zeros(nm + nb), **vectors)
+
+
+def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, outputs: Outputs,
+                parallel: bool, min_task: int) -> None:
+    """Members in contiguous ranges, one task per core when parallel (same numbers either way)."""
+    module = kernel(system)
+    mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
+    M = problem.state.shape[1]
+    n_tasks = min(_threads(), max(1, M // max(min_task, 1))) if parallel else 1
+    if n_tasks <= 1:
+        module.integrate_members(problem, controls, outputs, _workspace(system, problem, controls), mesh_sign, 0, M)
+        return
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=_threads(), thread_name_prefix="geardyn-kernel")
+    bounds = np.linspace(0, M, n_tasks + 1).astype(int)
+    futures = [_pool.submit(module.integrate_members, problem, controls, outputs,
+                            _workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
+               for lo, hi in zip(bounds[:-1], bounds[1:])]
+    for future in futures:
+        future.result()
+
+
+def _problem(system, parameters, state, tau0, tangent_vectors) -> Problem:
+    par = np.ascontiguousarray(parameters, dtype=float)
+    Y = np.array(state, dtype=float, order="C", copy=True)
+    if Y.ndim != 2 or Y.shape[0] != 2 * system.n_coord:
+        raise GeardynInputError("state", Y.shape, f"must have {2 * system.n_coord} rows")
+    M = Y.shape[1]
+    if par.shape != (system.layout.n_rows, M):
+        raise GeardynInputError("parameters", par.shape, f"must be ({system.layout.n_rows}, {M})")
+    tau0 = np.zeros(M) if tau0 is None else np.ascontiguousarray(np.broadcast_to(tau0, (M,)), dtype=float)
+    return Problem(Y, np.ascontiguousarray(tangent_vectors, dtype=float), par, equations(system).coefficients, tau0)
+
+
+def _tangents(n_state: int, M: int, tangent, with_tangent: bool, monodromy: bool) -> np.ndarray:
+    if monodromy:
+        return np.repeat(np.eye(n_state)[:, :, None], M, axis=2)
+    if with_tangent:
+        T = np.array(tangent if tangent is not None else default_tangent(n_state, M), dtype=float)
+        return T[None, :, :]
+    return np.zeros((0, n_state, M))
+
+
+def _wrap(system, problem, outputs, P, tau_end, tangent, with_tangent, monodromy, extremes,
+          series_tau=None, crossing_capacity=0) -> FixedRun:
+    stats = outputs.stats
+    names = ("accepted", "rejected", "events", "rhs_evaluations", "status")
+    run = FixedRun(problem.state, problem.tangent[0] if with_tangent else tangent, tau_end, outputs.section_x,
+                   outputs.section_v, outputs.impacts_drive, outputs.impacts_back, outputs.kv_max[:P],
+                   outputs.kv_min[:P], outputs.log_growth[:P], stats[arguments.STATUS].copy(),
+                   {n: stats[i].copy() for i, n in enumerate(names)})
+    if series_tau is not None:
+        run.series_tau = series_tau
+        run.series_x, run.series_v, run.series_kv = outputs.series_x, outputs.series_v, outputs.series_kv
+    if crossing_capacity > 0:
+        run.crossings = _crossings_per_member(outputs.cross_tau, outputs.cross_mesh, outputs.cross_side,
+                                              outputs.cross_dir, outputs.cross_v, outputs.cross_count)
+    if monodromy:
+        run.monodromy = np.ascontiguousarray(problem.tangent.transpose(1, 0, 2))
+    if extremes:
+        nm = system.n_mesh
+        run.mesh_x_min, run.mesh_x_max = outputs.extreme_min[:nm], outputs.extreme_max[:nm]
+        run.mesh_x_min_tau, run.mesh_x_max_tau = outputs.extreme_min_tau[:nm], outputs.extreme_max_tau[:nm]
+        run.bearing_x_min, run.bearing_x_max = outputs.extreme_min[nm:], outputs.extreme_max[nm:]
+        run.bearing_x_min_tau, run.bearing_x_max_tau = outputs.extreme_min_tau[nm:], outputs.extreme_max_tau[nm:]
+    return run
 
 
 def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray, n_periods: int,
               n_steps: int, *, method: str = "rk4", tau0: np.ndarray | None = None,
               tangent: np.ndarray | None = None, with_tangent: bool = False, series_stride: int = 0,
-              crossing_capacity: int = 0, block: int = 16, parallel: bool = False) -> FixedRun:
-    """Integrate an ensemble over n_periods forcing periods with n_steps steps each.
+              crossing_capacity: int = 0, block: int = MIN_TASK, parallel: bool = False,
+              extremes: bool = False) -> FixedRun:
+    """Integrate an ensemble over n_periods forcing periods with n_steps fixed steps each.
 
     parameters: (n_rows, M) per-member parameter columns; state: (2 n_coord, M).
-    parallel: spread the members over all cores (numba threads); otherwise run on the
-    calling thread with the GIL released, for executors that parallelise over tasks.
-    block: least members per kernel task (tasks are made larger where that is faster).
-    Neither parallel nor block changes the numbers: every member takes the same
-    floating-point operations whatever the grouping.
+    with_tangent: integrate the variational equations for one tangent vector per member
+    (`tangent`, default a fixed generic vector), renormalised every period; `log_growth`
+    is the log of its growth per period (the largest Lyapunov exponent's samples).
+    series_stride > 0: record x, v, K_v every that many steps. crossing_capacity > 0:
+    keep that many section crossings per member. extremes: every mesh deformation's and
+    bearing coordinate's extremes over the run, with their times.
+    parallel: spread the members over the cores (threads, each at least `block` members);
+    otherwise run on the calling thread with the GIL released, for executors that
+    parallelise over tasks. Neither changes a number: members are integrated independently.
     """
     if method not in FIXED_METHODS:
         raise GeardynInputError("method", method, f"fixed-step methods are {', '.join(FIXED_METHODS)}")
+    if int(n_steps) < 1:
+        raise GeardynInputError("n_steps", n_steps, "must be >= 1")
     tableau = FIXED_METHODS[method]
-    par = np.ascontiguousarray(parameters, dtype=float)
-    Y = np.array(state, dtype=float, order="C", copy=True)
-    n_state, M = Y.shape
-    if n_state != 2 * system.n_coord:
-        raise GeardynInputError("state", Y.shape, f"must have {2 * system.n_coord} rows")
-    nm = system.n_mesh
-    T = np.array(tangent if tangent is not None else default_tangent(n_state, M), dtype=float, order="C")
-    tau0 = np.zeros(M) if tau0 is None else np.ascontiguousarray(tau0, dtype=float)
-    cos_t, sin_t = _phase_tables(method, int(n_steps))
+    n_state = 2 * system.n_coord
+    M = np.shape(state)[1]
+    T = _tangents(n_state, M, tangent, with_tangent, False)
+    problem = _problem(system, parameters, state, tau0, T)
     P = int(n_periods)
-    section_x = np.full((P + 1, nm, M), np.nan)
-    section_v = np.full((P + 1, nm, M), np.nan)
-    impacts_drive = np.zeros((P, nm, M), dtype=np.int32)
-    impacts_back = np.zeros((P, nm, M), dtype=np.int32)
-    kv_max = np.full((P, nm, M), -np.inf)
-    kv_min = np.full((P, nm, M), np.inf)
-    log_growth = np.zeros((max(P, 1), M))
-    n_series = (P * n_steps) // series_stride + 1 if series_stride > 0 else 1
-    series_x = np.zeros((n_series, nm, M))
-    series_v = np.zeros((n_series, nm, M))
-    series_kv = np.zeros((n_series, nm, M))
-    cap = max(int(crossing_capacity), 1)
-    cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count = _crossing_buffers(cap, M)
-    # tasks of members: one block-path group (LANES) each when serial; when parallel,
-    # at least one task per thread while M allows
-    task = max(int(block), 1)
-    if parallel:
-        task = max(task, min(LANES, -(-M // max(numba.get_num_threads(), 1))))
-    else:
-        task = max(task, LANES)
-    kernel = integrate_fixed if parallel else integrate_fixed_serial
-    kernel(Y, par, *system.structure(), tableau.a, tableau.b, cos_t, sin_t, P,
-                    np.ascontiguousarray(system.mesh_sign, dtype=float), task, bool(with_tangent), T, tau0,
-                    section_x, section_v, impacts_drive, impacts_back, kv_max, kv_min, log_growth,
-                    int(series_stride), series_x, series_v, series_kv,
-                    cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count)
-    h = 2 * math.pi / (par[0] * n_steps)
-    run = FixedRun(Y, T, tau0 + P * n_steps * h, section_x, section_v, impacts_drive, impacts_back,
-                   kv_max, kv_min, log_growth[:P])
-    if series_stride > 0:
-        run.series_tau = tau0[None, :] + np.arange(n_series)[:, None] * series_stride * h[None, :]
-        run.series_x, run.series_v, run.series_kv = series_x, series_v, series_kv
-    if crossing_capacity > 0:
-        run.crossings = _crossings_per_member(cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count)
-    return run
+    cos_t, sin_t = _phase_tables(method, int(n_steps))
+    stride = int(series_stride)
+    n_series = (P * n_steps) // stride + 1 if stride > 0 else 1
+    controls = _controls(tableau, n_periods=P, n_steps=n_steps, table_cos=cos_t, table_sin=sin_t,
+                         series_stride=stride, renormalise=with_tangent, track_extremes=extremes)
+    outputs = _outputs(system, M, P, n_series, crossing_capacity, extremes)
+    _run_kernel(system, problem, controls, outputs, parallel, block)
+    h = 2 * math.pi / (problem.par[0] * n_steps)
+    series_tau = None
+    if stride > 0:
+        series_tau = problem.tau0[None, :] + np.arange(n_series)[:, None] * stride * h[None, :]
+    plain_tangent = None if with_tangent else np.array(tangent if tangent is not None
+                                                       else default_tangent(n_state, M), dtype=float)
+    return _wrap(system, problem, outputs, P, problem.tau0 + P * n_steps * h, plain_tangent, with_tangent, False,
+                 extremes, series_tau, crossing_capacity)
 
 
 @lru_cache(maxsize=64)
@@ -145,86 +317,58 @@ def run_adaptive(system: CompiledSystem, parameters: np.ndarray, state: np.ndarr
                  rtol: float = 1e-9, atol: float = 1e-11, locate_events: bool = True,
                  tau0: np.ndarray | None = None, samples_per_period: int = 0, crossing_capacity: int = 0,
                  max_steps: int | None = None, steps_per_period: int = 0, h0: float | None = None,
-                 tangent: np.ndarray | None = None, method: str = "dopri5", parallel: bool = False) -> FixedRun:
+                 tangent: np.ndarray | None = None, with_tangent: bool = False, monodromy: bool = False,
+                 extremes: bool = False, method: str = "dopri5", parallel: bool = False) -> FixedRun:
     """Integrate an ensemble over n_periods forcing periods with an embedded adaptive method.
 
-    Same inputs and result as run_fixed (log_growth is zero: no tangent is integrated),
-    plus `run.stats`: per-member arrays accepted, rejected, events, rhs_evaluations,
-    status (0 ok, 1 max_steps reached, 2 step-size underflow, 3 non-finite state).
-    tau0 (default 0) must be a multiple of each member's forcing period.
-    With locate_events every step that would cross a clearance surface is redone to
-    end on it (full order); without, steps cross the kinks of the dead zone.
-    steps_per_period > 0 switches error control off: steps of T / steps_per_period
-    (clipped to period ends and events), for convergence studies.
+    Same inputs and result as run_fixed, plus `run.stats`: per-member arrays accepted,
+    rejected, events, rhs_evaluations, status. tau0 (default 0) must be a multiple of
+    each member's forcing period. With locate_events every step that would cross a
+    clearance surface is redone to end on it (full order); without, steps cross the kinks
+    of the dead zone. steps_per_period > 0 switches error control off: steps of
+    T / steps_per_period (clipped to period ends and events), for convergence studies.
     samples_per_period > 0 adds a uniform series (dense output) every T / samples_per_period.
     max_steps: step attempts per member (default 20000 per period).
-    parallel: spread the members over all cores, as in run_fixed (same numbers either way).
+    with_tangent: a renormalised tangent vector as in run_fixed (Lyapunov).
+    monodromy: the Jacobian of the final state with respect to the initial state,
+    `run.monodromy` (n_state, n_state, M), from the variational equations integrated over
+    the same steps; the steps end on the clearance surfaces, where the Jacobian switches
+    (the field is continuous there, so a transversal crossing needs no saltation term).
     """
-    from geardyn.kernels import adaptive
-
     if method not in ADAPTIVE_METHODS:
         raise GeardynInputError("method", method, f"adaptive methods are {', '.join(ADAPTIVE_METHODS)}")
+    if with_tangent and monodromy:
+        raise GeardynInputError("monodromy", True, "cannot be combined with with_tangent")
     tableau = ADAPTIVE_METHODS[method]
     for name, value in (("rtol", rtol), ("atol", atol)):
         if not (value > 0 and math.isfinite(value)):
             raise GeardynInputError(name, value, "must be > 0")
-    par = np.ascontiguousarray(parameters, dtype=float)
-    Y = np.array(state, dtype=float, order="C", copy=True)
-    n_state, M = Y.shape
-    if n_state != 2 * system.n_coord:
-        raise GeardynInputError("state", Y.shape, f"must have {2 * system.n_coord} rows")
-    if par.shape != (system.layout.n_rows, M):
-        raise GeardynInputError("parameters", par.shape, f"must be ({system.layout.n_rows}, {M})")
-    period = 2 * math.pi / par[0]
-    tau0 = np.zeros(M) if tau0 is None else np.ascontiguousarray(np.broadcast_to(tau0, (M,)), dtype=float)
-    cycles = tau0 / period
+    n_state = 2 * system.n_coord
+    M = np.shape(state)[1]
+    T = _tangents(n_state, M, tangent, with_tangent, monodromy)
+    problem = _problem(system, parameters, state, tau0, T)
+    period = 2 * math.pi / problem.par[0]
+    cycles = problem.tau0 / period
     if np.any(np.abs(cycles - np.round(cycles)) > 1e-9 * np.maximum(1.0, np.abs(cycles))):
-        raise GeardynInputError("tau0", tau0, "must be a multiple of the forcing period 2 pi / omega")
+        raise GeardynInputError("tau0", problem.tau0, "must be a multiple of the forcing period 2 pi / omega")
     P = int(n_periods)
-    nm = system.n_mesh
-    section_x = np.full((P + 1, nm, M), np.nan)
-    section_v = np.full((P + 1, nm, M), np.nan)
-    impacts_drive = np.zeros((P, nm, M), dtype=np.int32)
-    impacts_back = np.zeros((P, nm, M), dtype=np.int32)
-    kv_max = np.full((max(P, 1), nm, M), -np.inf)
-    kv_min = np.full((max(P, 1), nm, M), np.inf)
     spp = int(samples_per_period)
     n_series = P * spp + 1 if spp > 0 else 1
-    series_x = np.full((n_series, nm, M), np.nan)
-    series_v = np.full((n_series, nm, M), np.nan)
-    series_kv = np.full((n_series, nm, M), np.nan)
-    cap = max(int(crossing_capacity), 1)
-    cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count = _crossing_buffers(cap, M)
-    stats = np.zeros((adaptive.N_STATS, M), dtype=np.int64)
-    if max_steps is None:
-        max_steps = 20000 * max(P, 1)
-    kernel = adaptive.integrate_adaptive if parallel else adaptive.integrate_adaptive_serial
-    kernel(
-        Y, par, *system.structure(), tableau.a, tableau.b, tableau.c, tableau.b_error, tableau.dense,
-        1.0 / tableau.order, bool(tableau.fsal), P, tau0, np.ascontiguousarray(system.mesh_sign, dtype=float),
-        float(rtol), float(atol), float(h0) if h0 else 0.0, int(steps_per_period), bool(locate_events),
-        int(max_steps), section_x, section_v, impacts_drive, impacts_back, kv_max, kv_min,
-        spp, series_x, series_v, series_kv, cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count,
-        stats)
-    T = np.array(tangent if tangent is not None else default_tangent(n_state, M), dtype=float, order="C")
-    run = FixedRun(Y, T, tau0 + P * period, section_x, section_v, impacts_drive, impacts_back,
-                   kv_max[:P], kv_min[:P], np.zeros((P, M)))
+    controls = _controls(tableau, adaptive=True, n_periods=P, rtol=rtol, atol=atol, h0=h0 or 0.0,
+                         fixed_steps=steps_per_period, locate_events=locate_events,
+                         max_steps=20000 * max(P, 1) if max_steps is None else max_steps,
+                         samples_per_period=spp, renormalise=with_tangent, track_extremes=extremes)
+    outputs = _outputs(system, M, P, n_series, crossing_capacity, extremes)
+    _run_kernel(system, problem, controls, outputs, parallel, 1)
+    series_tau = None
     if spp > 0:
-        run.series_tau = tau0[None, :] + np.arange(n_series)[:, None] * (period / spp)[None, :]
-        run.series_x, run.series_v, run.series_kv = series_x, series_v, series_kv
-    if crossing_capacity > 0:
-        run.crossings = _crossings_per_member(cross_tau, cross_mesh, cross_side, cross_dir, cross_v, cross_count)
-    run.stats = dict(accepted=stats[adaptive.ACCEPTED].copy(), rejected=stats[adaptive.REJECTED].copy(),
-                     events=stats[adaptive.EVENTS].copy(), rhs_evaluations=stats[adaptive.RHS_EVALUATIONS].copy(),
-                     status=stats[adaptive.STATUS].copy())
-    return run
-
-
-def _crossing_buffers(capacity: int, n_members: int) -> tuple:
-    """Kernel buffers for section crossings: tau, mesh, side, direction, velocity, count."""
-    return (np.zeros((capacity, n_members)), np.zeros((capacity, n_members), dtype=np.int64),
-            np.zeros((capacity, n_members), dtype=np.int64), np.zeros((capacity, n_members), dtype=np.int64),
-            np.zeros((capacity, n_members)), np.zeros(n_members, dtype=np.int64))
+        series_tau = problem.tau0[None, :] + np.arange(n_series)[:, None] * (period / spp)[None, :]
+    plain_tangent = None if (with_tangent or monodromy) else np.array(
+        tangent if tangent is not None else default_tangent(n_state, M), dtype=float)
+    if monodromy:
+        plain_tangent = np.array(default_tangent(n_state, M))
+    return _wrap(system, problem, outputs, P, problem.tau0 + P * period, plain_tangent, with_tangent, monodromy,
+                 extremes, series_tau, crossing_capacity)
 
 
 def _crossings_per_member(tau, mesh, side, direction, v, count) -> dict:
@@ -236,4 +380,3 @@ def _crossings_per_member(tau, mesh, side, direction, v, count) -> dict:
         out[m] = dict(tau=tau[:c, m].copy(), mesh=mesh[:c, m].copy(), side=side[:c, m].copy(),
                       direction=direction[:c, m].copy(), v=v[:c, m].copy(), overflow=int(count[m]) > cap)
     return out
-

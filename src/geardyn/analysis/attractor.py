@@ -43,7 +43,7 @@ class SolverConfig:
     samples: int = 256                           # sigma_n points kept per point
 
     def __post_init__(self):
-        from geardyn.kernels.tableaus import FIXED_METHODS
+        from geardyn.integrate import FIXED_METHODS
 
         if self.method not in FIXED_METHODS:
             raise GeardynInputError("method", self.method, f"sweeps use a fixed-step method ({', '.join(FIXED_METHODS)}); "

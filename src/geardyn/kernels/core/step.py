@@ -1,0 +1,135 @@
+"""One explicit Runge-Kutta step, generic over the tableau, and its continuous extension.
+
+Part of the integration core: specialise.py compiles this text together with the
+generated equations of one gear train (`rhs`, `jvp`, `observe`), so these calls are
+direct calls into straight-line code. Nothing here knows the gear train.
+"""
+
+import math
+
+
+def stage_phases(omega, s0, h, c, cw, sw):
+    """cos, sin of omega (s0 + c_i h) for every stage (s0: time since the period start)."""
+    for i in range(c.shape[0]):
+        phase = omega * (s0 + c[i] * h)
+        cw[i] = math.cos(phase)
+        sw[i] = math.sin(phase)
+
+
+def combine(base, h, coefficients, count, K, out):
+    """out = base + h sum_l coefficients[l] K[l] over l < count (zero coefficients skipped).
+
+    The sum runs over l for each component in stage order; the loops are arranged with the
+    components innermost so they vectorise, which does not change a bit of the result.
+    """
+    n = base.shape[0]
+    for r in range(n):
+        out[r] = 0.0
+    for l in range(count):
+        coefficient = coefficients[l]
+        if coefficient != 0.0:
+            for r in range(n):
+                out[r] += coefficient * K[l, r]
+    for r in range(n):
+        out[r] = base[r] + h * out[r]
+
+
+def rk_step(y, f, h, a, b, fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1):
+    """y1 = y + h sum_i b_i K_i and f1 = f(y1), from f = f(y); stage states kept in Z.
+
+    cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the
+    method is not FSAL; an FSAL method's last stage is f1).
+    """
+    n = y.shape[0]
+    stages = b.shape[0]
+    for r in range(n):
+        K[0, r] = f[r]
+        Z[0, r] = y[r]
+    for i in range(1, stages):
+        combine(y, h, a[i], i, K, Z[i])
+        rhs(Z[i], K[i], cw[i], sw[i], p, cf)  # noqa: F821 (generated)
+    if fsal:
+        for r in range(n):
+            y1[r] = Z[stages - 1, r]
+            f1[r] = K[stages - 1, r]
+    else:
+        combine(y, h, b, stages, K, y1)
+        rhs(y1, f1, cw_end, sw_end, p, cf)  # noqa: F821
+
+
+def tangent_step(W, h, a, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged, from_stages):
+    """The variational equations over the same step: W1 = W + h sum_i b_i J_i W_i.
+
+    W (n_tan, n): tangent vectors; stages not `needed` for the solution are skipped.
+    from_stages: take the contacts of J_i from each stage state (fixed steps, which cross
+    surfaces inside a step); otherwise `engaged` holds the contacts of the step's
+    interior (steps that end on the surfaces they meet).
+    """
+    stages = b.shape[0]
+    for t in range(W.shape[0]):
+        for i in range(stages):
+            if needed[i]:
+                if from_stages:
+                    engagement(Z[i], cw[i], sw[i], p, cf, engaged)  # noqa: F821
+                combine(W[t], h, a[i], i, KW, w_stage)
+                jvp(w_stage, KW[i], engaged, cw[i], sw[i], p, cf)  # noqa: F821
+        combine(W[t], h, b, stages, KW, W1[t])
+
+
+def error_norm(y, y1, K, h, b_error, rtol, atol):
+    """RMS of the embedded error estimate scaled by atol + rtol max(|y|, |y1|)."""
+    n = y.shape[0]
+    total = 0.0
+    for r in range(n):
+        err = 0.0
+        for l in range(b_error.shape[0]):
+            err += b_error[l] * K[l, r]
+        scale = atol + rtol * max(abs(y[r]), abs(y1[r]))
+        ratio = h * err / scale
+        total += ratio * ratio
+    return math.sqrt(total / n)
+
+
+def dense_state(theta, h, y, f, y1, f1, K, dense, out):
+    """The step's continuous extension at t0 + theta h: the tableau's own, else cubic Hermite."""
+    n = y.shape[0]
+    if dense.shape[0] > 0:
+        for r in range(n):
+            out[r] = y[r]
+        for l in range(dense.shape[0]):
+            weight = 0.0
+            power = theta
+            for q in range(dense.shape[1]):
+                weight += dense[l, q] * power
+                power *= theta
+            if weight != 0.0:
+                for r in range(n):
+                    out[r] += h * weight * K[l, r]
+    else:
+        for r in range(n):
+            out[r] = hermite(theta, y[r], h * f[r], y1[r], h * f1[r])
+
+
+def hermite(theta, y0, d0, y1, d1):
+    """Cubic Hermite interpolant on [0, 1] with end values y0, y1 and end slopes d0, d1."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + theta) * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * d1
+
+
+def hermite_stationary_point(y0, d0, y1, d1):
+    """theta in (0, 1) where the Hermite interpolant's slope vanishes (d0, d1 of opposite signs)."""
+    qa = 6 * y0 + 3 * d0 - 6 * y1 + 3 * d1
+    qb = -6 * y0 - 4 * d0 + 6 * y1 - 2 * d1
+    qc = d0
+    if qa == 0.0:
+        return -qc / qb if qb != 0.0 else 0.5
+    disc = max(qb * qb - 4 * qa * qc, 0.0)
+    root = math.sqrt(disc)
+    # the numerically stable pair of roots; the one inside (0, 1) is wanted
+    q = -0.5 * (qb + math.copysign(root, qb))
+    first = q / qa
+    second = qc / q if q != 0.0 else first
+    if 0.0 <= first <= 1.0:
+        return first
+    return min(max(second, 0.0), 1.0)

@@ -1,0 +1,96 @@
+"""Compile the integration core for one gear train, and keep it on disk.
+
+The generated equations of a system (geardyn/model/codegen.py) and the core's modules
+(core/step.py, events.py, observers.py, drive.py) are written into one Python file whose
+name is a hash of its whole text, then every function in it is compiled by numba with
+`cache=True`. The core calls `rhs`, `jvp` and `observe` as plain globals of that file, so
+they are direct calls into straight-line code. A second process, a Dask worker or a later
+session finds the file and numba's cache beside it, and loads the machine code instead
+of compiling (see `geardyn bench` for the times).
+
+This is the CPU target; a GPU target would compile the same generated equations as
+device functions and bring its own driver (one thread per member).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import os
+import re
+import sys
+import tempfile
+import threading
+from pathlib import Path
+from types import ModuleType
+
+import numba
+
+from geardyn.kernels.core import drive, events, observers, step
+from geardyn.model.codegen import GeneratedEquations
+
+#: the core's modules, in the order they are written into a specialised file
+CORE_MODULES = (step, events, observers, drive)
+#: compiled as functions of their own; the rest is inlined into them
+ENTRY_POINTS = ("integrate_members", "advance_member", "locate")
+_lock = threading.Lock()
+_loaded: dict[str, ModuleType] = {}
+
+
+def cache_dir() -> Path:
+    """Where specialised kernels live: $GEARDYN_CACHE_DIR, else ~/.cache/geardyn/kernels."""
+    configured = os.environ.get("GEARDYN_CACHE_DIR")
+    base = Path(configured) if configured else Path.home() / ".cache" / "geardyn" / "kernels"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        probe = base / f".write-test-{os.getpid()}"
+        probe.touch()
+        probe.unlink()
+    except OSError:
+        base = Path(tempfile.gettempdir()) / "geardyn-kernels"
+        base.mkdir(parents=True, exist_ok=True)
+    return base
+
+
+def module_source(equations: GeneratedEquations) -> str:
+    """The whole text of one specialised kernel module, with its numba decorators."""
+    parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
+             "import math", "import numba", "import numpy as np", "", equations.source]
+    for module in CORE_MODULES:
+        parts.append(f"# ---- {module.__name__}\n{inspect.getsource(module)}")
+    return _DEF.sub(_decorate, "\n".join(parts))
+
+
+_DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
+
+
+def _decorate(match: re.Match) -> str:
+    # everything but the entry points is inlined into them (a call passes the structures
+    # by value); no reference counting (_nrt=False): the kernels allocate nothing and only
+    # borrow the caller's arrays, and counting every view costs more than the equations
+    inline = "never" if match.group(1) in ENTRY_POINTS else "always"
+    return (f'@numba.njit(cache=True, nogil=True, error_model="numpy", inline="{inline}", _nrt=False)\n'
+            f'{match.group(0)}')
+
+
+def kernel_module(equations: GeneratedEquations) -> ModuleType:
+    """The compiled core for these equations (built, or loaded from disk, once per process)."""
+    text = module_source(equations)
+    key = hashlib.sha256(f"{numba.__version__}\n{text}".encode()).hexdigest()[:24]
+    with _lock:
+        if key in _loaded:
+            return _loaded[key]
+        path = cache_dir() / f"geardyn_kernel_{key}.py"
+        if not path.exists() or path.read_text() != text:
+            # atomic: another process may be writing the same file
+            tmp = path.with_suffix(f".tmp{os.getpid()}.{threading.get_ident()}")
+            tmp.write_text(text)
+            os.replace(tmp, path)
+        name = f"geardyn_kernel_{key}"
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        _loaded[key] = module
+        return module

@@ -1,0 +1,219 @@
+"""The equations of one compiled system as generated source: structure unrolled, constants folded.
+
+A CompiledSystem holds its equations as sparse tables (see compiled.py). Reading those
+tables at run time costs index loads, bounds and branches in the innermost loop. This
+module writes the same equations out as straight-line Python instead, one statement per
+nonzero term, for exactly one sparsity pattern:
+
+* every index is a literal, every parameter is read once into a local;
+* structural coefficients equal to 1 or -1 are folded into the expression; any other
+  coefficient (mass ratios, projections) is read from a small coefficient vector `cf`,
+  so gear trains that differ only in masses or inertias share one compiled kernel;
+* all inputs are loaded before any output is stored, so a compiler need not assume
+  that writing `dz` changes `z` or `p`.
+
+The source is plain scalar Python with no imports and no decorators, so it can be
+compiled for any target (numba on the CPU today; a numba.cuda device function would take
+the same text). Four functions per system:
+
+    rhs(z, dz, cw, sw, p, cf)        dz = f(z, tau)           (cw, sw: cos, sin of omega tau)
+    jvp(w, dw, engaged, cw, sw, p, cf)  dw = J w with the given contacts (the variational equations)
+    engagement(z, cw, sw, p, cf, engaged)  the contacts at a state (1.0 in contact, 0.0 not)
+    observe(z, cw, sw, p, cf, obs)   mesh deformation, rate and K_v; bearing position, rate
+
+`p` is the member's parameter column in compiled.Layout order. The key of a system is a
+hash of its source: the same pattern gives the same key, and the same compiled kernel.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from geardyn.model.compiled import CompiledSystem
+
+#: version of the generated text; part of every key
+GENERATOR_VERSION = 1
+
+
+@dataclass(frozen=True)
+class GeneratedEquations:
+    """Source of one sparsity pattern, and the coefficient vector of one system."""
+
+    source: str
+    coefficients: np.ndarray   # cf: structural coefficients other than 0, +1, -1
+    key: str                   # sha256 of the source (and the generator version)
+    n_coord: int
+    n_mesh: int
+    n_bearing: int
+
+    @property
+    def n_state(self) -> int:
+        return 2 * self.n_coord
+
+    @property
+    def n_observed(self) -> int:
+        return 3 * self.n_mesh + 2 * self.n_bearing
+
+
+class _Coefficients:
+    """Collects coefficients; renders `+ term`, `- term` or `+ cf[i] * term`."""
+
+    def __init__(self):
+        self.values: list[float] = []
+
+    def term(self, value: float, expression: str, first: bool = False) -> str:
+        value = float(value)
+        if value == 1.0:
+            return expression if first else f" + {expression}"
+        if value == -1.0:
+            return f"-{expression}" if first else f" - {expression}"
+        self.values.append(value)
+        product = f"cf[{len(self.values) - 1}] * {expression}"
+        return product if first else f" + {product}"
+
+    def subtract(self, value: float, expression: str) -> str:
+        return self.term(-float(value), expression)
+
+
+def _sum(coefs: _Coefficients, terms: list[tuple[float, str]]) -> str:
+    if not terms:
+        return "0.0"
+    head, *rest = terms
+    return coefs.term(head[0], head[1], first=True) + "".join(coefs.term(v, e) for v, e in rest)
+
+
+def generate(system: CompiledSystem) -> GeneratedEquations:
+    """Generated equations of a compiled system (full or reduced form)."""
+    layout = system.layout
+    nc, nm, nb = system.n_coord, system.n_mesh, len(system.bearing_coord)
+    kb, cb, gb = (layout.block(n).start for n in ("bearing_stiffness", "bearing_damping", "bearing_gap"))
+    km, cm, gm, eps, te, pc, ps, force = (layout.block(n).start for n in (
+        "mesh_stiffness", "mesh_damping", "mesh_gap", "mesh_variation", "te_amplitude", "phase_cos",
+        "phase_sin", "force"))
+    with_te = float(system.te_in_deformation) != 0.0
+    coefs = _Coefficients()
+
+    def rows(idx, val):
+        return [[(float(v), int(k)) for k, v in zip(i_row, v_row) if v != 0.0] for i_row, v_row in zip(idx, val)]
+
+    G = rows(system.G_idx, system.G_val)
+    B = rows(system.B_idx, system.B_val)
+    Bb = rows(system.bearing_idx, system.bearing_val)
+    te_row = [int(k) for k in system.te_accel_coord]
+
+    # ---- shared pieces: parameter loads, phases, mesh deformation and rate
+    def loads(names: list[str]) -> list[str]:
+        return [f"    {name} = p[{offset}]" for name, offset in names]
+
+    def phases() -> list[str]:
+        out = []
+        for j in range(nm):
+            out.append(f"    c{j} = cw * pc{j} - sw * ps{j}")
+            out.append(f"    s{j} = sw * pc{j} + cw * ps{j}")
+        return out
+
+    mesh_params = []
+    for j in range(nm):
+        mesh_params += [(f"km{j}", km + j), (f"cm{j}", cm + j), (f"gm{j}", gm + j), (f"eps{j}", eps + j),
+                        (f"te{j}", te + j), (f"pc{j}", pc + j), (f"ps{j}", ps + j)]
+    bearing_params = []
+    for i in range(nb):
+        bearing_params += [(f"kb{i}", kb + i), (f"cb{i}", cb + i), (f"gb{i}", gb + i)]
+    used_coords = sorted({k for row in G for _, k in row} | {int(c) for c in system.bearing_coord})
+
+    def state_loads(vector: str) -> list[str]:
+        return ([f"    {vector}p{k} = {vector}[{k}]" for k in used_coords]
+                + [f"    {vector}v{k} = {vector}[{nc + k}]" for k in used_coords])
+
+    def mesh_kinematics(vector: str, prefix: str, with_excitation: bool) -> list[str]:
+        out = []
+        for j, row in enumerate(G):
+            x = _sum(coefs, [(v, f"{vector}p{k}") for v, k in row])
+            v = _sum(coefs, [(v, f"{vector}v{k}") for v, k in row])
+            if with_excitation and with_te:
+                x += f" - te{j} * c{j}"
+                v += f" + te{j} * omega * s{j}"
+            out.append(f"    {prefix}x{j} = {x}")
+            out.append(f"    {prefix}v{j} = {v}")
+        return out
+
+    def accelerations(bearing_force: str, mesh_force: str, with_excitation: bool) -> list[list[tuple[float, str]]]:
+        acc: list[list[tuple[float, str]]] = [[] for _ in range(nc)]
+        for i, row in enumerate(Bb):
+            for v, k in row:
+                acc[k].append((-v, f"{bearing_force}{i}"))
+        for j, row in enumerate(B):
+            for v, k in row:
+                acc[k].append((-v, f"{mesh_force}{j}"))
+            if with_excitation and te_row[j] >= 0:
+                # reduced form: the mesh row holds -e'' = e omega^2 cos(omega tau + psi)
+                acc[te_row[j]].append((1.0, f"te{j} * omega * omega * c{j}"))
+        return acc
+
+    header = ["    omega = p[0]"]
+    lines = [f"# geardyn generated equations (generator {GENERATOR_VERSION}, {system.form} form, "
+             f"{nc} coordinates, {nm} meshes, {nb} bearings)", "",
+             "def dead_zone(value, gap):",
+             "    \"\"\"f(x, b) = x - clip(x, -b, b): zero inside the clearance, linear outside.\"\"\"",
+             "    return value - min(max(value, -gap), gap)", ""]
+
+    # ---- rhs
+    body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases()
+    body += [f"    R{i} = kb{i} * dead_zone(zp{c}, gb{i}) + cb{i} * zv{c}"
+             for i, c in enumerate(int(c) for c in system.bearing_coord)]
+    body += mesh_kinematics("z", "", True)
+    body += [f"    P{j} = km{j} * (1.0 + eps{j} * c{j}) * dead_zone(x{j}, gm{j}) + cm{j} * v{j}" for j in range(nm)]
+    acc = accelerations("R", "P", True)
+    body += [f"    a{k} = p[{force + k}]" + "".join(coefs.term(v, e) for v, e in acc[k]) for k in range(nc)]
+    body += [f"    dz[{k}] = z[{nc + k}]" for k in range(nc)]
+    body += [f"    dz[{nc + k}] = a{k}" for k in range(nc)]
+    lines += ["def rhs(z, dz, cw, sw, p, cf):", "    \"\"\"dz = f(z) at cos, sin(omega tau) = cw, sw.\"\"\""] + body + [""]
+
+    # ---- jvp: the dead zone's derivative is 0 inside the clearance and 1 outside; the
+    # field is continuous across the surfaces, so no jump term is needed. Which side a
+    # stage is on comes from `engaged` (mesh j, then bearing i): a step that ends on a
+    # surface must use the side of its interior, not the round-off side of a stage state
+    body = header + loads(bearing_params + mesh_params) + state_loads("w") + phases()
+    body += [f"    dR{i} = engaged[{nm + i}] * kb{i} * wp{c} + cb{i} * wv{c}"
+             for i, c in enumerate(int(c) for c in system.bearing_coord)]
+    body += mesh_kinematics("w", "d", False)
+    body += [f"    dP{j} = engaged[{j}] * km{j} * (1.0 + eps{j} * c{j}) * dx{j} + cm{j} * dv{j}" for j in range(nm)]
+    acc = accelerations("dR", "dP", False)
+    body += [f"    a{k} = {_sum(coefs, acc[k])}" for k in range(nc)]
+    body += [f"    dw[{k}] = w[{nc + k}]" for k in range(nc)]
+    body += [f"    dw[{nc + k}] = a{k}" for k in range(nc)]
+    lines += ["def jvp(w, dw, engaged, cw, sw, p, cf):",
+              "    \"\"\"dw = J w, the variational equations, with the contacts `engaged` (1.0 or 0.0).\"\"\""]
+    lines += body + [""]
+
+    # ---- engagement: which dead zones are outside their clearance at a state
+    body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + mesh_kinematics("z", "", True)
+    body += [f"    engaged[{j}] = 1.0 if abs(x{j}) > gm{j} else 0.0" for j in range(nm)]
+    body += [f"    engaged[{nm + i}] = 1.0 if abs(zp{c}) > gb{i} else 0.0"
+             for i, c in enumerate(int(c) for c in system.bearing_coord)]
+    lines += ["def engagement(z, cw, sw, p, cf, engaged):",
+              "    \"\"\"1.0 where a mesh or bearing is in contact at state z, else 0.0.\"\"\""] + body + [""]
+
+    # ---- observe
+    body = header + loads(mesh_params) + state_loads("z") + phases() + mesh_kinematics("z", "", True)
+    out = []
+    for j in range(nm):
+        out.append(f"    obs[{j}] = x{j}")
+        out.append(f"    obs[{nm + j}] = v{j}")
+        out.append(f"    obs[{2 * nm + j}] = (km{j} * (1.0 + eps{j} * c{j}) * dead_zone(x{j}, gm{j}) + cm{j} * v{j}) / km{j}")
+    for i, c in enumerate(int(c) for c in system.bearing_coord):
+        out.append(f"    obs[{3 * nm + i}] = zp{c}")
+        out.append(f"    obs[{3 * nm + nb + i}] = zv{c}")
+    lines += ["def observe(z, cw, sw, p, cf, obs):",
+              "    \"\"\"Mesh deformation x, rate v and K_v = P / k; bearing coordinate and rate.\"\"\""] + body + out + [""]
+
+    lines += ["# layout constants read by the core",
+              f"N_COORD = {nc}", f"N_STATE = {2 * nc}", f"N_MESH = {nm}", f"N_BEARING = {nb}",
+              f"N_OBSERVED = {3 * nm + 2 * nb}", f"O_MESH_GAP = {gm}", f"O_BEARING_GAP = {gb}", ""]
+    source = "\n".join(lines)
+    key = hashlib.sha256(f"{GENERATOR_VERSION}\n{source}".encode()).hexdigest()[:20]
+    cf = np.array(coefs.values if coefs.values else [0.0], dtype=float)
+    return GeneratedEquations(source, cf, key, nc, nm, nb)

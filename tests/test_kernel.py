@@ -1,0 +1,306 @@
+"""The integration core: generated equations, one stepper, observers, tangents, status.
+
+- The generated right-hand side, Jacobian-vector product and observed mesh quantities
+  equal an independent numpy model (tests/oracle.py) for three gear trains, both forms.
+- A member's numbers do not depend on the grouping (alone, in an ensemble, split over
+  threads), for fixed and adaptive steps, bit for bit on every output.
+- They agree with the kernel before the rewrite (tests/data) to the rounding of a
+  different order of operations.
+- Crossing times converge at the method's order where the motion is smooth; refined
+  K_v peaks beat sampled maxima; the monodromy matrix equals central finite differences
+  of the flow; extremes match a dense sampling; a diverging member is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import geardyn
+from geardyn.analysis.simulate import initial_state
+from geardyn.integrate import (STATUS_DIVERGED, STATUS_OK, default_tangent, kernel, equations, run_adaptive,
+                               run_fixed)
+from oracle import NumpyModel
+
+DATA = Path(__file__).parent / "data" / "fixed_kernel_reference.npz"
+IDLER = Path(__file__).parents[1] / "docs" / "examples" / "three-gear-idler.toml"
+SYSTEMS = {"locomotive": "locomotive", "single-pair": "single-pair", "three-gear-idler": str(IDLER)}
+
+
+def ensemble(form: str, omega: float, M: int, spread: float = 1.0):
+    """M different members of the locomotive: omega, backlash, stiffness variation, state."""
+    base = geardyn.load("locomotive")
+    columns, states = [], []
+    for m in range(M):
+        s = base.with_params(omega=omega * (1 + 0.004 * spread * m), b=1.0 - 0.015 * spread * m,
+                             k_a=0.2 + 0.004 * spread * m)
+        cs = s.compile(form)
+        columns.append(cs.column)
+        y = initial_state(s, form)
+        states.append(y + 0.03 * spread * m * np.cos(np.arange(y.size) * 0.7 + m))
+    return cs, np.ascontiguousarray(np.stack(columns, axis=1)), np.stack(states, axis=1)
+
+
+@pytest.mark.parametrize("name", sorted(SYSTEMS))
+@pytest.mark.parametrize("form", ["full", "reduced"])
+def test_generated_equations_equal_the_numpy_oracle(name, form):
+    system = geardyn.load(SYSTEMS[name]).with_params(omega=0.83)
+    cs = system.compile(form)
+    module, eq = kernel(cs), equations(cs)
+    oracle = NumpyModel(cs)
+    rng = np.random.default_rng(11)
+    n = 2 * cs.n_coord
+    nm, nb = cs.n_mesh, len(cs.bearing_coord)
+    for _ in range(25):
+        y = initial_state(system, form) + rng.normal(size=n) * 2.0
+        w = rng.normal(size=n)
+        tau = rng.uniform(0, 40)
+        cw, sw = math.cos(0.83 * tau), math.sin(0.83 * tau)
+        dz, dw, obs, engaged = np.empty(n), np.empty(n), np.empty(3 * nm + 2 * nb), np.empty(nm + nb)
+        module.rhs(y, dz, cw, sw, cs.column, eq.coefficients)
+        module.engagement(y, cw, sw, cs.column, eq.coefficients, engaged)
+        module.jvp(w, dw, engaged, cw, sw, cs.column, eq.coefficients)
+        module.observe(y, cw, sw, cs.column, eq.coefficients, obs)
+        np.testing.assert_allclose(dz, oracle(tau, y), rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(dw, oracle.jacobian(tau, y) @ w, rtol=1e-11, atol=1e-11)
+        x, v, kv = oracle.mesh(tau, y)
+        assert np.array_equal(engaged, np.concatenate([np.abs(x) > oracle.gm, np.abs(y[cs.bearing_coord]) > oracle.gb]))
+        np.testing.assert_allclose(obs[:nm], x, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(obs[nm:2 * nm], v, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(obs[2 * nm:3 * nm], kv, rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(obs[3 * nm:3 * nm + nb], y[cs.bearing_coord], rtol=0, atol=0)
+
+
+def test_one_kernel_per_sparsity_pattern():
+    """Masses change coefficients, not the pattern: the same compiled kernel serves both."""
+    base = geardyn.load("locomotive")
+    a = base.compile("reduced")
+    b = geardyn.load("locomotive", omega=0.5).with_params(b=0.4).compile("reduced")
+    assert equations(a).key == equations(b).key
+    assert kernel(a) is kernel(b)
+    idler = geardyn.load(str(IDLER)).compile("reduced")
+    assert equations(idler).key != equations(a).key
+
+
+OUTPUTS = ("state", "tangent", "tau_end", "section_x", "section_v", "impacts_drive", "impacts_back", "kv_max",
+           "kv_min", "log_growth", "series_tau", "series_x", "series_v", "series_kv", "status")
+
+
+def assert_member_equal(one, full, m):
+    for name in OUTPUTS:
+        a, b = getattr(one, name), getattr(full, name)
+        if a is None:
+            assert b is None, name
+            continue
+        assert np.array_equal(a[..., 0], b[..., m], equal_nan=True), name
+        if a.dtype.kind == "f":
+            assert np.array_equal(np.signbit(a[..., 0]), np.signbit(b[..., m])), name
+    for key, value in one.crossings[0].items():
+        assert np.array_equal(value, full.crossings[m][key]), key
+
+
+@pytest.mark.parametrize("form", ["reduced", "full"])
+@pytest.mark.parametrize("path", ["rk4", "rk38", "dopri5"])
+def test_a_member_does_not_depend_on_the_grouping(form, path):
+    cs, columns, states = ensemble(form, 1.05, 9)
+    if path == "dopri5":
+        run = lambda c, s, **kw: run_adaptive(cs, c, s, 3, samples_per_period=16, crossing_capacity=300,
+                                              with_tangent=True, **kw)
+    else:
+        run = lambda c, s, **kw: run_fixed(cs, c, s, 4, 64, method=path, with_tangent=True, series_stride=4,
+                                           crossing_capacity=300, **kw)
+    serial = run(columns, states)
+    threaded = run(columns, states, parallel=True)
+    assert serial.crossings[0]["tau"].size > 0 and np.isfinite(serial.state).all()
+    for m in range(columns.shape[1]):
+        assert_member_equal(run(columns[:, [m]], states[:, [m]]), serial, m)
+        assert_member_equal(run(columns[:, [m]], states[:, [m]]), threaded, m)
+
+
+def run_reference_case():
+    """The case stored in tests/data: 5 members, 8 periods with a tangent, then 4 more with
+    series and crossings, restarted from the first run's state."""
+    cs, columns, states = ensemble("reduced", 1.05, 5, spread=4.0)
+    n, T = 64, 2 * math.pi / columns[0]
+    first = run_fixed(cs, columns, states, 8, n, with_tangent=True)
+    second = run_fixed(cs, columns, first.state, 4, n, tau0=8 * T, tangent=first.tangent, with_tangent=True,
+                       series_stride=2, crossing_capacity=100)
+    out = {}
+    for tag, run in (("a", first), ("b", second)):
+        for name in ("state", "tangent", "section_x", "section_v", "impacts_drive", "impacts_back", "kv_max",
+                     "kv_min", "log_growth", "series_x", "series_v", "series_kv"):
+            if getattr(run, name) is not None:
+                out[f"{tag}_{name}"] = getattr(run, name)
+        for m, crossings in run.crossings.items():
+            for key, value in crossings.items():
+                out[f"{tag}_c{m}_{key}"] = np.asarray(value)
+    return out
+
+
+def test_agrees_with_the_stored_snapshot():
+    """tests/data was regenerated once by this core. Against the kernels before it, the
+    largest changes were 1e-13 in states, sections and crossing times (another order of
+    operations), 2e-4 in crossing velocities (now read from the step's continuous
+    extension of the state), and in K_v extremes where a period's extremes now include
+    the sample at its end (closed periods, as the adaptive kernel had them)."""
+    ref = np.load(DATA)
+    out = run_reference_case()
+    assert sorted(out) == sorted(ref.files)
+    for name in ref.files:
+        if ref[name].dtype.kind in "iub":
+            assert np.array_equal(out[name], ref[name]), name
+        else:
+            np.testing.assert_allclose(out[name], ref[name], rtol=1e-12, atol=1e-13, err_msg=name)
+
+
+def test_crossing_times_converge_at_fourth_order(locomotive):
+    """With zero clearances the surfaces x = +-0 are crossed by a smooth motion (the
+    time-varying stiffness kept), and RK4 with its Hermite extension gives O(h^4)."""
+    s = locomotive.with_params(omega=1.05, b=0, b_1=0, b_2=0, b_3=0, b_4=0)
+    cs = s.compile("reduced")
+    column = cs.column[:, None]
+    y = run_fixed(cs, column, initial_state(s, "reduced")[:, None], 40, 512).state
+    T = 2 * math.pi / 1.05
+    runs = {n: run_fixed(cs, column, y, 2, n, crossing_capacity=100).crossings[0] for n in (64, 128, 256, 4096)}
+    fine = runs[4096]
+    assert len(fine["tau"]) >= 8
+    errors = []
+    for n in (64, 128, 256):
+        c = runs[n]
+        for key in ("mesh", "side", "direction"):
+            assert np.array_equal(c[key], fine[key])
+        errors.append(np.abs(c["tau"] - fine["tau"]).max())
+    for n, error in zip((64, 128, 256), errors):
+        assert error < 2.0 * (T / n) ** 4
+    for coarse, finer in zip(errors, errors[1:]):
+        assert 12 < coarse / finer < 20                   # 16 for fourth order
+
+
+def test_refined_kv_peaks_converge_faster_than_sampled_maxima(locomotive):
+    """On a smooth peak (zero clearances) the sampled maximum is off by O(h^2); the
+    parabola through the three samples around it follows the integration."""
+    s = locomotive.with_params(omega=1.05, b=0, b_1=0, b_2=0, b_3=0, b_4=0)
+    cs = s.compile("reduced")
+    column = cs.column[:, None]
+    y = run_fixed(cs, column, initial_state(s, "reduced")[:, None], 40, 512).state
+    P = 2
+    reference = run_fixed(cs, column, y, P, 8192).kv_max[:, :, 0]
+    raw_err, refined_err = [], []
+    for n in (64, 128, 256, 512):
+        run = run_fixed(cs, column, y, P, n, series_stride=1)
+        kv = run.series_kv[:, :, 0]
+        raw = np.array([kv[p * n:(p + 1) * n + 1].max(axis=0) for p in range(P)])
+        assert np.all(run.kv_max[:, :, 0] >= raw)
+        raw_err.append(np.abs(raw - reference).max())
+        refined_err.append(np.abs(run.kv_max[:, :, 0] - reference).max())
+    for raw, refined in zip(raw_err, refined_err):
+        assert refined < raw / 10
+    assert refined_err[0] / refined_err[-1] > 8.0**2.6
+    assert raw_err[0] / raw_err[-1] < 8.0**2.6
+
+
+def flow_fd(cs, y, periods, delta, **kw):
+    """Central differences of the flow map: columns perturbed as one ensemble."""
+    n = y.size
+    states = np.concatenate([y[:, None] + delta * np.eye(n), y[:, None] - delta * np.eye(n)], axis=1)
+    cols = np.repeat(cs.column[:, None], 2 * n, axis=1)
+    end = run_adaptive(cs, cols, states, periods, **kw).state
+    return (end[:, :n] - end[:, n:]) / (2 * delta)
+
+
+@pytest.mark.parametrize("name,params", [
+    ("single-pair", dict(omega=1.5, xi_n2=0.05, eps_n2=0.2, f_m1=0.05, f_m2=0.05, e_m2=0.1, b=1.0)),
+    ("locomotive", dict(omega=0.75)),
+])
+def test_the_monodromy_matrix_equals_finite_differences_of_the_flow(name, params):
+    """On an impacting motion: the variational equations, stepped with the clearance
+    events located, give the derivative of the flow across the switches."""
+    system = geardyn.load(name).with_params(**params)
+    cs = system.compile("reduced")
+    tight = dict(rtol=1e-12, atol=1e-13)
+    y = run_fixed(cs, cs.column[:, None], initial_state(system, "reduced")[:, None], 60, 256).state[:, 0]
+    run = run_adaptive(cs, cs.column[:, None], y[:, None], 1, monodromy=True, crossing_capacity=50, **tight)
+    assert run.crossings[0]["tau"].size >= 2 and run.stats["events"][0] >= 2      # contact switches inside
+    fd = flow_fd(cs, y, 1, 1e-6, **tight)
+    scale = np.abs(fd).max()
+    assert np.abs(run.monodromy[:, :, 0] - fd).max() < 1e-6 * scale
+    # the same matrix in an ensemble and on threads
+    both = run_adaptive(cs, np.repeat(cs.column[:, None], 2, 1), np.repeat(y[:, None], 2, 1), 1, monodromy=True,
+                        parallel=True, **tight)
+    assert np.array_equal(both.monodromy[:, :, 1], run.monodromy[:, :, 0])
+
+
+def test_extremes_match_a_dense_sampling(locomotive):
+    system = locomotive.with_params(omega=0.75)
+    cs = system.compile("reduced")
+    y = run_fixed(cs, cs.column[:, None], initial_state(system, "reduced")[:, None], 40, 256).state
+    run = run_adaptive(cs, cs.column[:, None], y, 2, extremes=True, samples_per_period=4096, rtol=1e-11, atol=1e-12)
+    x = run.series_x[:, :, 0]
+    # a dense sampling misses the true extreme by at most its curvature times (dt/2)^2
+    dt = 2 * math.pi / 0.75 / 4096
+    assert np.all(run.mesh_x_min[:, 0] <= x.min(axis=0) + 1e-12)
+    assert np.all(run.mesh_x_min[:, 0] >= x.min(axis=0) - 2 * dt ** 2)
+    assert np.all(run.mesh_x_max[:, 0] >= x.max(axis=0) - 1e-12)
+    assert np.all(run.mesh_x_max[:, 0] <= x.max(axis=0) + 2 * dt ** 2)
+    at = np.argmin(x, axis=0)
+    assert np.all(np.abs(run.mesh_x_min_tau[:, 0] - run.series_tau[at, 0]) < 2 * dt)
+    assert run.bearing_x_min.shape == (len(cs.bearing_coord), 1)
+    assert np.all(run.bearing_x_min <= run.bearing_x_max)
+
+
+@pytest.mark.parametrize("form", ["full", "reduced"])
+def test_the_idler_train_runs_through_every_path_and_matches_the_oracle(form):
+    """A second gear train (3 gears, 2 meshes, a rigid bearing) against solve_ivp on the
+    numpy model: fixed RK4, adaptive with events, an ensemble, and tangents."""
+    system = geardyn.load(str(IDLER)).with_params(omega=0.9)
+    cs = system.compile(form)
+    y0 = initial_state(system, form)
+    oracle = NumpyModel(cs)
+    T = 2 * math.pi / 0.9
+    ref = solve_ivp(oracle, (0, 2 * T), y0, method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
+    fixed = run_fixed(cs, cs.column[:, None], y0[:, None], 2, 4096).state[:, 0]
+    adaptive = run_adaptive(cs, cs.column[:, None], y0[:, None], 2, rtol=1e-11, atol=1e-12).state[:, 0]
+    scale = np.abs(ref).max()
+    assert np.abs(fixed - ref).max() < 1e-6 * scale
+    assert np.abs(adaptive - ref).max() < 1e-7 * scale
+    cols = np.repeat(cs.column[:, None], 3, axis=1)
+    ens = run_fixed(cs, cols, np.repeat(y0[:, None], 3, axis=1), 2, 4096, with_tangent=True, parallel=True)
+    assert np.array_equal(ens.state[:, 2], fixed)
+    mono = run_adaptive(cs, cs.column[:, None], y0[:, None], 1, monodromy=True, rtol=1e-12, atol=1e-13)
+    fd = flow_fd(cs, y0, 1, 1e-6, rtol=1e-12, atol=1e-13)
+    assert np.abs(mono.monodromy[:, :, 0] - fd).max() < 1e-6 * np.abs(fd).max()
+
+
+def test_a_diverging_member_is_reported_and_the_others_are_not(locomotive):
+    """RK4 far beyond its stability limit (4 steps per period against the stiffest mode)."""
+    system = locomotive.with_params(omega=0.2)
+    cs = system.compile("reduced")
+    cols = np.repeat(cs.column[:, None], 2, axis=1)
+    cols[0, 1] = 2.5                                  # member 1 resolves its modes with 8 steps
+    y0 = np.repeat(initial_state(system, "reduced")[:, None], 2, axis=1)
+    run = run_fixed(cs, cols, y0, 20, 8)
+    assert run.status[0] == STATUS_DIVERGED and run.diverged[0]
+    assert run.status_names[0] == "diverged"
+    ok = run_fixed(cs, cs.column[:, None], y0[:, :1], 3, 512)
+    assert ok.status[0] == STATUS_OK
+    assert np.isfinite(ok.state).all()
+
+
+def test_the_tangent_is_the_linearised_flow(locomotive):
+    """With tangents on, the state is bit for bit the same and the tangent equals the
+    monodromy matrix applied to the start vector (same steps, fixed RK4)."""
+    system = locomotive.with_params(omega=1.05)
+    cs = system.compile("reduced")
+    y0 = initial_state(system, "reduced")[:, None]
+    plain = run_fixed(cs, cs.column[:, None], y0, 2, 256)
+    with_t = run_fixed(cs, cs.column[:, None], y0, 2, 256, with_tangent=True)
+    assert np.array_equal(plain.state, with_t.state)
+    growth = np.exp(with_t.log_growth[:, 0].sum())
+    v0 = default_tangent(y0.shape[0], 1)[:, 0]
+    fd = (run_fixed(cs, cs.column[:, None], y0 + 1e-7 * v0[:, None], 2, 256).state
+          - run_fixed(cs, cs.column[:, None], y0 - 1e-7 * v0[:, None], 2, 256).state)[:, 0] / 2e-7
+    np.testing.assert_allclose(growth * with_t.tangent[:, 0], fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
