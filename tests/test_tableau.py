@@ -1,0 +1,67 @@
+"""Runge-Kutta methods as data: the tableaux check themselves, and the one stepper keeps
+each method's order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import geardyn
+from geardyn.analysis.simulate import initial_state
+from geardyn.integrate import run_fixed
+from geardyn.kernels.tableau import DOPRI5, RK4, RK38, ButcherTableau, order_defects, rooted_trees
+
+
+def test_the_number_of_rooted_trees_is_the_known_sequence():
+    assert [len(rooted_trees(q)) for q in range(1, 8)] == [1, 1, 2, 4, 9, 20, 48]      # OEIS A000081
+
+
+@pytest.mark.parametrize("tableau", [RK4, RK38, DOPRI5])
+def test_the_order_conditions_hold_up_to_the_stated_order_and_fail_above(tableau):
+    assert max(abs(d) for _, d in order_defects(tableau.a, tableau.b, tableau.c, tableau.order)) < 1e-14
+    above = order_defects(tableau.a, tableau.b, tableau.c, tableau.order + 1)
+    assert max(abs(d) for _, d in above) > 1e-4                   # not of the next order
+
+
+def test_the_embedded_pair_and_the_dense_output_of_dopri5():
+    b_hat = DOPRI5.b - DOPRI5.b_error
+    assert max(abs(d) for _, d in order_defects(DOPRI5.a, b_hat, DOPRI5.c, 4)) < 1e-14
+    assert max(abs(d) for _, d in order_defects(DOPRI5.a, b_hat, DOPRI5.c, 5)) > 1e-5
+    np.testing.assert_allclose(DOPRI5.dense.sum(axis=1), DOPRI5.b, atol=1e-15)
+
+
+def test_fsal_is_derived_not_declared():
+    assert DOPRI5.fsal and not RK4.fsal and not RK38.fsal
+    assert list(DOPRI5.tangent_stages()) == [True] * 6 + [False]   # the FSAL stage only serves the error
+
+
+@pytest.mark.parametrize("change,field", [
+    (lambda a, b, c: (a, b + np.array([0, 0, 0, 1e-6]), c), "b"),       # weights
+    (lambda a, b, c: (a + _bump(a), b, c + _bump(a).sum(1)), "b"),     # a stage coefficient
+    (lambda a, b, c: (a, b, c + np.array([0, 0, 1e-3, 0])), "c"),       # row sums
+    (lambda a, b, c: (a + np.triu(np.ones((4, 4))) * 0.1, b, c), "a"),   # not explicit
+])
+def test_a_wrong_coefficient_is_refused(change, field):
+    a, b, c = change(RK4.a.copy(), RK4.b.copy(), RK4.c.copy())
+    with pytest.raises(geardyn.GeardynInputError, match=rf"rk4\.{field}"):
+        ButcherTableau("rk4", 4, a, b, c)
+
+
+def _bump(a):
+    """A change of a[3, 2] (with c kept equal to the row sums): order 4 is lost."""
+    out = np.zeros_like(a)
+    out[3, 2] = 1e-3
+    return out
+
+
+@pytest.mark.parametrize("method", ["rk4", "rk38"])
+def test_the_generic_stepper_keeps_the_order_of_the_tableau(method):
+    """Linear, smooth single pair (no backlash, constant stiffness): errors fall by 2^4."""
+    system = geardyn.load("single-pair").with_params(omega=0.7, b=0, k_a=0)
+    cs = system.compile("reduced")
+    y0 = initial_state(system, "reduced")[:, None]
+    reference = run_fixed(cs, cs.column[:, None], y0, 2, 4096, method=method).state
+    errors = [np.abs(run_fixed(cs, cs.column[:, None], y0, 2, n, method=method).state - reference).max()
+              for n in (32, 64, 128)]
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 14 < coarse / fine < 18
