@@ -28,7 +28,7 @@ def test_period_three():
     back = np.tile([0, 1, 0], 10)                  # 1 back-flank impact per response period
     m = classify_mesh(section, drive, back)
     assert (m.period, m.impacts_drive, m.impacts_back, m.impact_state) == (3, 3, 1, 2)
-    assert m.motion == "3-3-1" and m.motion_nti == "3T-2"
+    assert m.npq == "3-3-1" and m.nti == "3T-2"
 
 
 def test_period_two_with_one_impact_per_forcing_period_on_each_flank():
@@ -37,16 +37,16 @@ def test_period_two_with_one_impact_per_forcing_period_on_each_flank():
     section = orbit([(1.0, 0.5), (-0.9, -0.4)], 8)
     ones = np.ones(16, dtype=int)
     m = classify_mesh(section, ones, ones)
-    assert m.motion == "2-2-2" and m.motion_nti == "2T-2"
+    assert m.npq == "2-2-2" and m.nti == "2T-2"
     # one drive impact every other forcing period: 1 per response period, one flank
     m = classify_mesh(section, np.tile([1, 0], 8), np.zeros(16, dtype=int))
-    assert m.motion == "2-1-0" and m.motion_nti == "2T-1"
+    assert m.npq == "2-1-0" and m.nti == "2T-1"
 
 
 def test_period_one_without_impacts():
     section = orbit([(1.1, 0.0)], 12)
     m = classify_mesh(section, np.zeros(12, int), np.zeros(12, int))
-    assert m.motion == "1-0-0" and m.motion_nti == "1T-0" and m.impact_state == 0
+    assert m.npq == "1-0-0" and m.nti == "1T-0" and m.impact_state == 0
 
 
 def test_impact_counts_use_whole_response_periods_only():
@@ -56,7 +56,7 @@ def test_impact_counts_use_whole_response_periods_only():
     drive = np.r_[7, np.tile([1, 0, 2], 10)]       # 31 counts; a leftover transient count first
     back = np.r_[5, np.tile([0, 1, 0], 10)]
     m = classify_mesh(section, drive, back)
-    assert m.motion == "3-3-1"
+    assert m.npq == "3-3-1"
 
 
 def test_noise_below_the_tolerance_keeps_the_period():
@@ -65,7 +65,7 @@ def test_noise_below_the_tolerance_keeps_the_period():
     noisy = section + rng.uniform(-0.4, 0.4, section.shape) * DEFAULT_PERIOD_TOLERANCE
     assert detect_period(noisy) == 3
     m = classify_mesh(noisy, np.tile([1, 0, 2], 10), np.tile([0, 1, 0], 10))
-    assert m.motion == "3-3-1"
+    assert m.npq == "3-3-1"
 
 
 def test_noise_above_the_tolerance_is_not_periodic():
@@ -75,16 +75,16 @@ def test_noise_above_the_tolerance_is_not_periodic():
     drive, back = np.tile([1, 0, 2], 10), np.tile([0, 1, 0], 10)
     # irregular: chaos if the largest Lyapunov exponent is positive, else quasi-periodic
     chaos = classify_mesh(section, drive, back, lyapunov=0.08)
-    assert chaos.motion == "chaos" and chaos.motion_nti == "chaos" and chaos.period == 0
+    assert chaos.npq == "chaos" and chaos.nti == "chaos" and chaos.period == 0
     assert (chaos.impacts_drive, chaos.impacts_back, chaos.impact_state) == (30, 10, 2)   # totals in the window
-    assert classify_mesh(section, drive, back, lyapunov=0.0).motion == "QP"
-    assert classify_mesh(section, drive, back, lyapunov=0.5 * DEFAULT_LYAPUNOV_TOLERANCE).motion == "QP"
-    assert classify_mesh(section, drive, back, lyapunov=2 * DEFAULT_LYAPUNOV_TOLERANCE).motion == "chaos"
+    assert classify_mesh(section, drive, back, lyapunov=0.0).npq == "QP"
+    assert classify_mesh(section, drive, back, lyapunov=0.5 * DEFAULT_LYAPUNOV_TOLERANCE).npq == "QP"
+    assert classify_mesh(section, drive, back, lyapunov=2 * DEFAULT_LYAPUNOV_TOLERANCE).npq == "chaos"
     # a negative exponent without a period: stable, but longer than the limit or unsettled
-    assert classify_mesh(section, drive, back, lyapunov=-0.1).motion == "long-period"
+    assert classify_mesh(section, drive, back, lyapunov=-0.1).npq == "long-period"
     # no exponent computed (e.g. full form or dopri5): it cannot be called QP or chaos
-    assert classify_mesh(section, drive, back, lyapunov=float("nan")).motion == "aperiodic"
-    assert classify_mesh(section, drive, back).motion == "aperiodic"      # no exponent available
+    assert classify_mesh(section, drive, back, lyapunov=float("nan")).npq == "aperiodic"
+    assert classify_mesh(section, drive, back).npq == "aperiodic"      # no exponent available
 
 
 def test_quasi_periodic_circle_map():
@@ -93,7 +93,7 @@ def test_quasi_periodic_circle_map():
     angle = 2 * np.pi * k * (np.sqrt(5) - 1) / 2
     section = np.stack([1 + 0.2 * np.cos(angle), 0.2 * np.sin(angle)], axis=1)
     assert detect_period(section, max_period=64) == 0
-    assert classify_mesh(section, np.zeros(199, int), np.zeros(199, int), lyapunov=1e-4).motion == "QP"
+    assert classify_mesh(section, np.zeros(199, int), np.zeros(199, int), lyapunov=1e-4).npq == "QP"
 
 
 def test_period_needs_two_repeats_in_the_window():

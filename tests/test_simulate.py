@@ -32,8 +32,9 @@ def test_dataset_schema(loco_run):
                  "motion_nti", "backlash", "mesh_sign"):
         assert ds[name].dims == ("pair",), name
     assert ds["lyapunov"].dims == () and ds["lyapunov"].attrs["units"] == "1/tau"
-    assert ds["final_state"].dims == ("coordinate",) and ds.sizes["coordinate"] == 22
-    assert ds["coordinate"].values[:2].tolist() == ["x1", "y1"] and ds["coordinate"].values[-1] == "dx14"
+    # schema: the state dimension is `state`, velocities labelled d<q>/dtau (was `coordinate`, d<q>)
+    assert ds["final_state"].dims == ("state",) and ds.sizes["state"] == 22
+    assert ds["state"].values[:2].tolist() == ["x1", "y1"] and ds["state"].values[-1] == "dx14/dtau"
     # time axis: from the end of the transient, T / samples_per_period apart
     T = 2 * math.pi / 0.75
     tau = ds["tau"].values

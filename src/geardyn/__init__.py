@@ -12,10 +12,12 @@ __version__ = "0.1.0"
 
 from geardyn.errors import GeardynInputError
 from geardyn.model import Bearing, DimensionlessSystem, Gear, GearTrain, Mesh, load
-from geardyn.analysis.attractor import SolverConfig
+from geardyn.options import GeardynOptionWarning, SolverConfig, SolverOptions
+from geardyn.schema import Motion, MotionKind, RunFailed, Status
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
 
-__all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
+__all__ = ["GeardynInputError", "GeardynOptionWarning", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh",
+           "Motion", "MotionKind", "RunFailed", "SolverConfig", "SolverOptions", "Status",
            "load", "simulate", "bifurcation", "parameter_map", "__version__"]

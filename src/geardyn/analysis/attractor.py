@@ -18,66 +18,37 @@ import numpy as np
 from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_PERIOD,
                                        DEFAULT_PERIOD_TOLERANCE, classify_mesh, settled_period)
 from geardyn.analysis.lyapunov import from_log_growth
-from geardyn.errors import GeardynInputError
-from geardyn.integrate import DEFAULT_RESOLUTION, MIN_STEPS_PER_PERIOD, run_fixed, steps_per_period
+from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
+from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
+from geardyn.schema import Motion, MotionKind, Status
+
+#: integrate.run_adaptive's stats["status"] codes -> Status
+_ADAPTIVE_STATUS = {0: Status.OK, 1: Status.MAX_STEPS, 2: Status.STEP_UNDERFLOW, 3: Status.DIVERGED}
 
 
-@dataclass(frozen=True)
-class SolverConfig:
-    """How each parameter point is integrated and classified (all in forcing periods)."""
+def member_status(run) -> np.ndarray:
+    """Status code (schema.Status) of every member of an integrator run, shape (M,).
 
-    method: str = "rk4"
-    resolution: float = DEFAULT_RESOLUTION       # h * omega_max
-    min_steps: int = MIN_STEPS_PER_PERIOD        # steps per forcing period, at least
-    transient_min: int = 16
-    transient_max: int = 256
-    chunk: int = 16
-    record_min: int = 16                         # recorded periods of a periodic motion, at least
-    max_period: int = DEFAULT_MAX_PERIOD
-    period_tolerance: float = DEFAULT_PERIOD_TOLERANCE
-    settle_tolerance: float = DEFAULT_PERIOD_TOLERANCE / 10
-    lyapunov: bool = True
-    lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE
-    early_stop: bool = True
-    samples: int = 256                           # sigma_n points kept per point
-
-    def __post_init__(self):
-        from geardyn.kernels.tableaus import FIXED_METHODS
-
-        if self.method not in FIXED_METHODS:
-            raise GeardynInputError("method", self.method, f"sweeps use a fixed-step method ({', '.join(FIXED_METHODS)}); "
-                                    "the adaptive dopri5 is available in simulate")
-        for name in ("transient_min", "transient_max", "chunk", "record_min", "max_period", "samples", "min_steps"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or value < 1:
-                raise GeardynInputError(name, value, "must be a positive integer")
-        if self.transient_min > self.transient_max:
-            raise GeardynInputError("transient_min", self.transient_min, f"must be <= transient_max ({self.transient_max})")
-        for name in ("resolution", "period_tolerance", "settle_tolerance", "lyapunov_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise GeardynInputError(name, value, "must be a positive number")
-
-    @property
-    def record_max(self) -> int:
-        return 2 * self.max_period
-
-    def as_attrs(self) -> dict:
-        return {f"solver_{k}": (int(v) if isinstance(v, bool) else v) for k, v in asdict(self).items()}
+    The integrator's own per-member status when it reports one; otherwise read from the
+    adaptive step statistics and the divergence test of the final state.
+    """
+    codes = getattr(run, "status", None)
+    if codes is None:
+        stats = getattr(run, "stats", None)
+        raw = stats["status"] if stats else np.zeros(run.state.shape[1], dtype=int)
+        codes = np.array([_ADAPTIVE_STATUS.get(int(c), Status.DIVERGED) for c in raw], dtype=int)
+    codes = np.array(codes, dtype=int)
+    codes[(codes == Status.OK) & run.diverged] = Status.DIVERGED
+    return codes
 
 
 @dataclass
 class PointResult:
     """Classification of one parameter point (arrays over meshes)."""
 
-    status: str                      # "ok", "diverged"
-    period: np.ndarray
-    impacts_drive: np.ndarray
-    impacts_back: np.ndarray
-    impact_state: np.ndarray
-    motion: list
-    motion_nti: list
+    status: str                      # a schema.Status label: "ok", "diverged", "not_settled", ...
+    motions: list                    # schema.Motion per mesh
     lyapunov: float
     kv_max: np.ndarray
     kv_min: np.ndarray
@@ -88,14 +59,52 @@ class PointResult:
     steps_per_period: int
     final_state: np.ndarray = field(repr=False)
 
+    @property
+    def failed(self) -> bool:
+        return Status.from_name(self.status).failed
+
+    @property
+    def period(self) -> np.ndarray:
+        return np.array([m.period for m in self.motions], dtype=int)
+
+    @property
+    def impacts_drive(self) -> np.ndarray:
+        return np.array([m.impacts_drive for m in self.motions], dtype=int)
+
+    @property
+    def impacts_back(self) -> np.ndarray:
+        return np.array([m.impacts_back for m in self.motions], dtype=int)
+
+    @property
+    def impact_state(self) -> np.ndarray:
+        return np.array([m.impact_state for m in self.motions], dtype=int)
+
+    @property
+    def motion(self) -> list:
+        return [m.npq for m in self.motions]
+
+    @property
+    def motion_nti(self) -> list:
+        return [m.nti for m in self.motions]
+
+    @property
+    def motion_kind(self) -> list:
+        return [m.kind.value for m in self.motions]
+
     @classmethod
-    def failed(cls, status: str, n_mesh: int, samples: int, state: np.ndarray, n_steps: int,
-               transient: int) -> "PointResult":
+    def failed_point(cls, status: Status, n_mesh: int, samples: int, state: np.ndarray, n_steps: int,
+                     transient: int) -> "PointResult":
+        """A point whose run did not complete: no classification, NaN loads and sections."""
+        status = Status(status)
         nan = np.full(n_mesh, np.nan)
-        return cls(status, np.zeros(n_mesh, int), np.zeros(n_mesh, int), np.zeros(n_mesh, int),
-                   np.full(n_mesh, -1), [status] * n_mesh, [status] * n_mesh, float("nan"), nan.copy(),
-                   nan.copy(), np.full((n_mesh, samples), np.nan), np.full((n_mesh, samples), np.nan),
-                   transient, 0, n_steps, state)
+        return cls(status.label, [Motion.failed(status)] * n_mesh, float("nan"), nan.copy(), nan.copy(),
+                   np.full((n_mesh, samples), np.nan), np.full((n_mesh, samples), np.nan), transient, 0, n_steps,
+                   state)
+
+
+def point_status(motions) -> Status:
+    """Status of a completed point: not settled if any mesh has a stable motion without a period."""
+    return Status.NOT_SETTLED if any(m.kind is MotionKind.LONG_PERIOD for m in motions) else Status.OK
 
 
 def drive_flank_extremes(kv_max: np.ndarray, kv_min: np.ndarray, mesh_sign: np.ndarray):
@@ -116,73 +125,111 @@ def omega_max(system) -> float:
 
 
 def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndarray, fastest_mode: float,
-                  config: SolverConfig = SolverConfig()) -> list[PointResult]:
+                  options: SolverOptions | None = None, *, form: str = "reduced") -> list[PointResult]:
     """Settle and classify every member (columns (n_rows, M), states (2 n_coord, M)).
 
     fastest_mode: the fastest linear mode of each member's system (scalar or (M,)); it
     sets that member's steps per period, so a member's numbers never depend on the others.
+    options: SolverOptions (the sweep fields apply); form: coordinates of `compiled`,
+    which decide whether a Lyapunov exponent is computed by default.
     """
+    options = SolverOptions() if options is None else options
     columns = np.asarray(columns, dtype=float)
     states = np.asarray(states, dtype=float)
     M = columns.shape[1]
     omegas = columns[0]
     fastest = np.broadcast_to(np.asarray(fastest_mode, dtype=float), omegas.shape)
-    n_steps = np.array([steps_per_period(w, f, config.resolution, config.min_steps) for w, f in zip(omegas, fastest)])
+    if options.adaptive:
+        n_steps = np.zeros(M, dtype=int)
+    elif options.steps_per_period:
+        n_steps = np.full(M, int(options.steps_per_period))
+    else:
+        n_steps = np.array([steps_per_period(w, f, options.value("resolution"), options.value("min_steps"))
+                            for w, f in zip(omegas, fastest)])
     results: list[PointResult | None] = [None] * M
     for N in np.unique(n_steps):
         members = np.flatnonzero(n_steps == N)
-        for m, res in zip(members, _settle_group(compiled, columns[:, members], states[:, members], int(N), config)):
+        for m, res in zip(members, _settle_group(compiled, columns[:, members], states[:, members], int(N),
+                                                 options, form)):
             results[m] = res
     return results  # type: ignore[return-value]
 
 
-def _settle_group(cs: CompiledSystem, columns, states, n_steps, config: SolverConfig) -> list[PointResult]:
+def integrate_periods(cs: CompiledSystem, columns, states, periods: int, n_steps: int, options: SolverOptions,
+                      with_tangent: bool = False):
+    """One integrator call over whole forcing periods with the method of `options`."""
+    if options.adaptive:
+        return run_adaptive(cs, columns, states, int(periods), rtol=options.value("rtol"),
+                            atol=options.value("atol"), locate_events=options.value("locate_events"),
+                            max_steps=options.max_steps, method=options.method)
+    return run_fixed(cs, columns, states, int(periods), n_steps, method=options.method, with_tangent=with_tangent)
+
+
+def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverOptions, form: str) -> list[PointResult]:
     M = columns.shape[1]
     nm = cs.n_mesh
     state = states.copy()
+    max_period = options.max_period
     history = [[] for _ in range(M)]          # sigma_n points (x and v of all meshes) per member
     done_transient = np.zeros(M, dtype=int)
     detected = np.zeros(M, dtype=int)
-    diverged = np.zeros(M, dtype=bool)
-    active = np.arange(M)
-    keep = 2 * config.max_period + 2
+    failed = np.zeros(M, dtype=int)           # Status of members whose transient failed
+    keep = 2 * max_period + 2
+    fixed_transient = options.transient
+    if fixed_transient is not None:
+        transient_max, chunk, early = fixed_transient, max(fixed_transient, 1), False
+    else:
+        transient_max, chunk, early = options.value("transient_max"), options.value("chunk"), \
+            options.value("early_stop")
+    transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
+    active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
     for m in range(M):
         history[m].append(_features(cs, columns[:, m], state[:, m]))
     while active.size:
-        run = run_fixed(cs, columns[:, active], state[:, active], config.chunk, n_steps, method=config.method)
+        periods = chunk     # whole chunks: a transient_max that is not a multiple of chunk is rounded up
+        run = integrate_periods(cs, columns[:, active], state[:, active], periods, n_steps, options)
         state[:, active] = run.state
+        status = member_status(run)
         still = []
         for i, m in enumerate(active):
-            done_transient[m] += config.chunk
-            if run.diverged[i]:
-                diverged[m] = True
+            done_transient[m] += periods
+            if status[i] != Status.OK:
+                failed[m] = status[i]
                 continue
             pts = np.concatenate([run.section_x[1:, :, i], run.section_v[1:, :, i]], axis=1)
             history[m].extend(pts)
             del history[m][:-keep]
-            if config.early_stop and done_transient[m] >= config.transient_min:
-                n = settled_period(np.array(history[m]), config.max_period, config.settle_tolerance)
+            if early and done_transient[m] >= transient_min:
+                n = settled_period(np.array(history[m]), max_period, settle_tol)
                 if n:
                     detected[m] = n
                     continue
-            if done_transient[m] < config.transient_max:
+            if done_transient[m] < transient_max:
                 still.append(m)
         active = np.array(still, dtype=int)
     results: list[PointResult | None] = [None] * M
-    record = np.where(detected > 0, np.maximum(config.record_min, 2 * detected), config.record_max)
-    for m in np.flatnonzero(diverged):
-        results[m] = PointResult.failed("diverged", nm, config.samples, state[:, m], n_steps, int(done_transient[m]))
-    for R in np.unique(record[~diverged]):
-        members = np.flatnonzero((record == R) & ~diverged)
-        run = run_fixed(cs, columns[:, members], state[:, members], int(R), n_steps, method=config.method,
-                        with_tangent=config.lyapunov)
+    if options.periods is not None:
+        record = np.full(M, int(options.periods))
+    else:
+        record = np.where(detected > 0, np.maximum(options.value("record_min"), 2 * detected), options.record_max)
+    samples = options.value("samples")
+    lyapunov = options.lyapunov_for(form)
+    for m in np.flatnonzero(failed):
+        results[m] = PointResult.failed_point(Status(failed[m]), nm, samples, state[:, m], n_steps,
+                                              int(done_transient[m]))
+    ok = failed == 0
+    for R in np.unique(record[ok]):
+        members = np.flatnonzero((record == R) & ok)
+        run = integrate_periods(cs, columns[:, members], state[:, members], int(R), n_steps, options,
+                                with_tangent=lyapunov)
+        status = member_status(run)
         for i, m in enumerate(members):
-            if run.diverged[i]:
-                results[m] = PointResult.failed("diverged", nm, config.samples, run.state[:, i], n_steps,
-                                                int(done_transient[m]))
+            if status[i] != Status.OK:
+                results[m] = PointResult.failed_point(Status(status[i]), nm, samples, run.state[:, i], n_steps,
+                                                      int(done_transient[m]))
                 continue
-            results[m] = _classify(run, i, columns[0, m], n_steps, config, int(done_transient[m]), int(R),
-                                   cs.mesh_sign)
+            results[m] = _classify(run, i, columns[0, m], n_steps, options, lyapunov, int(done_transient[m]),
+                                   int(R), cs.mesh_sign)
     return results  # type: ignore[return-value]
 
 
@@ -199,19 +246,20 @@ def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray) -> np.n
     return np.concatenate([x, v])
 
 
-def _classify(run, i, omega, n_steps, config: SolverConfig, transient, R, mesh_sign) -> PointResult:
+def _classify(run, i, omega, n_steps, options: SolverOptions, lyapunov: bool, transient, R,
+              mesh_sign) -> PointResult:
     nm = run.section_x.shape[1]
     period_len = 2 * math.pi / omega
-    lyap = from_log_growth(run.log_growth[:, i], period_len) if config.lyapunov else float("nan")
+    lyap = from_log_growth(run.log_growth[:, i], period_len) if lyapunov else float("nan")
     motions = []
     for j in range(nm):
         section = np.stack([run.section_x[:, j, i], run.section_v[:, j, i]], axis=1)
         motions.append(classify_mesh(section, run.impacts_drive[:, j, i], run.impacts_back[:, j, i], lyap,
-                                     max_period=config.max_period, tolerance=config.period_tolerance,
-                                     lyapunov_tolerance=config.lyapunov_tolerance))
+                                     max_period=options.max_period, tolerance=options.period_tolerance,
+                                     lyapunov_tolerance=options.lyapunov_tolerance))
     kv_high, kv_low = drive_flank_extremes(run.kv_max[:, :, i].max(axis=0), run.kv_min[:, :, i].min(axis=0),
                                            mesh_sign)
-    S = config.samples
+    S = options.value("samples")
     px = np.full((nm, S), np.nan)
     pv = np.full((nm, S), np.nan)
     pts_x = run.section_x[1:, :, i].T
@@ -220,12 +268,6 @@ def _classify(run, i, omega, n_steps, config: SolverConfig, transient, R, mesh_s
     px[:, :k] = pts_x[:, -k:]
     pv[:, :k] = pts_v[:, -k:]
     return PointResult(
-        status="ok",
-        period=np.array([mm.period for mm in motions]),
-        impacts_drive=np.array([mm.impacts_drive for mm in motions]),
-        impacts_back=np.array([mm.impacts_back for mm in motions]),
-        impact_state=np.array([mm.impact_state for mm in motions]),
-        motion=[mm.motion for mm in motions], motion_nti=[mm.motion_nti for mm in motions],
-        lyapunov=lyap, kv_max=kv_high, kv_min=kv_low,
+        status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=kv_high, kv_min=kv_low,
         poincare_x=px, poincare_v=pv, transient_periods=transient, record_periods=R,
         steps_per_period=n_steps, final_state=run.state[:, i].copy())

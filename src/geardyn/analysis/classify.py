@@ -10,9 +10,9 @@ transient has not died out), or "aperiodic" when no exponent was computed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from geardyn.schema import Motion, MotionKind
 
 DEFAULT_MAX_PERIOD = 128
 #: sigma_n points closer than this (dimensionless x and x') are the same point
@@ -48,27 +48,23 @@ def impact_state(p: int, q: int) -> int:
 
 
 def label_npq(n: int, p: int, q: int) -> str:
-    return f"{n}-{p}-{q}"
+    """``n-p-q`` of a periodic motion (see schema.Motion.npq)."""
+    return Motion(MotionKind.PERIODIC, n, p, q).npq
 
 
 def label_nti(n: int, state: int) -> str:
+    """``nT-I`` of a periodic motion with impact state I."""
     return f"{n}T-{state}"
 
 
-@dataclass(frozen=True)
-class MeshMotion:
-    period: int          # 0: no period within the limit
-    impacts_drive: int   # per response period (per forcing period x n); for non-periodic: total in window
-    impacts_back: int
-    impact_state: int
-    motion: str          # "n-p-q", or for no period: "chaos", "QP", "long-period", "aperiodic"
-    motion_nti: str      # "nT-I", or the same words
+#: the motion of one mesh (schema.Motion); the former name
+MeshMotion = Motion
 
 
 def classify_mesh(section: np.ndarray, impacts_drive: np.ndarray, impacts_back: np.ndarray,
                   lyapunov: float = np.nan, *, max_period: int = DEFAULT_MAX_PERIOD,
                   tolerance: float = DEFAULT_PERIOD_TOLERANCE,
-                  lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> MeshMotion:
+                  lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> Motion:
     """Classify one mesh from its sigma_n points and per-period impact counts.
 
     section: (K, d) sigma_n points (x, x'), impacts_*: (K-1,) or (K,) impacts in each forcing period.
@@ -84,23 +80,30 @@ def classify_mesh(section: np.ndarray, impacts_drive: np.ndarray, impacts_back: 
             used = slice(len(drive) - repeats * n, len(drive))
             p = int(round(drive[used].sum() / repeats))
             q = int(round(back[used].sum() / repeats))
-        state = impact_state(p, q)
-        return MeshMotion(n, p, q, state, label_npq(n, p, q), label_nti(n, state))
-    p, q = int(drive.sum()), int(back.sum())
-    state = impact_state(p, q)
-    kind = aperiodic_kind(lyapunov, lyapunov_tolerance)
-    return MeshMotion(0, p, q, state, kind, kind)
+        return Motion(MotionKind.PERIODIC, n, p, q)
+    return Motion(motion_kind(lyapunov, lyapunov_tolerance), 0, int(drive.sum()), int(back.sum()))
+
+
+def motion_kind(lyapunov: float, tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> MotionKind:
+    """Kind of a motion without a period, from its largest Lyapunov exponent.
+
+    Examples
+    --------
+    >>> motion_kind(0.07), motion_kind(-0.05), motion_kind(float("nan"))
+    (<MotionKind.CHAOTIC: 'chaotic'>, <MotionKind.LONG_PERIOD: 'long-period'>, <MotionKind.APERIODIC: 'aperiodic'>)
+    """
+    if not np.isfinite(lyapunov):
+        return MotionKind.APERIODIC
+    if lyapunov > tolerance:
+        return MotionKind.CHAOTIC
+    if lyapunov >= -tolerance:
+        return MotionKind.QUASI_PERIODIC
+    return MotionKind.LONG_PERIOD
 
 
 def aperiodic_kind(lyapunov: float, tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> str:
-    """Name of a motion without a period, from its largest Lyapunov exponent."""
-    if not np.isfinite(lyapunov):
-        return "aperiodic"
-    if lyapunov > tolerance:
-        return "chaos"
-    if lyapunov >= -tolerance:
-        return "QP"
-    return "long-period"
+    """The stored word of a motion without a period (``chaos``, ``QP``, ``long-period``, ``aperiodic``)."""
+    return Motion(motion_kind(lyapunov, tolerance)).npq
 
 
 def settled_period(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,

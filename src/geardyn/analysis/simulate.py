@@ -7,100 +7,138 @@ import math
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import drive_flank_extremes, omega_max
-from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_PERIOD,
-                                       DEFAULT_PERIOD_TOLERANCE, classify_mesh)
+from geardyn import schema
+from geardyn.analysis.attractor import drive_flank_extremes, member_status, omega_max, point_status
+from geardyn.analysis.classify import classify_mesh
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError, require_positive
-from geardyn.integrate import run_fixed, steps_per_period as auto_steps
+from geardyn.integrate import run_adaptive, run_fixed, steps_per_period as auto_steps
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
-from geardyn.model.reduced import to_reduced
-
-METHODS = ("rk4", "rk38", "dopri5")
-
-
-def initial_state(system: DimensionlessSystem, form: str, state=None) -> np.ndarray:
-    """State vector of the chosen form: the mean static equilibrium unless given."""
-    n_full = 2 * len(system.coordinate_labels)
-    if state is None or (isinstance(state, str) and state == "static"):
-        full = system.static_state()
-    else:
-        full = np.asarray(state, dtype=float)
-        if not np.isfinite(full).all():
-            raise GeardynInputError("initial_state", "non-finite", "must contain finite numbers")
-        if form == "reduced" and full.size == n_full - 2:
-            return full.copy()
-        if full.size != n_full:
-            raise GeardynInputError("initial_state", f"{full.size} values",
-                                    f"must have {n_full} values (positions then velocities of {', '.join(system.coordinate_labels)})")
-    return to_reduced(full, system, 0.0) if form == "reduced" else full
+from geardyn.model.states import initial_state  # noqa: F401  (re-exported: its former home)
+from geardyn.options import METHODS, SolverOptions, resolve_options  # noqa: F401  (METHODS: former home)
+from geardyn.schema import Motion, Status, raise_on_failure
 
 
-def simulate(system: DimensionlessSystem, omega: float | None = None, *, transient: int = 200,
-             periods: int = 32, method: str = "rk4", steps_per_period: int | None = None,
-             samples_per_period: int = 64, form: str = "reduced", state=None, rtol: float = 1e-9,
-             atol: float = 1e-11, locate_events: bool = True, max_period: int = DEFAULT_MAX_PERIOD,
-             period_tolerance: float = DEFAULT_PERIOD_TOLERANCE, **overrides) -> xr.Dataset:
-    """Integrate `transient` forcing periods, then record `periods` periods.
+def simulate(system: DimensionlessSystem, omega: float | None = None, *, options: SolverOptions | None = None,
+             transient: int | None = None, periods: int | None = None, method: str | None = None,
+             steps_per_period: int | None = None, samples_per_period: int | None = None, form: str = "reduced",
+             state=None, rtol: float | None = None, atol: float | None = None, locate_events: bool | None = None,
+             max_period: int | None = None, period_tolerance: float | None = None, lyapunov: bool | None = None,
+             throw: bool = False, **overrides) -> xr.Dataset:
+    """Integrate `transient` forcing periods, then record `periods` periods and classify.
 
-    omega: dimensionless mesh frequency (default: the system's `omega` parameter);
-    overrides: dimensionless parameters by name (e.g. b=0.35).
-    method: "rk4" (the paper's fixed-step RK4), "rk38", or "dopri5" (adaptive, steps onto
-    the clearance surfaces when locate_events).
-    Returns an xarray Dataset (see docs/outputs.md).
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The gear system (``geardyn.load(...)``).
+    omega : float, optional
+        Dimensionless mesh frequency (default: the system's ``omega`` parameter).
+    options : SolverOptions, optional
+        How to integrate and classify (method, tolerances or steps per period,
+        windows, Lyapunov exponent). The keywords below, when given, update it.
+    transient, periods : int
+        Forcing periods run before recording (200) and recorded (32).
+    method : {"rk4", "rk38", "dopri5"}
+        Fixed-step RK4 (the paper's), RK 3/8, or adaptive DOPRI5 (steps onto the
+        clearance surfaces when `locate_events`).
+    steps_per_period, samples_per_period, rtol, atol, locate_events, max_period, period_tolerance, lyapunov
+        Fields of :class:`~geardyn.options.SolverOptions`. An option that does not
+        apply to the method warns (``rtol`` with RK4, ``steps_per_period`` with DOPRI5).
+    form : {"reduced", "full"}
+        Eq. 11 coordinates or the 12 physical coordinates.
+    state : None, "static" or array
+        Initial state (default: the static equilibrium).
+    throw : bool
+        Raise :class:`~geardyn.schema.RunFailed` if the run does not complete (diverges,
+        or DOPRI5 runs out of steps); otherwise the dataset says so in ``status``.
+    **overrides
+        Dimensionless parameters by name (``b=0.35``).
+
+    Returns
+    -------
+    xarray.Dataset
+        Series, sigma_n points, crossings, motion per mesh, status (see docs/outputs.md).
+
+    Raises
+    ------
+    GeardynInputError
+        For bad input, naming the field.
+    RunFailed
+        With ``throw=True`` when the run fails.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> run = geardyn.simulate(geardyn.load("single-pair"), 0.5, transient=20, periods=4)
+    >>> run["motion"].values.tolist(), str(run["status"].values)
+    (['1-0-0'], 'ok')
     """
     if omega is not None:
         overrides["omega"] = omega
     if overrides:
         system = system.with_params(**overrides)
     omega = require_positive("omega", system["omega"])
-    if method not in METHODS:
-        raise GeardynInputError("method", method, f"must be one of {', '.join(METHODS)}")
-    for name, value in (("transient", transient), ("periods", periods), ("samples_per_period", samples_per_period)):
-        if not isinstance(value, (int, np.integer)) or value < (0 if name == "transient" else 1):
-            raise GeardynInputError(name, value, "must be a non-negative integer" if name == "transient"
-                                    else "must be a positive integer")
-    if steps_per_period is not None and (isinstance(steps_per_period, bool) or
-                                         not isinstance(steps_per_period, (int, np.integer)) or steps_per_period < 1):
-        raise GeardynInputError("steps_per_period", steps_per_period, "must be a positive integer (omit for automatic)")
+    if form not in ("reduced", "full"):
+        raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
+    opts = resolve_options(options, transient=transient, periods=periods, method=method,
+                           steps_per_period=steps_per_period, samples_per_period=samples_per_period, rtol=rtol,
+                           atol=atol, locate_events=locate_events, max_period=max_period,
+                           period_tolerance=period_tolerance, lyapunov=lyapunov)
+    opts.check("simulate", form)
+    transient, periods = opts.value("transient", "simulate"), opts.value("periods", "simulate")
+    samples_per_period = opts.value("samples_per_period")
+    steps_per_period = opts.steps_per_period
     compiled = system.compile(form)
     column = compiled.column[:, None]
     y0 = initial_state(system, form, state)[:, None]
-    n_steps = steps_per_period or auto_steps(omega, omega_max(system))
-    if method != "dopri5":
+    n_steps = steps_per_period or auto_steps(omega, omega_max(system), opts.value("resolution"), opts.value("min_steps"))
+    if not opts.adaptive:
         if steps_per_period and steps_per_period % samples_per_period:
             raise GeardynInputError("steps_per_period", steps_per_period,
                                     f"must be a multiple of samples_per_period ({samples_per_period})")
         n_steps = int(samples_per_period * math.ceil(n_steps / samples_per_period))
     T = 2 * math.pi / omega
-    if method == "dopri5":
-        from geardyn.integrate import run_adaptive
-
-        common = dict(rtol=rtol, atol=atol, locate_events=locate_events)
-        settle = run_adaptive(compiled, column, y0, transient, **common) if transient else None
+    with_tangent = opts.lyapunov_for(form)
+    if opts.adaptive:
+        common = dict(rtol=opts.value("rtol"), atol=opts.value("atol"), locate_events=opts.value("locate_events"),
+                      method=opts.method)
+        settle = run_adaptive(compiled, column, y0, transient, max_steps=opts.max_steps, **common) \
+            if transient else None
         start = settle.state if settle is not None else y0
         rec = run_adaptive(compiled, column, start, periods, tau0=np.array([transient * T]),
-                           samples_per_period=samples_per_period, crossing_capacity=64 * periods + 64, **common)
-        lyap = float("nan")
+                           samples_per_period=samples_per_period, crossing_capacity=64 * periods + 64,
+                           max_steps=opts.max_steps, **common)
     else:
-        settle = run_fixed(compiled, column, y0, transient, n_steps, method=method) if transient else None
+        settle = run_fixed(compiled, column, y0, transient, n_steps, method=opts.method) if transient else None
         start = settle.state if settle is not None else y0
-        rec = run_fixed(compiled, column, start, periods, n_steps, method=method, tau0=np.array([transient * T]),
-                        with_tangent=form == "reduced", series_stride=n_steps // samples_per_period,
+        rec = run_fixed(compiled, column, start, periods, n_steps, method=opts.method, tau0=np.array([transient * T]),
+                        with_tangent=with_tangent, series_stride=n_steps // samples_per_period,
                         crossing_capacity=64 * periods + 64)
-        lyap = from_log_growth(rec.log_growth[:, 0], T) if form == "reduced" else float("nan")
-    return _dataset(system, compiled, rec, lyap, method, n_steps if method != "dopri5" else 0, transient,
-                    periods, max_period, period_tolerance, form)
+    status = Status(member_status(settle)[0]) if settle is not None else Status.OK
+    if status is Status.OK:
+        status = Status(member_status(rec)[0])
+    lyap = from_log_growth(rec.log_growth[:, 0], T) if with_tangent and not status.failed else float("nan")
+    ds = _dataset(system, compiled, rec, lyap, opts, n_steps if not opts.adaptive else 0, transient,
+                  periods, form, status)
+    if throw:
+        raise_on_failure(ds)
+    return ds
 
 
-def _dataset(system, compiled, rec, lyap, method, n_steps, transient, periods, max_period, tol, form):
+def _dataset(system, compiled, rec, lyap, opts: SolverOptions, n_steps, transient, periods, form, status: Status):
     pairs = list(compiled.mesh_labels)
     nm = len(pairs)
     gaps = compiled.get("mesh_gap")
-    motions = [classify_mesh(np.stack([rec.section_x[:, j, 0], rec.section_v[:, j, 0]], axis=1),
-                             rec.impacts_drive[:, j, 0], rec.impacts_back[:, j, 0], lyap,
-                             max_period=max_period, tolerance=tol) for j in range(nm)]
+    tol, max_period = opts.period_tolerance, opts.max_period
+    if status.failed:
+        motions = [Motion.failed(status)] * nm
+    else:
+        motions = [classify_mesh(np.stack([rec.section_x[:, j, 0], rec.section_v[:, j, 0]], axis=1),
+                                 rec.impacts_drive[:, j, 0], rec.impacts_back[:, j, 0], lyap,
+                                 max_period=max_period, tolerance=tol,
+                                 lyapunov_tolerance=opts.lyapunov_tolerance) for j in range(nm)]
+        status = point_status(motions)
     crossings = rec.crossings.get(0, {"tau": np.zeros(0), "mesh": np.zeros(0, int), "side": np.zeros(0, int),
                                       "direction": np.zeros(0, int), "v": np.zeros(0)})
     per_pair = [np.flatnonzero(crossings["mesh"] == j) for j in range(nm)]
@@ -118,42 +156,55 @@ def _dataset(system, compiled, rec, lyap, method, n_steps, transient, periods, m
         c_dir[j, :k] = crossings["direction"][idx]
         c_flank[j, :k] = np.where(crossings["side"][idx] == compiled.mesh_sign[j], 1.0, -1.0)
     tau = rec.series_tau[:, 0]
-    kv_high, kv_low = drive_flank_extremes(rec.kv_max[:, :, 0].max(axis=0), rec.kv_min[:, :, 0].min(axis=0),
-                                           compiled.mesh_sign)
+    if status.failed:
+        kv_high = kv_low = np.full(nm, np.nan)
+    else:
+        kv_high, kv_low = drive_flank_extremes(rec.kv_max[:, :, 0].max(axis=0), rec.kv_min[:, :, 0].min(axis=0),
+                                               compiled.mesh_sign)
     truncated = bool(any(c.get("overflow", False) for c in rec.crossings.values()))
-    dim1 = {"units": "1"}
+    A = schema.attrs
+    P, C = schema.PAIR, schema.CROSSING
     ds = xr.Dataset(
         {
-            "x": (("pair", "tau"), rec.series_x[:, :, 0].T, {"long_name": "relative mesh displacement x_1j", **dim1}),
-            "v": (("pair", "tau"), rec.series_v[:, :, 0].T, {"long_name": "dx/dtau", **dim1}),
-            "kv": (("pair", "tau"), rec.series_kv[:, :, 0].T, {"long_name": "dynamic load coefficient K_v", **dim1}),
-            "poincare_x": (("pair", "sample"), rec.section_x[:, :, 0].T, {"long_name": "sigma_n section: x", **dim1}),
-            "poincare_v": (("pair", "sample"), rec.section_v[:, :, 0].T, {"long_name": "sigma_n section: dx/dtau", **dim1}),
-            "crossing_tau": (("pair", "crossing"), c_tau, {"long_name": "time of crossing x = +-b", **dim1}),
-            "crossing_v": (("pair", "crossing"), c_v, {"long_name": "dx/dtau at the crossing", **dim1}),
-            "crossing_surface": (("pair", "crossing"), c_surface, {"long_name": "+1: x = +b, -1: x = -b"}),
-            "crossing_direction": (("pair", "crossing"), c_dir, {"long_name": "+1 upward, -1 downward"}),
-            "crossing_flank": (("pair", "crossing"), c_flank, {"long_name": "+1 drive flank (sigma_p), -1 back flank (sigma_q)"}),
-            "kv_max": (("pair",), kv_high, {"long_name": "K_vmax: largest drive-flank load (sign * K_v) over the recorded periods", **dim1}),
-            "kv_min": (("pair",), kv_low, {"long_name": "smallest drive-flank load (sign * K_v) over the recorded periods", **dim1}),
-            "backlash": (("pair",), gaps, {"long_name": "dimensionless backlash b", **dim1}),
-            "mesh_sign": (("pair",), compiled.mesh_sign, {"long_name": "sign of the static mesh load (drive flank x = sign*b)"}),
-            "period": (("pair",), np.array([m.period for m in motions])),
-            "impacts_drive": (("pair",), np.array([m.impacts_drive for m in motions])),
-            "impacts_back": (("pair",), np.array([m.impacts_back for m in motions])),
-            "impact_state": (("pair",), np.array([m.impact_state for m in motions])),
-            "motion": (("pair",), np.array([m.motion for m in motions], dtype=object)),
-            "motion_nti": (("pair",), np.array([m.motion_nti for m in motions], dtype=object)),
-            "lyapunov": ((), lyap, {"long_name": "largest Lyapunov exponent", "units": "1/tau"}),
-            "final_state": (("coordinate",), rec.state[:, 0]),
+            "x": ((P, schema.TAU), rec.series_x[:, :, 0].T, A("x")),
+            "v": ((P, schema.TAU), rec.series_v[:, :, 0].T, A("v")),
+            "kv": ((P, schema.TAU), rec.series_kv[:, :, 0].T, A("kv")),
+            "poincare_x": ((P, schema.SAMPLE), rec.section_x[:, :, 0].T, A("poincare_x")),
+            "poincare_v": ((P, schema.SAMPLE), rec.section_v[:, :, 0].T, A("poincare_v")),
+            "crossing_tau": ((P, C), c_tau, A("crossing_tau")),
+            "crossing_v": ((P, C), c_v, A("crossing_v")),
+            "crossing_surface": ((P, C), c_surface, A("crossing_surface")),
+            "crossing_direction": ((P, C), c_dir, A("crossing_direction")),
+            "crossing_flank": ((P, C), c_flank, A("crossing_flank")),
+            "kv_max": ((P,), kv_high, A("kv_max")),
+            "kv_min": ((P,), kv_low, A("kv_min")),
+            "backlash": ((P,), gaps, A("backlash")),
+            "mesh_sign": ((P,), compiled.mesh_sign, A("mesh_sign")),
+            "period": ((P,), np.array([m.period for m in motions]), A("period")),
+            "impacts_drive": ((P,), np.array([m.impacts_drive for m in motions]), A("impacts_drive")),
+            "impacts_back": ((P,), np.array([m.impacts_back for m in motions]), A("impacts_back")),
+            "impact_state": ((P,), np.array([m.impact_state for m in motions]), A("impact_state")),
+            "motion": ((P,), np.array([m.npq for m in motions], dtype=object), A("motion")),
+            "motion_nti": ((P,), np.array([m.nti for m in motions], dtype=object), A("motion_nti")),
+            "motion_kind": ((P,), np.array([m.kind.value for m in motions], dtype=object), A("motion_kind")),
+            "status": ((), status.label, A("status")),
+            "lyapunov": ((), lyap, A("lyapunov")),
+            "transient_periods": ((), int(transient), A("transient_periods")),
+            "record_periods": ((), int(periods), A("record_periods")),
+            "steps_per_period": ((), int(n_steps), A("steps_per_period")),
+            "final_state": ((schema.STATE,), rec.state[:, 0], A("final_state")),
         },
-        coords={"pair": pairs, "tau": tau, "sample": np.arange(rec.section_x.shape[0]),
-                "coordinate": [f"{c}" for c in compiled.coordinate_labels] + [f"d{c}" for c in compiled.coordinate_labels]},
-        attrs={**dataset_attrs(system), "omega": float(system["omega"]), "method": method,
+        coords={P: (P, pairs, schema.PAIR_ATTRS), schema.TAU: tau,
+                schema.SAMPLE: (schema.SAMPLE, np.arange(rec.section_x.shape[0]), schema.SAMPLE_ATTRS),
+                schema.STATE: (schema.STATE, schema.state_labels(compiled.coordinate_labels), schema.STATE_ATTRS)},
+        attrs={**dataset_attrs(system), "omega": float(system["omega"]), "method": opts.method,
                "steps_per_period": int(n_steps), "transient_periods": int(transient),
                "recorded_periods": int(periods), "form": form, "period_tolerance": tol,
-               "max_period": int(max_period), "lyapunov_tolerance": DEFAULT_LYAPUNOV_TOLERANCE,
-               "crossings_truncated": int(truncated)},
+               "max_period": int(max_period), "lyapunov_tolerance": opts.lyapunov_tolerance,
+               "crossings_truncated": int(truncated), "status": status.label, "status_message": status.message,
+               "kind": "simulate",
+               **({"rtol": opts.value("rtol"), "atol": opts.value("atol"),
+                   "locate_events": int(opts.value("locate_events"))} if opts.adaptive else {})},
     )
     ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
     return ds

@@ -18,24 +18,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geardyn.analysis.attractor import SolverConfig, omega_max, settle_points
-from geardyn.analysis.simulate import initial_state
+from geardyn.analysis.attractor import omega_max, settle_points
+from geardyn.model.states import initial_state
+from geardyn.options import SolverOptions
 from geardyn.errors import GeardynInputError
 from geardyn.model.dimensionless import DimensionlessSystem
 
-GRAZING_CONFIG = SolverConfig(transient_max=128, max_period=8, record_min=8, lyapunov=False, samples=16)
+GRAZING_CONFIG = SolverOptions(transient_max=128, max_period=8, record_min=8, lyapunov=False, samples=16)
 PAPER_GRAZING = 0.7164
 
 
-def _point(system: DimensionlessSystem, omega: float, state: np.ndarray, pair_index: int, config: SolverConfig):
+def _point(system: DimensionlessSystem, omega: float, state: np.ndarray, pair_index: int, config: SolverOptions):
     p = system.with_params(omega=omega)
     cs = p.compile("reduced")
     res = settle_points(cs, cs.column[:, None], state[:, None], omega_max(p), config)[0]
-    return res.status == "ok" and res.impact_state[pair_index] > 0, res
+    return not res.failed and res.impact_state[pair_index] > 0, res
 
 
 def first_grazing(system: DimensionlessSystem, pair: str | None = None, lo: float = 0.1, hi: float = 2.0,
-                  step: float = 0.02, tolerance: float = 2e-4, config: SolverConfig = GRAZING_CONFIG) -> float:
+                  step: float = 0.02, tolerance: float = 2e-4, config: SolverOptions = GRAZING_CONFIG) -> float:
     """Lowest omega at which `pair` starts to impact, following the non-impacting branch up.
 
     A continuation sweep from `lo` in `step` brackets the first impacting point; then

@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import SolverConfig
+from geardyn.options import SolverOptions
 from geardyn.analysis.simulate import simulate
 from geardyn.model.describe import engineering_units
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -30,14 +30,14 @@ class Resolution:
     map_b: int
     transient: int             # simulate runs (Figs. 4, 8)
     periods: int
-    config: SolverConfig = SolverConfig()
+    config: SolverOptions = SolverOptions()
 
 
 RESOLUTIONS = {
     "full": Resolution("full", 301, 161, 301, 31, 300, 64),
-    "quick": Resolution("quick", 61, 41, 31, 11, 200, 32, SolverConfig(transient_max=192, max_period=64)),
+    "quick": Resolution("quick", 61, 41, 31, 11, 200, 32, SolverOptions(transient_max=192, max_period=64)),
     "tiny": Resolution("tiny", 13, 9, 7, 3, 40, 8,
-                       SolverConfig(transient_min=16, transient_max=32, max_period=8, record_min=8, samples=16)),
+                       SolverOptions(transient_min=16, transient_max=32, max_period=8, record_min=8, samples=16)),
 }
 
 
@@ -112,7 +112,7 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     cfg = res.config
     study = Study(system, res)
     omegas = np.linspace(0.1, 3.1, res.sweep_points)
-    study.fig2 = bifurcation(system, "omega", omegas, "both", config=cfg, executor=executor, progress=progress)
+    study.fig2 = bifurcation(system, "omega", omegas, "both", options=cfg, executor=executor, progress=progress)
     study.grazing = first_grazing(system, "12")
     progress(40)
     g = study.grazing if math.isfinite(study.grazing) else 0.7164
@@ -120,7 +120,7 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     # a coarse lead-in from omega = 0.1 puts the up sweep on the non-impacting branch that
     # grazes (a start from the static state can land on a coexisting impacting orbit)
     lead_in = np.arange(0.1, fine[0] - 1e-9, 0.02)
-    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "both", config=cfg,
+    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "both", options=cfg,
                              executor=executor, progress=progress)
     study.fig3.attrs["window_start"] = float(fine[0])
     study.grazing_jump = _jump(study.fig3, g)
@@ -128,9 +128,9 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
         study.fig4[w] = simulate(system, w, transient=res.transient, periods=res.periods)
         progress(1)
     study.maps = _map(system, omegas=np.linspace(0.1, 3.1, res.map_omega), bs=np.linspace(0.0, 1.0, res.map_b),
-                      config=cfg, executor=executor, progress=progress)
+                      options=cfg, executor=executor, progress=progress)
     for b in FIG7_BACKLASH:
-        study.fig7[b] = bifurcation(system, "omega", omegas, "up", config=cfg, executor=executor, progress=progress,
+        study.fig7[b] = bifurcation(system, "omega", omegas, "up", options=cfg, executor=executor, progress=progress,
                                     b=b)
     study.fig8 = simulate(system, 1.05, b=0.35, transient=res.transient, periods=res.periods)
     progress(1)
@@ -153,8 +153,8 @@ def _jump(bd: xr.Dataset, grazing: float) -> dict:
             "omega_below": float(w[below]), "omega_above": float(w[above])}
 
 
-def _map(system, omegas, bs, config, executor, progress):
+def _map(system, omegas, bs, options, executor, progress):
     from geardyn.sweeps.parameter_map import parameter_map
 
-    return parameter_map(system, omega=omegas, b=bs, direction="up", config=config, executor=executor,
+    return parameter_map(system, omega=omegas, b=bs, direction="up", options=options, executor=executor,
                          progress=lambda points, rows=0: progress(points))

@@ -7,19 +7,20 @@ from typing import Callable
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import SolverConfig
-from geardyn.analysis.hysteresis import coexistence_intervals
+from geardyn import schema
+from geardyn.analysis import hysteresis
 from geardyn.errors import GeardynInputError, require_finite
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
+from geardyn.options import SolverOptions, progress_adapter, resolve_options
+from geardyn.schema import DEFAULT_DIRECTION, DIRECTIONS, check_direction, raise_on_failure  # noqa: F401
 from geardyn.sweeps.continuation import ChainGroup, run_group
 from geardyn.sweeps.executors import make_executor
-from geardyn.sweeps.results import stack_points
-
-DIRECTIONS = {"up": ("up",), "down": ("down",), "both": ("up", "down")}
+from geardyn.sweeps.results import final_states, stack_points
 
 
 def check_values(parameter: str, values) -> np.ndarray:
+    """The values of a swept parameter: finite, not repeated, sorted ascending."""
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0:
         raise GeardynInputError(parameter, "[]", "needs at least one value")
@@ -30,27 +31,74 @@ def check_values(parameter: str, values) -> np.ndarray:
     return np.sort(vals)
 
 
-def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: str = "both", *,
-                config: SolverConfig = SolverConfig(), executor=None, progress: Callable[[int], None] | None = None,
-                form: str = "reduced", **fixed) -> xr.Dataset:
+def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: str = DEFAULT_DIRECTION, *,
+                options: SolverOptions | None = None, config: SolverOptions | None = None, executor=None,
+                progress: Callable | None = None, form: str = "reduced", throw: bool = False,
+                **fixed) -> xr.Dataset:
     """Sweep `parameter` through `values` by continuation and classify every point.
 
-    direction: "up", "down" or "both" (each direction is an independent chain, run in
-    parallel); fixed: other dimensionless parameters to set first.
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The gear system.
+    parameter : str
+        A dimensionless parameter by name (``"omega"``, ``"b"``, ...).
+    values : array_like
+        Its values (sorted on output; must not repeat).
+    direction : {"up", "down", "both"}
+        Sweep direction(s); each is an independent chain, run in parallel.
+    options : SolverOptions, optional
+        How every point is integrated, settled and classified (any method,
+        dopri5 included). ``config`` is its deprecated name.
+    executor : optional
+        Where chains run: None (local threads), an executor object or a Dask client.
+    progress : callable, optional
+        ``progress(points, rows)`` with increments, as for parameter_map (a callable
+        taking one argument gets the points only).
+    form : {"reduced", "full"}
+        Coordinates.
+    throw : bool
+        Raise :class:`~geardyn.schema.RunFailed` if any point failed (after the sweep).
+    **fixed
+        Other dimensionless parameters to set first.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``direction`` (always, length 1 or 2), the parameter, ``pair``,
+        ``sample``, ``state``, ``interval`` (see docs/outputs.md).
+
+    Raises
+    ------
+    GeardynInputError
+        For bad input, before any work.
+    RunFailed
+        With ``throw=True`` when a point failed.
+
+    Examples
+    --------
+    >>> import geardyn, numpy as np
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> ds = geardyn.bifurcation(geardyn.load("single-pair"), "omega", [0.4, 0.5], options=opts)
+    >>> ds["motion"].sel(direction="up", pair="12").values.tolist()
+    ['1-0-0', '1-0-0']
     """
-    if direction not in DIRECTIONS:
-        raise GeardynInputError("direction", direction, "must be 'up', 'down' or 'both'")
+    directions = check_direction(direction)
+    opts = resolve_options(options, config)
+    opts.check("sweep", form)
+    if form not in ("reduced", "full"):
+        raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
     if fixed:
         system = system.with_params(**fixed)
     vals = check_values(parameter, values)
     for value in vals:            # name and every value, before any work (and no IndexError on [])
         system.with_params(**{parameter: float(value)})
-    directions = DIRECTIONS[direction]
-    groups = [ChainGroup(system, parameter, vals if d == "up" else vals[::-1], config=config, form=form, key=d)
+    report = progress_adapter(progress)
+    groups = [ChainGroup(system, parameter, vals if d == "up" else vals[::-1], config=opts, form=form, key=d)
               for d in directions]
     runner = make_executor(executor)
     try:
-        tasks_done = runner.run(_run_task, [(g, progress) for g in groups]) if not hasattr(runner, "client") \
+        tasks_done = runner.run(_run_task, [(g, report) for g in groups]) if not hasattr(runner, "client") \
             else runner.run(run_group, groups)
     finally:
         if runner is not executor:   # we started it, we stop it
@@ -63,49 +111,45 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     for i, chain in enumerate(per_direction):
         for k, r in enumerate(chain):
             points[i, k] = r
-    return assemble(system, parameter, vals, directions, points, config, form)
+    ds = assemble(system, parameter, vals, directions, points, opts, form)
+    if throw:
+        raise_on_failure(ds)
+    return ds
 
 
 def _run_task(args):
-    group, progress = args
-    return run_group(group, progress)
+    group, report = args
+    return run_group(group, lambda n: report(n, 0))
 
 
-def assemble(system, parameter, vals, directions, points, config, form) -> xr.Dataset:
+def assemble(system, parameter, vals, directions, points, options: SolverOptions, form) -> xr.Dataset:
+    """The schema's bifurcation dataset from PointResults (direction, value)."""
     compiled = system.compile(form)
     pairs = list(compiled.mesh_labels)
-    data = stack_points(points, pairs, config.samples, ("direction", parameter))
+    samples = options.value("samples")
+    data = stack_points(points, pairs, samples, (schema.DIRECTION, parameter))
+    data["final_state"] = ((schema.DIRECTION, parameter, schema.STATE), final_states(points),
+                           schema.attrs("final_state"))
     gaps = np.array([system.with_params(**{parameter: float(v)}).compile(form).get("mesh_gap") for v in vals])
     if np.ptp(gaps, axis=0).max() > 0:   # the sweep changes the backlash
-        data["backlash"] = ((parameter, "pair"), gaps, {"long_name": "dimensionless backlash b", "units": "1"})
+        data["backlash"] = ((parameter, schema.PAIR), gaps, schema.attrs("backlash"))
     else:
-        data["backlash"] = (("pair",), gaps[0], {"long_name": "dimensionless backlash b", "units": "1"})
-    data["mesh_sign"] = (("pair",), compiled.mesh_sign, {"long_name": "drive flank is x = sign * b"})
-    ds = xr.Dataset(data, coords={"direction": list(directions), parameter: vals, "pair": pairs,
-                                  "sample": np.arange(config.samples)},
-                    attrs={**dataset_attrs(system), **config.as_attrs(), "parameter": parameter, "form": form,
+        data["backlash"] = ((schema.PAIR,), gaps[0], schema.attrs("backlash"))
+    data["mesh_sign"] = ((schema.PAIR,), compiled.mesh_sign, schema.attrs("mesh_sign"))
+    coords = {schema.DIRECTION: (schema.DIRECTION, list(directions), schema.DIRECTION_ATTRS),
+              parameter: (parameter, vals, {"long_name": parameter, "units": "1"}),
+              schema.PAIR: (schema.PAIR, pairs, schema.PAIR_ATTRS),
+              schema.SAMPLE: (schema.SAMPLE, np.arange(samples), schema.SAMPLE_ATTRS),
+              schema.STATE: (schema.STATE, schema.state_labels(compiled.coordinate_labels), schema.STATE_ATTRS)}
+    ds = xr.Dataset(data, coords=coords,
+                    attrs={**dataset_attrs(system), **options.as_attrs(form), "parameter": parameter, "form": form,
                            "kind": "bifurcation"})
-    ds[parameter].attrs = {"long_name": parameter, "units": "1"}
     return add_coexistence(ds)
 
 
-def add_coexistence(ds: xr.Dataset, tolerance: float = 1e-2) -> xr.Dataset:
-    """Coexistence intervals (where up and down sweeps differ) as variables on `interval`."""
-    parameter = ds.attrs["parameter"]
-    rows = []
-    if "up" in ds["direction"].values and "down" in ds["direction"].values:
-        up, down = ds.sel(direction="up"), ds.sel(direction="down")
-        for pair in ds["pair"].values:
-            u, d = up.sel(pair=pair), down.sel(pair=pair)
-            rows += coexistence_intervals(ds[parameter].values, u["motion"].values, d["motion"].values,
-                                          u["poincare_x"].values, d["poincare_x"].values, str(pair), tolerance)
-    ds = ds.drop_vars([v for v in ds.data_vars if v.startswith("coexistence_")])
-    ds["coexistence_start"] = (("interval",), np.array([r.start for r in rows], dtype=float))
-    ds["coexistence_end"] = (("interval",), np.array([r.end for r in rows], dtype=float))
-    ds["coexistence_pair"] = (("interval",), np.array([r.pair for r in rows], dtype=object))
-    ds["coexistence_up"] = (("interval",), np.array([r.up_motion for r in rows], dtype=object))
-    ds["coexistence_down"] = (("interval",), np.array([r.down_motion for r in rows], dtype=object))
-    return ds
+def add_coexistence(ds: xr.Dataset, tolerance: float = schema.COEXISTENCE_TOLERANCE) -> xr.Dataset:
+    """Coexistence intervals and mask (where up and down sweeps differ); see analysis.hysteresis."""
+    return hysteresis.add_coexistence(ds, tolerance)
 
 
 def motion_intervals(ds: xr.Dataset, pair: str, direction: str = "up") -> list[tuple[float, float, str]]:

@@ -14,8 +14,9 @@ from typing import Callable
 
 import numpy as np
 
-from geardyn.analysis.attractor import PointResult, SolverConfig, omega_max, settle_points
-from geardyn.analysis.simulate import initial_state
+from geardyn.analysis.attractor import PointResult, omega_max, settle_points
+from geardyn.model.states import initial_state
+from geardyn.options import SolverOptions
 from geardyn.model.dimensionless import DimensionlessSystem
 
 
@@ -27,7 +28,7 @@ class ChainGroup:
     parameter: str
     values: np.ndarray                   # in the order they are visited
     rows: list[dict] = field(default_factory=lambda: [{}])
-    config: SolverConfig = SolverConfig()
+    config: SolverOptions = SolverOptions()
     form: str = "reduced"
     key: object = None                   # caller's label (row index, direction, ...)
 
@@ -56,10 +57,10 @@ def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None) 
             columns = np.stack([p.compile(group.form).column for p in points], axis=1)
             if _changes_step(group.parameter):
                 fastest = np.array([omega_max(p) for p in points])
-        settled = settle_points(compiled, columns, states, fastest, group.config)
+        settled = settle_points(compiled, columns, states, fastest, group.config, form=group.form)
         for c, res in enumerate(settled):
             results[c].append(res)
-            if res.status == "ok":
+            if not res.failed:
                 states[:, c] = res.final_state
             else:
                 # a diverged point is flagged; the next one restarts from the static state

@@ -26,12 +26,12 @@ from typing import Callable
 import numpy as np
 
 from geardyn.errors import GeardynInputError
+from geardyn.schema import DIRECTIONS  # noqa: F401  (re-exported for the CLI)
 
 #: the paper's map (Fig. 5): omega in [0.1, 3.1] (301 values) x b in [0, 1] (31 values)
 DEFAULT_AXES = {"omega": (0.1, 3.1, 301), "b": (0.0, 1.0, 31)}
 #: the fixed-step kernel integrates members in blocks of 16: larger groups gain nothing
 MAX_GROUP = 16
-DIRECTIONS = {"up": ("up",), "down": ("down",), "both": ("up", "down")}
 
 
 def default_axes() -> dict[str, np.ndarray]:
@@ -57,12 +57,12 @@ def compute_rows(task: RowTask, progress: Callable[[int], None] | None = None) -
 
     chains = run_group(task.group, progress)
     out = []
-    config = task.group.config
+    options = task.group.config
     for chain in chains:
         points = np.empty(len(chain), dtype=object)
         for k, r in enumerate(chain[::-1] if task.descending else chain):
             points[k] = r
-        data = stack_points(points, list(task.pairs), config.samples, ("x",))
+        data = stack_points(points, list(task.pairs), options.value("samples"), ("x",))
         row = {name: values for name, (_, values, _) in data.items()}
         row["final_state"] = final_states(points)
         out.append(row)
@@ -114,7 +114,7 @@ def map_settings(system, x: str, xs: np.ndarray, y: str, ys: np.ndarray, directi
     settings = {"store_format": FORMAT, "geardyn_version": __version__, "system": system.name,
                 "system_sha256": system_digest(system), "x_parameter": x, "x_values": _axis_summary(xs),
                 "y_parameter": y, "y_values": _axis_summary(ys), "direction": direction, "form": form}
-    settings.update({k: v for k, v in config.as_attrs().items()})
+    settings.update({k: v for k, v in config.as_attrs(form).items()})
     return settings
 
 
@@ -146,7 +146,7 @@ def _per_pair_constants(system, x, xs, y, ys, form) -> dict:
 
 
 def map_layout(system, x, xs, y, ys, directions, direction, config, form):
-    from geardyn import __version__
+    from geardyn import __version__, schema
     from geardyn.analysis.attractor import PointResult
     from geardyn.model.describe import dataset_attrs
     from geardyn.sweeps.results import stack_points
@@ -154,29 +154,27 @@ def map_layout(system, x, xs, y, ys, directions, direction, config, form):
 
     compiled = system.compile(form)
     pairs = list(compiled.mesh_labels)
-    nm, S = len(pairs), config.samples
+    nm, S = len(pairs), config.value("samples")
     n_state = 2 * compiled.n_coord
     labels = list(compiled.coordinate_labels)
     coords = {
         y: ((y,), ys, {"long_name": y, "units": "1", "role": "row parameter (one continuation sweep per value)"}),
         x: ((x,), xs, {"long_name": x, "units": "1", "role": "continuation parameter (swept along each row)"}),
-        "direction": (("direction",), list(directions), {"long_name": "continuation direction of the row"}),
-        "pair": (("pair",), pairs, {"long_name": "gear mesh"}),
-        "sample": (("sample",), np.arange(S), {"long_name": "sigma_n point index (last recorded periods)"}),
-        "state": (("state",), labels + [f"d{c}/dtau" for c in labels],
-                  {"long_name": f"state vector of the {form} form"}),
+        "direction": (("direction",), list(directions), schema.DIRECTION_ATTRS),
+        "pair": (("pair",), pairs, schema.PAIR_ATTRS),
+        "sample": (("sample",), np.arange(S), schema.SAMPLE_ATTRS),
+        "state": (("state",), schema.state_labels(labels), schema.STATE_ATTRS),
     }
     probe = np.empty(1, dtype=object)
-    probe[0] = PointResult.failed("diverged", nm, S, np.zeros(n_state), 64, 0)
+    probe[0] = PointResult.failed_point(schema.Status.DIVERGED, nm, S, np.zeros(n_state), 64, 0)
     variables = []
     lead = (y, "direction")
     for name, (dims, values, attrs) in stack_points(probe, pairs, S, (x,)).items():
         kind = np.asarray(values).dtype.kind
         dtype = STRING_DTYPE if kind in "OU" else ("int64" if kind in "iub" else "float64")
         variables.append(Variable(name, lead + tuple(dims), dtype, dict(attrs)))
-    variables.append(Variable("final_state", lead + (x, "state"), "float64",
-                              {"long_name": "state at the end of the point (the next point starts from it)"}))
-    attrs = {**dataset_attrs(system), **config.as_attrs(), "kind": "parameter_map", "x_parameter": x,
+    variables.append(Variable("final_state", lead + (x, "state"), "float64", schema.attrs("final_state")))
+    attrs = {**dataset_attrs(system), **config.as_attrs(form), "kind": "parameter_map", "x_parameter": x,
              "y_parameter": y, "direction": direction, "form": form, "geardyn_version": __version__}
     settings = map_settings(system, x, xs, y, ys, direction, config, form)
     return Layout(coords=coords, variables=variables, constants=_per_pair_constants(system, x, xs, y, ys, form),
@@ -256,10 +254,11 @@ class _Cancelled(Exception):
 
 
 # ------------------------------------------------------------------------ the map
-def parameter_map(system, *, direction: str = "up", config=None, store=None, resume: bool = False,
+def parameter_map(system, *, direction: str = "up", options=None, config=None, store=None, resume: bool = False,
                   overwrite: bool = False, executor=None, client=None, scheduler: str | None = None,
                   workers: int | None = None, group_size: int | None = None,
-                  progress: Callable[[int, int], None] | None = None, form: str = "reduced", **axes):
+                  progress: Callable[[int, int], None] | None = None, form: str = "reduced", throw: bool = False,
+                  **axes):
     """Classify a two-parameter plane by continuation sweeps along x, one per value of y.
 
     axes: two dimensionless parameters with arrays of values, the first (x) swept by
@@ -267,7 +266,8 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
     ``parameter_map(system, omega=np.linspace(0.1, 3.1, 301), b=np.linspace(0, 1, 31))``
     (the default). Scalar keywords fix other parameters (``k_a=0.3``).
     direction: "up", "down" or "both" (independent chains; dims get `direction`).
-    config: SolverConfig of every point.
+    options: SolverOptions of every point (any method; ``config`` is its deprecated name).
+    throw: raise schema.RunFailed at the end if any point failed (rows stay stored).
     store: path of a Zarr store written row by row as rows finish (default: in memory);
     resume: continue an existing store (only with the same settings; rows already done
     are kept); overwrite: replace an existing store.
@@ -281,16 +281,15 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
     first with the totals still to compute and the rows already stored.
     Returns the map as an xarray Dataset (see docs/maps.md).
     """
-    from geardyn.analysis.attractor import SolverConfig
+    from geardyn.options import progress_adapter, resolve_options
+    from geardyn.schema import check_direction
     from geardyn.sweeps.continuation import ChainGroup
     from geardyn.sweeps.executors import LocalExecutor, make_executor
     from geardyn.sweeps.store import MapStore
 
-    config = SolverConfig() if config is None else config
-    if not isinstance(config, SolverConfig):
-        raise GeardynInputError("config", type(config).__name__, "must be a SolverConfig")
-    if direction not in DIRECTIONS:
-        raise GeardynInputError("direction", direction, "must be 'up', 'down' or 'both'")
+    config = resolve_options(options, config)
+    check_direction(direction)
+    config.check("sweep", form)
     if form not in ("reduced", "full"):
         raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
     if group_size is not None and (not isinstance(group_size, (int, np.integer)) or group_size < 1):
@@ -311,7 +310,7 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
     if not pending:
         if hasattr(progress, "start"):
             progress.start(0, 0, int(done.sum()))
-        return ms.to_dataset()
+        return _finish(ms, throw)
 
     runner = make_executor(executor, client=client, scheduler=scheduler, workers=workers)
     owned = runner is not executor
@@ -330,7 +329,8 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
                 group = ChainGroup(system, x, xs if d == "up" else xs[::-1], rows=[{y: float(ys[iy])} for iy, _ in chunk],
                                    config=config, form=form, key=(d, tuple(iy for iy, _ in chunk)))
                 tasks.append(RowTask(group, chunk, d == "down", tuple(pairs), task_id=len(tasks)))
-        tracker = _Tracker(progress, [len(t.slots) * len(xs) for t in tasks])
+        tracker = _Tracker(progress_adapter(progress) if progress is not None else None,
+                           [len(t.slots) * len(xs) for t in tasks])
 
         def on_done(i, rows):
             for (iy, idir), values in zip(tasks[i].slots, rows):
@@ -362,7 +362,17 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
     finally:
         if owned:
             runner.close()
-    return ms.to_dataset()
+    return _finish(ms, throw)
+
+
+def _finish(ms, throw: bool):
+    """The map as a dataset of the schema (coexistence added by open_map); throw=True raises."""
+    from geardyn.schema import raise_on_failure
+
+    ds = ms.to_dataset()
+    if throw:
+        raise_on_failure(ds)
+    return ds
 
 
 def _on_event(tracker: _Tracker, event):

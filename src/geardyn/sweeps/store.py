@@ -296,43 +296,16 @@ def _dataset(group):
     ydim, ddim = ds["row_done"].dims
     done = ds["row_done"]
     ds["status"] = ds["status"].where(done, "pending")
-    if ds.sizes[ddim] == 1:
-        ds = ds.isel({ddim: 0})
-    else:
-        ds = ds.transpose(ddim, ...)
-        ds = _add_coexistence(ds)
-    return ds
+    from geardyn.analysis.hysteresis import add_coexistence   # the schema's intervals and mask
 
-
-def _add_coexistence(ds, tolerance: float = 1e-2):
-    """coexist (y, x, pair): up and down sweeps end on different periodic attractors."""
-    from geardyn.analysis.hysteresis import coexistence_intervals
-
-    xp, yp = ds.attrs["x_parameter"], ds.attrs["y_parameter"]
-    xs = ds[xp].values
-    up, down = ds.sel(direction="up"), ds.sel(direction="down")
-    mask = np.zeros((ds.sizes[yp], ds.sizes[xp], ds.sizes["pair"]), dtype=bool)
-    done = ds["row_done"].all("direction").values
-    for i in range(ds.sizes[yp]):
-        if not done[i]:
-            continue
-        for k, pair in enumerate(ds["pair"].values):
-            u = up.isel({yp: i}).sel(pair=pair)
-            d = down.isel({yp: i}).sel(pair=pair)
-            for c in coexistence_intervals(xs, u["motion"].values, d["motion"].values, u["poincare_x"].values,
-                                           d["poincare_x"].values, str(pair), tolerance):
-                mask[i, :, k] |= (xs >= c.start) & (xs <= c.end)
-    ds["coexist"] = ((yp, xp, "pair"), mask,
-                     {"long_name": "up and down sweeps end on different periodic attractors (hysteresis)",
-                      "tolerance": tolerance})
-    return ds
+    return add_coexistence(ds.transpose(ddim, ...))
 
 
 def open_map(path):
     """A parameter-map store (directory written by parameter_map / geardyn map) as an xarray Dataset.
 
-    Dims: the y parameter, the x parameter, pair, sample, state, and direction when the
-    map was swept both ways (otherwise direction is a scalar coordinate). Rows not yet
+    Dims: direction (always, length 1 or 2), the y parameter, the x parameter, pair,
+    sample, state, interval (see geardyn.schema). Rows not yet
     computed have row_done False, status "pending" and fill values (NaN, -1, "").
     """
     return MapStore.open(path, mode="r").to_dataset()

@@ -1,0 +1,548 @@
+"""The one description of geardyn's results: dimensions, state labels, status, motion.
+
+Every producer (:func:`geardyn.simulate`, :func:`geardyn.bifurcation`,
+:func:`geardyn.parameter_map`) builds its dataset from this module, and every consumer
+(plots, report, CLI) reads results through it:
+
+- dimension names (:data:`PAIR`, :data:`DIRECTION`, :data:`SAMPLE`, :data:`STATE`, ...)
+  and the *direction rule*: a sweep result always has a ``direction`` dimension
+  (length 1 or 2), a single run has none;
+- state labels (:func:`state_labels`): positions, then ``d<q>/dtau`` velocities;
+- ``sample``: the sigma_n points of the recorded window, oldest first, NaN-padded at the end;
+- the status of every point (:class:`Status`), with a message per code;
+- the motion of a mesh as typed data (:class:`Motion`, :class:`MotionKind`), with one
+  :attr:`Motion.is_irregular`, and the ``n-p-q`` / ``nT-I`` labels rendered from it;
+- every variable's dims, unit and meaning (:data:`VARIABLES`), from which the tables
+  of docs/outputs.md are generated (:func:`markdown_table`; a test compares them).
+
+Examples
+--------
+>>> from geardyn.schema import Motion, MotionKind, Status
+>>> m = Motion(MotionKind.PERIODIC, period=2, impacts_drive=2, impacts_back=0)
+>>> m.npq, m.nti, m.impact_state, m.is_irregular
+('2-2-0', '2T-1', 1, False)
+>>> Status.DIVERGED.message
+'the state grew without bound (non-finite or above the divergence limit)'
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+# ----------------------------------------------------------------------------- dimensions
+PAIR = "pair"
+DIRECTION = "direction"
+SAMPLE = "sample"
+STATE = "state"
+TAU = "tau"
+CROSSING = "crossing"
+INTERVAL = "interval"
+
+#: the directions of a continuation sweep, and what each ``direction`` argument runs
+DIRECTIONS = {"up": ("up",), "down": ("down",), "both": ("up", "down")}
+#: the default of every sweep verb (bifurcation, parameter_map)
+DEFAULT_DIRECTION = "up"
+#: sigma_n points of an up and a down sweep farther apart than this are different attractors
+COEXISTENCE_TOLERANCE = 1e-2
+
+
+def check_direction(direction: str, field: str = "direction") -> tuple[str, ...]:
+    """The sweep directions of a ``direction`` argument.
+
+    Parameters
+    ----------
+    direction : str
+        ``"up"``, ``"down"`` or ``"both"``.
+    field : str
+        Name of the field in the error message.
+
+    Returns
+    -------
+    tuple of str
+        ``("up",)``, ``("down",)`` or ``("up", "down")``.
+
+    Raises
+    ------
+    GeardynInputError
+        For any other value.
+
+    Examples
+    --------
+    >>> check_direction("both")
+    ('up', 'down')
+    """
+    from geardyn.errors import GeardynInputError
+
+    if not isinstance(direction, str) or direction not in DIRECTIONS:
+        raise GeardynInputError(field, direction, "must be 'up', 'down' or 'both'")
+    return DIRECTIONS[direction]
+
+
+def state_labels(coordinate_labels) -> list[str]:
+    """Labels of the ``state`` dimension: positions, then ``d<q>/dtau`` velocities.
+
+    Examples
+    --------
+    >>> state_labels(["x12"])
+    ['x12', 'dx12/dtau']
+    """
+    labels = [str(c) for c in coordinate_labels]
+    return labels + [f"d{c}/dtau" for c in labels]
+
+
+# ----------------------------------------------------------------------------- status
+class Status(enum.IntEnum):
+    """Outcome of one point (one run, one sweep point, one map cell).
+
+    The codes of ``OK`` to ``STEP_UNDERFLOW`` are those of the integrator
+    (``geardyn.integrate.STATUS_*``). ``NOT_SETTLED`` is the analysis' verdict: the run
+    completed, but its sigma_n points do not repeat within ``max_period`` although the
+    largest Lyapunov exponent is negative (the transient has not died out, or the period
+    is longer than the limit). Only :attr:`failed` statuses leave a point unclassified.
+
+    Examples
+    --------
+    >>> Status.from_name("max_steps") is Status.MAX_STEPS
+    True
+    >>> [s.name.lower() for s in Status if s.failed]
+    ['diverged', 'max_steps', 'step_underflow']
+    """
+
+    OK = 0
+    DIVERGED = 1
+    MAX_STEPS = 2
+    STEP_UNDERFLOW = 3
+    NOT_SETTLED = 4
+
+    @property
+    def label(self) -> str:
+        """The name stored in datasets (``"ok"``, ``"diverged"``, ...)."""
+        return self.name.lower()
+
+    @property
+    def message(self) -> str:
+        """One sentence saying what happened."""
+        return STATUS_MESSAGES[self]
+
+    @property
+    def failed(self) -> bool:
+        """True when the run did not complete (the point carries no classification)."""
+        return self in (Status.DIVERGED, Status.MAX_STEPS, Status.STEP_UNDERFLOW)
+
+    @classmethod
+    def from_name(cls, name) -> "Status":
+        """The status of a stored name (``"ok"``, ``"diverged"``, ...)."""
+        text = name.decode() if isinstance(name, bytes) else str(name)
+        try:
+            return cls[text.strip().upper()]
+        except KeyError:
+            from geardyn.errors import GeardynInputError
+
+            raise GeardynInputError("status", text, f"must be one of {', '.join(STATUS_NAMES)}") from None
+
+
+STATUS_MESSAGES = {
+    Status.OK: "the run completed and its motion was classified",
+    Status.DIVERGED: "the state grew without bound (non-finite or above the divergence limit)",
+    Status.MAX_STEPS: "the adaptive integrator used all its step attempts (max_steps) before the end",
+    Status.STEP_UNDERFLOW: "the adaptive step size fell below its floor (stiff or singular dynamics)",
+    Status.NOT_SETTLED: "the run completed, but no period was found although the motion is stable "
+                        "(longer transient or larger max_period needed)",
+}
+STATUS_NAMES = tuple(s.label for s in Status)
+#: how rows of a parameter map that were never computed are labelled
+PENDING = "pending"
+
+
+def status_failed(names) -> np.ndarray:
+    """Boolean array: which stored status names are failures (pending rows are not).
+
+    Examples
+    --------
+    >>> status_failed(["ok", "diverged", "not_settled", "pending"]).tolist()
+    [False, True, False, False]
+    """
+    arr = np.asarray(names, dtype=object)
+    failed = {s.label for s in Status if s.failed}
+    return np.vectorize(lambda s: _text(s) in failed, otypes=[bool])(arr) if arr.size else np.zeros(arr.shape, bool)
+
+
+class RunFailed(RuntimeError):
+    """Raised by a verb called with ``throw=True`` when a run did not complete.
+
+    Attributes
+    ----------
+    status : Status
+        The first failure found.
+    where : str
+        Which point failed (``"omega = 1.6"``, ``"direction up, omega = 2.0"``, ...).
+    """
+
+    def __init__(self, status: Status, where: str = "", count: int = 1):
+        self.status = status
+        self.where = where
+        self.count = count
+        at = f" at {where}" if where else ""
+        more = f" ({count} points failed)" if count > 1 else ""
+        super().__init__(f"run {status.label}{at}: {status.message}{more}")
+
+
+def failures(ds) -> tuple[int, str]:
+    """(number of failed points, where the first failed) of a result, for throw=True."""
+    status = np.asarray(ds["status"].values, dtype=object)
+    failed = status_failed(status)
+    if not failed.any():
+        return 0, ""
+    idx = np.unravel_index(int(np.flatnonzero(failed.ravel())[0]), failed.shape)
+    dims = ds["status"].dims
+    where = ", ".join(f"{d} {ds[d].values[i]!s}" if d == DIRECTION else f"{d} = {float(ds[d].values[i]):.6g}"
+                      for d, i in zip(dims, idx))
+    return int(failed.sum()), where
+
+
+def raise_on_failure(ds) -> None:
+    """Raise RunFailed for the first failed point of a result (throw=True)."""
+    count, where = failures(ds)
+    if count:
+        status = np.asarray(ds["status"].values, dtype=object)
+        first = status.ravel()[np.flatnonzero(status_failed(status).ravel())[0]]
+        raise RunFailed(Status.from_name(first), where, count)
+
+
+# ----------------------------------------------------------------------------- motion
+class MotionKind(str, enum.Enum):
+    """What kind of motion a mesh settles on."""
+
+    PERIODIC = "periodic"              # a period n <= max_period was found
+    LONG_PERIOD = "long-period"        # no period, lambda < 0: stable, period or transient too long
+    QUASI_PERIODIC = "quasi-periodic"  # no period, lambda = 0 within the tolerance
+    CHAOTIC = "chaotic"                # no period, lambda > 0
+    APERIODIC = "aperiodic"            # no period, no exponent computed
+    DIVERGED = "diverged"              # the run failed (see the point's status)
+
+
+#: the word stored in ``motion`` / ``motion_nti`` for a motion without a period
+KIND_WORDS = {MotionKind.LONG_PERIOD: "long-period", MotionKind.QUASI_PERIODIC: "QP",
+              MotionKind.CHAOTIC: "chaos", MotionKind.APERIODIC: "aperiodic", MotionKind.DIVERGED: "diverged"}
+#: periodic motions with more forcing periods than this count as irregular, as the paper
+#: greys long-periodic motions with the chaotic ones (Fig. 5) and calls bands of them
+#: "chaotic / long-period" (conclusions)
+LONG_PERIOD = 8
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The motion of one mesh: kind, period n, impacts p and q per response period.
+
+    For a motion without a period, ``impacts_drive`` and ``impacts_back`` are the totals
+    over the recorded window.
+
+    Examples
+    --------
+    >>> Motion(MotionKind.CHAOTIC, 0, 14, 0).npq
+    'chaos'
+    >>> Motion(MotionKind.PERIODIC, 16, 12, 0).is_irregular
+    True
+    >>> Motion.from_label("1-1-1") == Motion(MotionKind.PERIODIC, 1, 1, 1)
+    True
+    """
+
+    kind: MotionKind
+    period: int = 0
+    impacts_drive: int = 0
+    impacts_back: int = 0
+    status: Status = Status.OK       # of a failed run (kind DIVERGED): why it failed
+
+    @classmethod
+    def failed(cls, status: Status) -> "Motion":
+        """The motion of a run that did not complete: kind DIVERGED, labelled by its status."""
+        return cls(MotionKind.DIVERGED, status=Status(status))
+
+    @property
+    def impact_state(self) -> int:
+        """I = 0 no impact, 1 one flank, 2 both flanks; -1 for a failed run."""
+        if self.kind is MotionKind.DIVERGED:
+            return -1
+        return int(self.impacts_drive > 0) + int(self.impacts_back > 0)
+
+    @property
+    def is_periodic(self) -> bool:
+        return self.kind is MotionKind.PERIODIC
+
+    @property
+    def is_irregular(self) -> bool:
+        """Chaotic, quasi-periodic, long-period or aperiodic, or periodic with n > LONG_PERIOD."""
+        return is_irregular(self.kind, self.period)
+
+    @property
+    def npq(self) -> str:
+        """The paper's ``n-p-q`` label (or the kind's word without a period)."""
+        if self.is_periodic:
+            return f"{self.period}-{self.impacts_drive}-{self.impacts_back}"
+        return self._word()
+
+    @property
+    def nti(self) -> str:
+        """The paper's ``nT-I`` label (or the kind's word without a period)."""
+        if self.is_periodic:
+            return f"{self.period}T-{self.impact_state}"
+        return self._word()
+
+    def _word(self) -> str:
+        if self.kind is MotionKind.DIVERGED and self.status.failed:
+            return self.status.label
+        return KIND_WORDS[self.kind]
+
+    @classmethod
+    def from_label(cls, label) -> "Motion":
+        """Read a stored ``n-p-q`` label or kind word (for files written without ``motion_kind``)."""
+        text = _text(label)
+        for kind, word in KIND_WORDS.items():
+            if text == word:
+                return cls(kind) if kind is not MotionKind.DIVERGED else cls.failed(Status.DIVERGED)
+        if text in STATUS_NAMES and Status.from_name(text).failed:
+            return cls.failed(Status.from_name(text))
+        parts = text.split("-")
+        if len(parts) == 3 and all(p.isdigit() for p in parts):
+            n, p, q = (int(x) for x in parts)
+            return cls(MotionKind.PERIODIC, n, p, q)
+        from geardyn.errors import GeardynInputError
+
+        raise GeardynInputError("motion", text, "is not an n-p-q label or a motion word")
+
+
+def is_irregular(kind, period) -> np.ndarray | bool:
+    """The one definition of irregular motion, on scalars or arrays of (kind, period).
+
+    Examples
+    --------
+    >>> is_irregular(["periodic", "chaotic", "periodic", "diverged"], [1, 0, 16, 0]).tolist()
+    [False, True, True, False]
+    """
+    k = np.asarray(kind, dtype=object)
+    n = np.asarray(period)
+    words = np.vectorize(_text, otypes=[object])(k) if k.size else k
+    aperiodic = np.isin(words, [MotionKind.LONG_PERIOD.value, MotionKind.QUASI_PERIODIC.value,
+                                MotionKind.CHAOTIC.value, MotionKind.APERIODIC.value])
+    long = (words == MotionKind.PERIODIC.value) & (np.nan_to_num(n.astype(float), nan=0) > LONG_PERIOD)
+    out = aperiodic | long
+    return bool(out) if out.ndim == 0 else out
+
+
+def kinds_of(ds) -> np.ndarray:
+    """``motion_kind`` of a result, or, for older files without it, read from ``motion``."""
+    if "motion_kind" in ds:
+        return np.vectorize(_text, otypes=[object])(ds["motion_kind"].values)
+    labels = np.asarray(ds["motion"].values, dtype=object)
+    return np.vectorize(lambda s: Motion.from_label(s).kind.value if _text(s) else "", otypes=[object])(labels)
+
+
+def irregular(ds) -> np.ndarray:
+    """Boolean array over the dims of ``motion``: which motions of a result are irregular."""
+    return is_irregular(kinds_of(ds), ds["period"].values)
+
+
+def _text(value) -> str:
+    if isinstance(value, bytes):
+        value = value.decode()
+    if isinstance(value, enum.Enum):
+        value = value.value
+    return "" if value is None else str(value).strip()
+
+
+# ----------------------------------------------------------------------------- variables
+@dataclass(frozen=True)
+class Variable:
+    """One variable of the results: dims (``...`` = the product's lead dims), scale, meaning.
+
+    ``scale`` is what a value of 1 means (``b_c``, ``Km_j b_c``, ``1/omega_n``, forcing
+    periods); it is stored as the ``scale`` attribute, and ``units`` is ``"1"`` for every
+    dimensionless number (``"1/tau"`` for rates, none for labels and flags).
+    ``products`` names the verbs whose datasets hold it: ``s`` simulate, ``b``
+    bifurcation, ``m`` parameter_map.
+    """
+
+    name: str
+    dims: tuple[str, ...]
+    scale: str
+    long_name: str
+    products: str = "sbm"
+
+    @property
+    def units(self) -> str:
+        if self.scale in ("", "flag"):
+            return ""
+        return "1/tau" if self.scale == "1/tau" else "1"
+
+
+LEAD = "..."
+_V = Variable
+VARIABLES: dict[str, Variable] = {v.name: v for v in [
+    # per point (every verb)
+    _V("status", (LEAD,), "", "ok, or why the point failed: " + ", ".join(STATUS_NAMES)),
+    _V("motion", (LEAD, PAIR), "", "motion n-p-q (or chaos, QP, long-period, aperiodic, diverged)"),
+    _V("motion_nti", (LEAD, PAIR), "", "motion nT-I (or the same words)"),
+    _V("motion_kind", (LEAD, PAIR), "", "periodic, long-period, quasi-periodic, chaotic, aperiodic or diverged"),
+    _V("period", (LEAD, PAIR), "forcing periods", "response period n (0: none within max_period)"),
+    _V("impacts_drive", (LEAD, PAIR), "1", "drive-flank impacts p per response period (window total without a period)"),
+    _V("impacts_back", (LEAD, PAIR), "1", "back-flank impacts q per response period (window total without a period)"),
+    _V("impact_state", (LEAD, PAIR), "1", "impact state I (0 none, 1 one flank, 2 both; -1 failed)"),
+    _V("kv_max", (LEAD, PAIR), "Km_j b_c", "K_vmax: largest drive-flank load mesh_sign * K_v over the recorded periods"),
+    _V("kv_min", (LEAD, PAIR), "Km_j b_c", "smallest drive-flank load mesh_sign * K_v over the recorded periods"),
+    _V("lyapunov", (LEAD,), "1/tau", "largest Lyapunov exponent (NaN when not computed)"),
+    _V("poincare_x", (LEAD, PAIR, SAMPLE), "b_c", "sigma_n points: x"),
+    _V("poincare_v", (LEAD, PAIR, SAMPLE), "b_c/tau", "sigma_n points: dx/dtau"),
+    _V("transient_periods", (LEAD,), "forcing periods", "transient forcing periods run"),
+    _V("record_periods", (LEAD,), "forcing periods", "recorded forcing periods"),
+    _V("steps_per_period", (LEAD,), "1", "fixed-step methods: steps per forcing period (0: adaptive)"),
+    _V("final_state", (LEAD, STATE), "b_c, b_c/tau", "state at the end of the point: positions, then velocities"),
+    _V("backlash", (PAIR,), "b_c", "dimensionless backlash b_nj (with the swept dims when a sweep changes it)"),
+    _V("mesh_sign", (PAIR,), "1", "sign of the static mesh load: the drive flank is x = mesh_sign * b"),
+    # a single run
+    _V("x", (PAIR, TAU), "b_c", "relative mesh displacement x_1j (transmission error included)", "s"),
+    _V("v", (PAIR, TAU), "b_c/tau", "dx_1j/dtau", "s"),
+    _V("kv", (PAIR, TAU), "Km_j b_c", "dynamic load coefficient K_v", "s"),
+    _V("crossing_tau", (PAIR, CROSSING), "1/omega_n", "time of each crossing of x = +-b (NaN-padded)", "s"),
+    _V("crossing_v", (PAIR, CROSSING), "b_c/tau", "dx/dtau at the crossing", "s"),
+    _V("crossing_surface", (PAIR, CROSSING), "1", "+1: x = +b, -1: x = -b", "s"),
+    _V("crossing_direction", (PAIR, CROSSING), "1", "+1 upward, -1 downward", "s"),
+    _V("crossing_flank", (PAIR, CROSSING), "1", "+1 drive flank (sigma_p), -1 back flank (sigma_q)", "s"),
+    # sweeps: coexistence, as intervals and as a mask (empty / all False with one direction)
+    _V("coexist", (LEAD, PAIR), "", "up and down sweeps end on different periodic attractors (hysteresis); "
+       "dims without direction", "bm"),
+    _V("coexistence_start", (INTERVAL,), "1", "first value of the swept parameter where up and down differ", "bm"),
+    _V("coexistence_end", (INTERVAL,), "1", "last value of the swept parameter where up and down differ", "bm"),
+    _V("coexistence_pair", (INTERVAL,), "", "the mesh of the interval", "bm"),
+    _V("coexistence_up", (INTERVAL,), "", "motion n-p-q of the up sweep at the interval's start", "bm"),
+    _V("coexistence_down", (INTERVAL,), "", "motion n-p-q of the down sweep at the interval's start", "bm"),
+    _V("coexistence_row", (INTERVAL,), "1", "value of the row parameter y of the interval (maps only)", "m"),
+    # maps
+    _V("row_done", ("<y>", DIRECTION), "", "row completely written (written after the row's data)", "m"),
+]}
+#: variables of a single run whose dims carry no lead dims (a run has none)
+POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,))
+
+
+def attrs(name: str, **extra) -> dict:
+    """``long_name`` and ``units`` of a variable of :data:`VARIABLES` (empty units dropped).
+
+    Examples
+    --------
+    >>> attrs("lyapunov")["units"]
+    '1/tau'
+    """
+    var = VARIABLES[name]
+    out = {"long_name": var.long_name}
+    if var.units:
+        out["units"] = var.units
+    if var.scale not in ("", "flag", "1", var.units):
+        out["scale"] = var.scale
+    out.update(extra)
+    return out
+
+
+def lead_dims(product: str, ds=None) -> tuple[str, ...]:
+    """The lead dims of a product: () for simulate, (direction, p) for bifurcation,
+    (direction, y, x) for parameter_map (names from the dataset's attributes)."""
+    if product == "simulate":
+        return ()
+    if product == "bifurcation":
+        return (DIRECTION, ds.attrs["parameter"]) if ds is not None else (DIRECTION, "<parameter>")
+    if product == "parameter_map":
+        if ds is None:
+            return (DIRECTION, "<y>", "<x>")
+        return (DIRECTION, ds.attrs["y_parameter"], ds.attrs["x_parameter"])
+    raise ValueError(product)
+
+
+_PRODUCT_LETTER = {"simulate": "s", "bifurcation": "b", "parameter_map": "m"}
+
+
+def expected_dims(name: str, product: str, ds=None) -> tuple[str, ...]:
+    """Dims that variable `name` has in a `product` dataset (:func:`lead_dims` substituted)."""
+    lead = lead_dims(product, ds)
+    if name == "coexist":
+        lead = tuple(d for d in lead if d != DIRECTION)
+    out = []
+    for d in VARIABLES[name].dims:
+        if d == LEAD:
+            out.extend(lead)
+        elif d == "<y>":
+            out.append(ds.attrs["y_parameter"] if ds is not None else d)
+        else:
+            out.append(d)
+    return tuple(out)
+
+
+def check_dataset(ds, product: str) -> list[str]:
+    """Differences between a dataset and the schema ([] means it conforms).
+
+    Every schema variable of the product must be present with the schema's dims (the
+    swept dims may be added to ``backlash`` and ``mesh_sign``) and units; every data
+    variable must be in the schema.
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> check_dataset(xr.Dataset(), "simulate")[:1]
+    ['status: missing']
+    """
+    letter = _PRODUCT_LETTER[product]
+    problems = []
+    for name, var in VARIABLES.items():
+        if letter not in var.products:
+            continue
+        if name not in ds.variables:
+            problems.append(f"{name}: missing")
+            continue
+        dims = tuple(ds[name].dims)
+        want = expected_dims(name, product, ds)
+        if name in ("backlash", "mesh_sign"):
+            ok = dims[-1:] == (PAIR,) and set(dims) <= set(lead_dims(product, ds)) | {PAIR}
+        else:
+            ok = dims == want
+        if not ok:
+            problems.append(f"{name}: dims {dims}, schema {want}")
+        if var.units and ds[name].attrs.get("units") != var.units:
+            problems.append(f"{name}: units {ds[name].attrs.get('units')!r}, schema {var.units!r}")
+    for name in ds.data_vars:
+        if name not in VARIABLES or letter not in VARIABLES[name].products:
+            problems.append(f"{name}: not in the schema of {product}")
+    if product != "simulate":
+        if DIRECTION not in ds.dims:
+            problems.append("direction: a sweep result must have a direction dimension")
+    elif DIRECTION in ds.dims:
+        problems.append("direction: a single run has no direction dimension")
+    if SAMPLE in ds.dims and ds[SAMPLE].attrs.get("long_name") != SAMPLE_ATTRS["long_name"]:
+        problems.append("sample: coordinate attributes differ from the schema")
+    if STATE in ds.coords and list(ds[STATE].values[:1]) and not str(ds[STATE].values[-1]).endswith("/dtau"):
+        problems.append("state: labels must end with the d<q>/dtau velocities")
+    return problems
+
+
+SAMPLE_ATTRS = {"long_name": "index of a sigma_n point of the recorded window, oldest first (NaN-padded at the end)"}
+STATE_ATTRS = {"long_name": "state vector of the form used: positions, then velocities d<q>/dtau"}
+DIRECTION_ATTRS = {"long_name": "continuation direction of the sweep"}
+PAIR_ATTRS = {"long_name": "gear mesh"}
+
+
+def markdown_table(product: str) -> str:
+    """The variables table of a product, as docs/outputs.md shows it (a test compares them).
+
+    Examples
+    --------
+    >>> print(markdown_table("simulate").splitlines()[2])
+    | `status` | (scalar) |  | ok, or why the point failed: ok, diverged, max_steps, step_underflow, not_settled |
+    """
+    letter = _PRODUCT_LETTER[product]
+    lines = ["| variable | dims | scale | meaning |", "|---|---|---|---|"]
+    for name, var in VARIABLES.items():
+        if letter not in var.products:
+            continue
+        dims = ", ".join(expected_dims(name, product)) or "(scalar)"
+        scale = "" if var.scale in ("flag", "1") else var.scale
+        lines.append(f"| `{name}` | {dims} | {scale} | {var.long_name} |")
+    return "\n".join(lines)
