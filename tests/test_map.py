@@ -43,17 +43,23 @@ def cli(*args, check=True, **kwargs):
 
 def test_schema(reference):
     ds = open_map(reference)
-    assert dict(ds.sizes) == {"b": 3, "omega": 4, "pair": 3, "sample": 16, "state": ds.sizes["state"]}
+    # schema: a sweep always has a direction dim (here of length 1) and the coexistence intervals (none)
+    assert dict(ds.sizes) == {"direction": 1, "b": 3, "omega": 4, "pair": 3, "sample": 16,
+                              "state": ds.sizes["state"], "interval": 0}
+    ds = ds.sel(direction="up")
     assert ds.attrs["x_parameter"] == "omega" and ds.attrs["y_parameter"] == "b"
     assert ds.attrs["kind"] == "parameter_map" and ds.attrs["geardyn_version"] == geardyn.__version__
     assert ds["motion"].dims == ("b", "omega", "pair")
-    assert ds["status"].dims == ("b", "omega") and (ds["status"] == "ok").all()
+    # status: no point failed; not_settled (new in the schema) exactly where a mesh is long-period
+    assert ds["status"].dims == ("b", "omega")
+    long_period = (ds["motion_kind"] == "long-period").any("pair").values
+    np.testing.assert_array_equal(ds["status"].values, np.where(long_period, "not_settled", "ok"))
     assert ds["lyapunov"].dims == ("b", "omega")
     assert ds["poincare_x"].dims == ("b", "omega", "pair", "sample")
     assert ds["backlash"].dims == ("b", "pair")
     np.testing.assert_array_equal(ds["backlash"].values[:, 0], AXES["b"])
     assert ds["row_done"].values.all()
-    assert str(ds["direction"].values) == "up" and "direction" not in ds.dims
+    assert str(ds["direction"].values) == "up"
     for name in ("period", "impact_state", "kv_max", "motion_nti", "final_state", "mesh_sign"):
         assert name in ds
 
@@ -190,8 +196,11 @@ def test_diverging_point_is_flagged_and_row_completes(system):
     cfg = SolverConfig(transient_max=32, transient_min=16, chunk=16, max_period=8, record_min=8, samples=16,
                        min_steps=4, resolution=3.5)    # too coarse at omega = 1: RK4 blows up there
     ds = parameter_map(system, config=cfg, omega=np.array([0.5, 1.0, 2.0, 6.0]), b=np.array([0.5]))
+    ds = ds.sel(direction="up")          # schema: direction is always a dimension
     status = ds["status"].values[0]
-    assert list(status) == ["ok", "diverged", "ok", "ok"]
+    assert status[1] == "diverged"
+    # the others completed (omega = 2 is long-period at this resolution: not_settled, a status new in the schema)
+    assert not geardyn.schema.status_failed(status[[0, 2, 3]]).any()
     assert ds["row_done"].values.all()
     assert np.isnan(ds["kv_max"].values[0, 1]).all() and np.isfinite(ds["kv_max"].values[0, 2:]).all()
     assert (ds["motion"].values[0, 1] == "diverged").all()
@@ -215,7 +224,7 @@ def test_other_axes_and_fixed_parameter(system):
     assert ds["k_a"].dims == ("k_a",) and ds["omega"].dims == ("omega",)
     assert ds.attrs["x_parameter"] == "k_a" and ds.attrs["y_parameter"] == "omega"
     assert ds["backlash"].dims == ("pair",) and (ds["backlash"] == 0.5).all()
-    assert ds["motion"].dims == ("omega", "k_a", "pair")
+    assert ds["motion"].dims == ("direction", "omega", "k_a", "pair")      # schema: direction always a dim
 
 
 def test_cli_netcdf_export(tmp_path, capsys):

@@ -52,7 +52,7 @@ def test_layout_on_disk(full):
     assert settings["system"] == "locomotive" and settings["solver_transient_max"] == 32
     # plain xarray reads it too
     raw = xr.open_zarr(full, mask_and_scale=False)
-    np.testing.assert_array_equal(raw["kv_max"].values[:, 0], open_map(full)["kv_max"].values)
+    np.testing.assert_array_equal(raw["kv_max"].values[:, 0], open_map(full)["kv_max"].sel(direction="up").values)
 
 
 def test_row_without_flag_is_recomputed(system, full, tmp_path):
@@ -69,7 +69,7 @@ def test_row_without_flag_is_recomputed(system, full, tmp_path):
         store.group[name][2, 0] = garbage[name]
     (path / "kv_max" / "2.0.0.0.deadbeef.partial").write_bytes(b"\x00" * 7)            # cut-short write
     np.testing.assert_array_equal(MapStore.open(path).done()[:, 0], [True, False, False])
-    ds = open_map(path)
+    ds = open_map(path).sel(direction="up")        # schema: direction is always a dimension
     assert list(ds["status"].values[1]) == ["pending"] * 3
     assert ds["row_done"].values.tolist() == [True, False, False]
     parameter_map(system, config=CFG, store=path, resume=True, **AXES)
