@@ -420,7 +420,7 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in [
     _V("coexistence_down", (INTERVAL,), "", "motion n-p-q of the down sweep at the interval's start", "bm"),
     _V("coexistence_row", (INTERVAL,), "1", "value of the row parameter y of the interval (maps only)", "m"),
     # maps
-    _V("row_done", ("<y>", DIRECTION), "", "row completely written (written after the row's data)", "m"),
+    _V("row_done", (DIRECTION, "<y>"), "", "row completely written (written after the row's data)", "m"),
 ]}
 #: variables of a single run whose dims carry no lead dims (a run has none)
 POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,8 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.model.states import initial_state  # noqa: F401  (re-exported: its former home)
 from geardyn.options import METHODS, SolverOptions, resolve_options  # noqa: F401  (METHODS: former home)
 from geardyn.schema import Motion, Status, raise_on_failure
+
+OPTION_FIELDS = frozenset(f.name for f in dataclasses.fields(SolverOptions))
 
 
 def simulate(system: DimensionlessSystem, omega: float | None = None, *, options: SolverOptions | None = None,
@@ -53,7 +56,8 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
         Raise :class:`~geardyn.schema.RunFailed` if the run does not complete (diverges,
         or DOPRI5 runs out of steps); otherwise the dataset says so in ``status``.
     **overrides
-        Dimensionless parameters by name (``b=0.35``).
+        Dimensionless parameters by name (``b=0.35``), and any other field of
+        SolverOptions (``max_steps=...``).
 
     Returns
     -------
@@ -74,6 +78,8 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
     >>> run["motion"].values.tolist(), str(run["status"].values)
     (['1-0-0'], 'ok')
     """
+    # any other SolverOptions field may be given by keyword too (max_steps=..., resolution=...)
+    extra = {k: overrides.pop(k) for k in list(overrides) if k in OPTION_FIELDS}
     if omega is not None:
         overrides["omega"] = omega
     if overrides:
@@ -84,7 +90,7 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
     opts = resolve_options(options, transient=transient, periods=periods, method=method,
                            steps_per_period=steps_per_period, samples_per_period=samples_per_period, rtol=rtol,
                            atol=atol, locate_events=locate_events, max_period=max_period,
-                           period_tolerance=period_tolerance, lyapunov=lyapunov)
+                           period_tolerance=period_tolerance, lyapunov=lyapunov, **extra)
     opts.check("simulate", form)
     transient, periods = opts.value("transient", "simulate"), opts.value("periods", "simulate")
     samples_per_period = opts.value("samples_per_period")

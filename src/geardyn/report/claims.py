@@ -59,6 +59,12 @@ class Claim:
 
 
 # ---------------------------------------------------------------- helpers
+def _plane(study):
+    """The study's (omega, b) map, swept up (the map's direction dimension selected)."""
+    pm = study.maps
+    return pm.sel(direction="up") if "direction" in pm.dims else pm
+
+
 def grid_tolerance(values: np.ndarray) -> float:
     step = float(np.median(np.diff(np.sort(values)))) if len(values) > 1 else 0.0
     return max(0.02, 2 * step)
@@ -232,7 +238,7 @@ def _cascade(study) -> Outcome:
 
 
 def _kv_1t0(study) -> Outcome:
-    pm = study.maps
+    pm = _plane(study)
     y = pm.attrs.get("y_parameter", "b")
     # b = 0 is the linear limit (no backlash, nothing to impact): not the paper's 1T-0 domain
     sub = pm.sel(pair="12").where(pm[y] > 0, drop=True)
@@ -245,7 +251,7 @@ def _kv_1t0(study) -> Outcome:
 
 
 def _kv_bilateral(study) -> Outcome:
-    pm = study.maps
+    pm = _plane(study)
     y = pm.attrs.get("y_parameter", "b")
     sub = pm.sel(pair="12")
     small = pm[y].values <= 0.3
@@ -308,7 +314,7 @@ def _fig8(study) -> Outcome:
 
 
 def _map_low_large_b(study) -> Outcome:
-    pm, y, x = study.maps, study.maps.attrs.get("y_parameter", "b"), study.maps.attrs.get("x_parameter", "omega")
+    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
     sub = pm.sel(pair="12").where((pm[y] >= 0.5) & (pm[x] <= 0.4), drop=True)
     labels = sub["motion_nti"].values.astype(str).ravel()
     frac = float(np.mean(labels == "1T-0")) if labels.size else np.nan
@@ -317,7 +323,7 @@ def _map_low_large_b(study) -> Outcome:
 
 
 def _map_jump_independent(study) -> Outcome:
-    pm, y, x = study.maps, study.maps.attrs.get("y_parameter", "b"), study.maps.attrs.get("x_parameter", "omega")
+    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
     sub = pm.sel(pair="12").transpose(y, x, ...)
     xs = pm[x].values
     firsts = []
@@ -337,7 +343,7 @@ def _map_jump_independent(study) -> Outcome:
 
 
 def _map_small_b_bilateral(study) -> Outcome:
-    pm, y = study.maps, study.maps.attrs.get("y_parameter", "b")
+    pm, y = _plane(study), _plane(study).attrs.get("y_parameter", "b")
     sub = pm.sel(pair="12").where((pm[y] > 0) & (pm[y] <= 0.2), drop=True)
     labels = sub["motion_nti"].values.astype(str).ravel()
     n = int(np.sum(labels == "1T-2"))
@@ -345,7 +351,7 @@ def _map_small_b_bilateral(study) -> Outcome:
 
 
 def _map_period_doubling_group(study) -> Outcome:
-    pm, y, x = study.maps, study.maps.attrs.get("y_parameter", "b"), study.maps.attrs.get("x_parameter", "omega")
+    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
     sub = pm.sel(pair="12").where((pm[y] >= 0.5) & (pm[x] >= 2.0), drop=True)
     labels = {str(v) for v in sub["motion_nti"].values.astype(str).ravel()}
     wanted = {"2T-1", "4T-1", "8T-1"}
@@ -355,7 +361,7 @@ def _map_period_doubling_group(study) -> Outcome:
 
 
 def _map_high_frequency_independent(study) -> Outcome:
-    pm, y, x = study.maps, study.maps.attrs.get("y_parameter", "b"), study.maps.attrs.get("x_parameter", "omega")
+    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
     sub = pm.sel(pair="12").where((pm[x] > 2.835) & (pm[y] >= 0.3), drop=True).transpose(x, y, ...)
     if sub.sizes.get(x, 0) == 0:
         return Outcome("no map columns with omega > 2.835", NOT)
@@ -370,7 +376,7 @@ def _map_high_frequency_independent(study) -> Outcome:
 
 
 def _map_13_14_high(study) -> Outcome:
-    pm, y, x = study.maps, study.maps.attrs.get("y_parameter", "b"), study.maps.attrs.get("x_parameter", "omega")
+    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
     last = pm[x].values.max()
     parts, ok = [], True
     for pair in ("13", "14"):
@@ -384,7 +390,7 @@ def _map_13_14_high(study) -> Outcome:
 
 
 def _map_14_bilateral_larger(study) -> Outcome:
-    pm = study.maps
+    pm = _plane(study)
     a12 = float(np.mean(pm.sel(pair="12")["impact_state"].values == 2))
     a14 = float(np.mean(pm.sel(pair="14")["impact_state"].values == 2))
     text = f"fraction of the map with I = 2: 12 {100 * a12:.1f} %, 14 {100 * a14:.1f} %"

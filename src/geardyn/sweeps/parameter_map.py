@@ -128,8 +128,9 @@ def _per_pair_constants(system, x, xs, y, ys, form) -> dict:
     along_x = [at(**{x: float(v), y: float(ys[0])}) for v in xs]
     along_y = [at(**{x: float(xs[0]), y: float(v)}) for v in ys]
     out = {}
-    for k, (name, attrs) in enumerate((("backlash", {"long_name": "dimensionless backlash b", "units": "1"}),
-                                       ("mesh_sign", {"long_name": "drive flank is x = sign * b"}))):
+    from geardyn import schema
+
+    for k, (name, attrs) in enumerate((("backlash", schema.attrs("backlash")), ("mesh_sign", schema.attrs("mesh_sign")))):
         vx = np.array([a[k] for a in along_x])
         vy = np.array([a[k] for a in along_y])
         dx, dy = bool((vx != vx[0]).any()), bool((vy != vy[0]).any())

@@ -1,0 +1,190 @@
+"""One front end: the options object, the status of every point and the one schema,
+the same for simulate, bifurcation and parameter_map."""
+
+from __future__ import annotations
+
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import geardyn
+from geardyn import schema
+from geardyn.errors import GeardynInputError
+from geardyn.options import GeardynOptionWarning, SolverOptions
+from geardyn.schema import RunFailed, Status
+
+TINY = dict(transient_max=32, max_period=8, record_min=8, samples=8)
+OMEGAS = [0.4, 0.5]
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _verbs(system):
+    """Each verb as a function of its options (tiny windows)."""
+    return {
+        "simulate": lambda o, **kw: geardyn.simulate(system, 0.5, options=o, transient=16, periods=4,
+                                                     samples_per_period=1 if o.steps_per_period else None, **kw),
+        "bifurcation": lambda o, **kw: geardyn.bifurcation(system, "omega", OMEGAS, options=o, **kw),
+        "parameter_map": lambda o, **kw: geardyn.parameter_map(system, options=o, omega=OMEGAS, b=[0.5, 1.0], **kw),
+    }
+
+
+def _sweep_opts(**fields):
+    return SolverOptions(**{**TINY, **fields})
+
+
+def _for(verb, **fields):
+    return SolverOptions(**fields) if verb == "simulate" else _sweep_opts(**fields)
+
+
+@pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
+def test_inapplicable_option_warns_and_changes_nothing(single_pair, verb):
+    run = _verbs(single_pair)[verb]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GeardynOptionWarning)
+        plain = run(_for(verb))
+    with pytest.warns(GeardynOptionWarning, match=r"rtol = 1e-05 does not apply to method 'rk4'"):
+        noisy = run(_for(verb, rtol=1e-5))
+    np.testing.assert_array_equal(plain["poincare_x"].values, noisy["poincare_x"].values)
+    # a fixed-step option with the adaptive method warns too
+    with pytest.warns(GeardynOptionWarning, match="resolution = 0.1 does not apply to method 'dopri5'"):
+        run(_for(verb, method="dopri5", resolution=0.1))
+    # a Lyapunov exponent from DOPRI5 (no tangent) is refused, naming the field
+    with pytest.raises(GeardynInputError, match="lyapunov = True: dopri5 integrates no tangent"):
+        run(_for(verb, method="dopri5", lyapunov=True))
+
+
+def test_verb_specific_options_warn(single_pair):
+    with pytest.warns(GeardynOptionWarning, match="transient_max = 64 does not apply to simulate"):
+        geardyn.simulate(single_pair, 0.5, transient=8, periods=2, transient_max=64)
+    with pytest.warns(GeardynOptionWarning, match="samples_per_period = 8 does not apply to sweeps"):
+        geardyn.bifurcation(single_pair, "omega", [0.5], options=_sweep_opts(samples_per_period=8))
+    with pytest.raises(GeardynInputError, match="transient_max"):
+        geardyn.bifurcation(single_pair, "omega", [0.5], options=SolverOptions(transient=16, transient_max=32))
+
+
+@pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
+def test_forced_divergence_is_reported_by_every_verb(single_pair, verb):
+    """RK4 with 2 steps per forcing period at omega ~ 0.5: h = 2 pi / (0.5 * 2) = 6.3, far
+    beyond RK4's stability limit h * omega_max < 2.79 (omega_max = 1): the state blows up."""
+    run = _verbs(single_pair)[verb]
+    ds = run(_for(verb, steps_per_period=2))
+    status = np.atleast_1d(ds["status"].values).ravel()
+    assert set(status.tolist()) == {"diverged"}
+    assert set(np.asarray(ds["motion_kind"].values).ravel().tolist()) == {"diverged"}
+    assert (np.asarray(ds["impact_state"].values) == -1).all()
+    assert np.isnan(ds["kv_max"].values).all()
+    with pytest.raises(RunFailed, match="run diverged"):
+        run(_for(verb, steps_per_period=2), throw=True)
+    # a sound run passes throw=True
+    run(_for(verb), throw=True)
+
+
+@pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
+def test_step_limit_is_reported_by_every_verb(single_pair, verb):
+    ds = _verbs(single_pair)[verb](_for(verb, method="dopri5", max_steps=5))
+    assert set(np.atleast_1d(ds["status"].values).ravel().tolist()) == {"max_steps"}
+    assert set(np.asarray(ds["motion"].values).ravel().tolist()) == {"max_steps"}
+
+
+def test_sweeps_accept_dopri5_and_agree_with_rk4(single_pair):
+    """The same sweep with the adaptive DOPRI5 (events located) and the fixed-step RK4:
+    same motions, sigma_n points within 1e-4 (a second integrator as the truth)."""
+    values = [0.4, 0.5, 0.9]
+    a = geardyn.bifurcation(single_pair, "omega", values, options=_sweep_opts())
+    b = geardyn.bifurcation(single_pair, "omega", values, options=_sweep_opts(method="dopri5"))
+    np.testing.assert_array_equal(a["motion"].values, b["motion"].values)
+    np.testing.assert_allclose(a["poincare_x"].values, b["poincare_x"].values, atol=1e-4)
+    assert b.attrs["solver_method"] == "dopri5" and b.attrs["solver_rtol"] == 1e-9
+    assert np.isnan(b["lyapunov"].values).all() and np.isfinite(a["lyapunov"].values).all()
+
+
+def test_status_enumeration_matches_the_integrator():
+    from geardyn import integrate
+
+    codes = {name: getattr(integrate, f"STATUS_{name}") for name in ("OK", "DIVERGED", "MAX_STEPS", "STEP_UNDERFLOW")
+             if hasattr(integrate, f"STATUS_{name}")}
+    for name, code in codes.items():
+        assert Status[name] == code
+    assert schema.STATUS_NAMES == ("ok", "diverged", "max_steps", "step_underflow", "not_settled")
+    assert all(Status(c).message for c in range(5))
+
+
+def test_solver_config_is_a_deprecated_alias(single_pair):
+    with pytest.deprecated_call():
+        cfg = geardyn.SolverConfig(**TINY)
+    assert isinstance(cfg, SolverOptions) and cfg.transient_min == 16 and cfg.lyapunov is True
+    a = geardyn.bifurcation(single_pair, "omega", OMEGAS, config=cfg)
+    b = geardyn.bifurcation(single_pair, "omega", OMEGAS, options=_sweep_opts())
+    np.testing.assert_array_equal(a["poincare_x"].values, b["poincare_x"].values)
+    assert a.attrs == b.attrs
+
+
+def test_one_progress_signature(single_pair):
+    seen = []
+    geardyn.bifurcation(single_pair, "omega", OMEGAS, options=_sweep_opts(), progress=lambda p, r: seen.append((p, r)))
+    assert sum(p for p, _ in seen) == len(OMEGAS)
+    seen.clear()
+    geardyn.parameter_map(single_pair, options=_sweep_opts(), omega=OMEGAS, b=[0.5, 1.0],
+                          progress=lambda p, r: seen.append((p, r)))
+    assert sum(p for p, _ in seen) == 4 and sum(r for _, r in seen) == 2
+
+
+# ------------------------------------------------------------------------------- schema
+@pytest.fixture(scope="module")
+def products(single_pair):
+    opts = _sweep_opts()
+    return {
+        "simulate": geardyn.simulate(single_pair, 0.75, transient=20, periods=4),
+        "bifurcation": geardyn.bifurcation(single_pair, "omega", np.linspace(0.6, 1.0, 5), "both", options=opts),
+        "parameter_map": geardyn.parameter_map(single_pair, direction="both", options=opts,
+                                               omega=np.linspace(0.6, 1.0, 5), b=[0.8, 1.0]),
+    }
+
+
+@pytest.mark.parametrize("product", ["simulate", "bifurcation", "parameter_map"])
+def test_every_verb_satisfies_the_schema(products, product):
+    ds = products[product]
+    assert schema.check_dataset(ds, product) == []
+    assert list(ds["state"].values[-1:]) == [schema.state_labels(["x12"])[-1]]
+
+
+def test_coexistence_is_the_same_in_bifurcation_and_map(products, single_pair):
+    """The softening resonance coexists in [0.7, 0.9]: intervals and mask, in both outputs alike."""
+    bd, pm = products["bifurcation"], products["parameter_map"]
+    row = pm.sel(b=1.0)
+    np.testing.assert_array_equal(row["coexist"].values, bd["coexist"].values)
+    assert bd["coexist"].any()
+    from_map = [(float(s), float(e)) for s, e, y in zip(pm["coexistence_start"].values, pm["coexistence_end"].values,
+                                                         pm["coexistence_row"].values) if y == 1.0]
+    from_bd = list(zip(bd["coexistence_start"].values.tolist(), bd["coexistence_end"].values.tolist()))
+    assert from_map == from_bd and len(from_bd) == 1
+    # the mask is exactly the intervals
+    omega = bd["omega"].values
+    s, e = from_bd[0]
+    np.testing.assert_array_equal(bd["coexist"].sel(pair="12").values, (omega >= s) & (omega <= e))
+
+
+def _doc_table(text: str, heading: str) -> str:
+    block = text.split(heading, 1)[1]
+    lines = block.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| variable |"))
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("|"))
+    return "\n".join(lines[start:end])
+
+
+@pytest.mark.parametrize("product, heading", [("simulate", "<!-- schema: simulate -->"),
+                                              ("bifurcation", "<!-- schema: bifurcation -->"),
+                                              ("parameter_map", "<!-- schema: parameter_map -->")])
+def test_docs_outputs_tables_are_the_schema(product, heading):
+    text = (DOCS / "outputs.md").read_text()
+    assert _doc_table(text, heading) == schema.markdown_table(product), \
+        f"regenerate with geardyn.schema.markdown_table({product!r})"
+
+
+def test_status_names_in_docs():
+    text = (DOCS / "outputs.md").read_text()
+    for status in Status:
+        assert re.search(rf"`{status.label}`", text), status
