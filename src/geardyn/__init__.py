@@ -16,6 +16,7 @@ from geardyn.analysis.attractor import SolverConfig
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
+from geardyn.analysis.orbits import periodic_orbit
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
-           "load", "simulate", "bifurcation", "parameter_map", "__version__"]
+           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "__version__"]

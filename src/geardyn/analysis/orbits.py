@@ -1,0 +1,589 @@
+"""Periodic orbits by Newton shooting on the n-fold stroboscopic map, with Floquet stability.
+
+An n-periodic orbit is a fixed point of the map Phi = P^n, P the map over one forcing
+period (sigma_n to sigma_n). Newton's method solves Phi(y) - y = 0 with the Jacobian
+M - I, M = dPhi/dy the monodromy matrix, whose eigenvalues are the Floquet
+multipliers. The right-hand side is continuous at the clearance surfaces (the dead
+zone has a kink, not a jump), so a transversal crossing needs no saltation matrix;
+a tangential contact (grazing) is what `clearance_distance` detects.
+
+Everything is computed in the reduced form (Eq. 11): it has no rigid-rotation mode,
+hence no trivial multiplier at +1.
+
+Two small functions isolate what the engine will provide (issue 8):
+
+- `monodromy(...)`: today central finite differences of the stroboscopic map, all 2n
+  perturbed columns as one `run_adaptive` ensemble (DOP5, events located, tight rtol);
+- `orbit_extremes(...)`: today the turning points of each mesh deformation and bearing
+  coordinate from a dense-output series, refined inside the sample interval by the
+  cubic Hermite interpolant of x and x'.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+import xarray as xr
+
+from geardyn.analysis.classify import label_npq, label_nti, impact_state
+from geardyn.errors import GeardynInputError, require_positive
+from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
+from geardyn.model.compiled import CompiledSystem
+from geardyn.model.describe import dataset_attrs
+from geardyn.model.dimensionless import DimensionlessSystem
+
+FORM = "reduced"
+
+
+@dataclass(frozen=True)
+class ShootingOptions:
+    """Accuracy and effort of the shooting (all times in forcing periods).
+
+    rtol, atol: DOP5 tolerances of every stroboscopic map (events located).
+    tolerance: Newton stops when max |Phi(y) - y| <= tolerance (1 + max |y|).
+    fd_step: relative step of the finite-difference monodromy (central differences).
+    samples_per_period: dense samples per forcing period of the orbit series (extremes).
+    transient: forcing periods simulated (fixed-step RK4) to settle a start without guess.
+    max_iterations: Newton iterations at most.
+    parallel: spread the ensemble members over all cores (same numbers).
+    """
+
+    rtol: float = 1e-11
+    atol: float = 1e-13
+    tolerance: float = 1e-10
+    fd_step: float = 1e-6
+    samples_per_period: int = 256
+    transient: int = 200
+    max_iterations: int = 20
+    parallel: bool = False
+
+    def __post_init__(self):
+        for name in ("rtol", "atol", "tolerance", "fd_step"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise GeardynInputError(name, value, "must be a positive number")
+        for name in ("samples_per_period", "max_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise GeardynInputError(name, value, "must be a positive integer")
+        if isinstance(self.transient, bool) or not isinstance(self.transient, (int, np.integer)) or self.transient < 0:
+            raise GeardynInputError("transient", self.transient, "must be a non-negative integer")
+        if self.samples_per_period < 8:
+            raise GeardynInputError("samples_per_period", self.samples_per_period, "must be >= 8")
+
+
+def shooting_options(options) -> ShootingOptions:
+    """ShootingOptions from None, a ShootingOptions or a dict of its fields."""
+    if options is None:
+        return ShootingOptions()
+    if isinstance(options, ShootingOptions):
+        return options
+    if isinstance(options, dict):
+        names = {f.name for f in fields(ShootingOptions)}
+        for key in options:
+            if key not in names:
+                raise GeardynInputError("options", key, "unknown; valid: " + ", ".join(sorted(names)))
+        return ShootingOptions(**options)
+    raise GeardynInputError("options", type(options).__name__, "must be a dict or ShootingOptions")
+
+
+def check_period(period) -> int:
+    if isinstance(period, bool) or not isinstance(period, (int, np.integer)) or period < 1:
+        raise GeardynInputError("period", period, "must be a positive integer (forcing periods)")
+    return int(period)
+
+
+# ------------------------------------------------------------------ parameters by name
+def set_parameter(system: DimensionlessSystem, name: str, value: float) -> DimensionlessSystem:
+    """system.with_params(name=value); a torque f_mg scales every torque (balance kept)."""
+    if name.startswith("f_m") and name in system.params:
+        current = system[name]
+        if current == 0:
+            raise GeardynInputError(name, value, "cannot be continued from 0 (the balance scales every torque)")
+        factor = float(value) / current
+        return system.with_params(**{k: v * factor for k, v in system.params.items() if k.startswith("f_m")})
+    return system.with_params(**{name: float(value)})
+
+
+def parameter_column(system: DimensionlessSystem, name: str, value: float) -> np.ndarray:
+    """Parameter column of the reduced form with `name` set to `value`."""
+    if name == "omega":
+        column = system.compile(FORM).column.copy()
+        column[0] = require_positive("omega", value)
+        return column
+    return set_parameter(system, name, value).compile(FORM).column.copy()
+
+
+# --------------------------------------------------------------------- the shooter
+@dataclass(frozen=True)
+class Surface:
+    """One clearance surface: y = orientation * row(state) reaches gap."""
+
+    label: str          # "12 drive", "12 back", "x1 +", "x1 -"
+    element: str        # mesh label or bearing coordinate label
+    kind: str           # "mesh" or "bearing"
+    flank: str          # "drive", "back", "+", "-"
+    row: int            # index into the probe rows (meshes first, then bearing coordinates)
+    orientation: float  # +1 or -1
+
+
+class Shooter:
+    """Stroboscopic maps of one system (reduced form) for any parameter column."""
+
+    def __init__(self, system: DimensionlessSystem, period: int = 1, options: ShootingOptions | None = None):
+        self.system = system
+        self.period = check_period(period)
+        self.options = shooting_options(options)
+        self.compiled = system.compile(FORM)
+        self.n_state = 2 * self.compiled.n_coord
+        self.probed = probe_system(self.compiled)
+        cs = self.compiled
+        sign = cs.mesh_sign
+        surfaces = []
+        for j, label in enumerate(cs.mesh_labels):
+            surfaces.append(Surface(f"{label} drive", label, "mesh", "drive", j, float(sign[j])))
+            surfaces.append(Surface(f"{label} back", label, "mesh", "back", j, -float(sign[j])))
+        for i, c in enumerate(cs.bearing_coord):
+            name = cs.coordinate_labels[int(c)]
+            surfaces.append(Surface(f"{name} +", name, "bearing", "+", cs.n_mesh + i, 1.0))
+            surfaces.append(Surface(f"{name} -", name, "bearing", "-", cs.n_mesh + i, -1.0))
+        self.surfaces = tuple(surfaces)
+
+    # gaps of every probe row (meshes then bearings), from a parameter column
+    def gaps(self, column: np.ndarray) -> np.ndarray:
+        lay = self.compiled.layout
+        return np.concatenate([column[lay.block("mesh_gap")], column[lay.block("bearing_gap")]])
+
+    def map(self, states: np.ndarray, columns: np.ndarray, n_periods: int | None = None):
+        """Phi over n periods for an ensemble (states (n, M), columns (n_rows, M)): the run."""
+        o = self.options
+        P = self.period if n_periods is None else n_periods
+        try:
+            return run_adaptive(self.compiled, np.ascontiguousarray(columns), np.ascontiguousarray(states), P,
+                                rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel)
+        except ZeroDivisionError:   # a wild Newton trial state (e.g. along a neutral direction)
+            raise ShootingError("the integration failed (division by zero in the step control)") from None
+
+    def residual(self, y: np.ndarray, column: np.ndarray) -> np.ndarray:
+        run = self.map(y[:, None], column[:, None])
+        _check_status(run, "shooting")
+        return run.state[:, 0] - y
+
+    def jacobian(self, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
+        """(Phi(y), M, dPhi/dp or None): see `monodromy`."""
+        return monodromy(self, y, column, parameter_columns)
+
+    def orbit_run(self, y: np.ndarray, column: np.ndarray, n_periods: int | None = None):
+        """The orbit from y with the probe rows sampled: run on the probed system."""
+        o = self.options
+        P = self.period if n_periods is None else n_periods
+        run = run_adaptive(self.probed, probe_columns(self.compiled, column[:, None]), y[:, None], P,
+                           rtol=o.rtol, atol=o.atol, locate_events=True, samples_per_period=o.samples_per_period,
+                           crossing_capacity=64 * P * (self.compiled.n_mesh + 1) + 64, parallel=o.parallel)
+        _check_status(run, "orbit")
+        return run
+
+
+def _check_status(run, what: str):
+    status = np.asarray(run.stats["status"])
+    bad = status != 0
+    if bad.any() or not np.isfinite(run.state).all():
+        code = int(status[bad][0]) if bad.any() else 3
+        names = {1: "max_steps reached", 2: "step-size underflow", 3: "non-finite state"}
+        raise ShootingError(f"{what}: the integration failed ({names.get(code, code)})")
+
+
+class ShootingError(RuntimeError):
+    """The integration of a stroboscopic map failed (divergence, step underflow)."""
+
+
+def probe_system(cs: CompiledSystem) -> CompiledSystem:
+    """The compiled system with one force-free probe mesh per bearing coordinate.
+
+    A probe row samples a bearing coordinate as if it were a mesh deformation (G row
+    picks the coordinate, B row zero: no force), so the dense-output series carries the
+    bearing motion too. Its gap is huge so that it adds no switching surface; the
+    bearings' own surfaces are located as always.
+    """
+    nb = len(cs.bearing_coord)
+    if nb == 0:
+        return cs
+    wg, wb = cs.G_idx.shape[1], cs.B_idx.shape[1]
+    G_idx = np.zeros((nb, wg), dtype=np.int64)
+    G_val = np.zeros((nb, wg))
+    G_idx[:, 0] = cs.bearing_coord
+    G_val[:, 0] = 1.0
+    return replace(cs, mesh_labels=tuple(cs.mesh_labels) + tuple(f"probe {cs.coordinate_labels[int(c)]}"
+                                                                   for c in cs.bearing_coord),
+                   mesh_sign=np.concatenate([cs.mesh_sign, np.ones(nb)]),
+                   G_idx=np.ascontiguousarray(np.concatenate([cs.G_idx, G_idx])),
+                   G_val=np.ascontiguousarray(np.concatenate([cs.G_val, G_val])),
+                   B_idx=np.ascontiguousarray(np.concatenate([cs.B_idx, np.zeros((nb, wb), dtype=np.int64)])),
+                   B_val=np.ascontiguousarray(np.concatenate([cs.B_val, np.zeros((nb, wb))])),
+                   te_accel_coord=np.concatenate([cs.te_accel_coord, -np.ones(nb, dtype=np.int64)]),
+                   column=probe_columns(cs, cs.column[:, None])[:, 0])
+
+
+PROBE_GAP = 1e300
+
+
+def probe_columns(cs: CompiledSystem, columns: np.ndarray) -> np.ndarray:
+    """Parameter columns of the probed system: unit stiffness, no damping, no TE, huge gap."""
+    nb = len(cs.bearing_coord)
+    if nb == 0:
+        return np.ascontiguousarray(columns)
+    lay = cs.layout
+    M = columns.shape[1]
+    probe = {"mesh_stiffness": 1.0, "mesh_damping": 0.0, "mesh_gap": PROBE_GAP, "mesh_variation": 0.0,
+             "te_amplitude": 0.0, "phase_cos": 1.0, "phase_sin": 0.0}
+    parts = [columns[:1]]
+    for name in lay.NAMES:
+        part = columns[lay.block(name)]
+        parts.append(part)
+        if name in probe:
+            parts.append(np.full((nb, M), probe[name]))
+    return np.ascontiguousarray(np.concatenate(parts, axis=0))
+
+
+# ------------------------------------------------------------ the two engine hooks
+def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
+    """Phi(y), the monodromy matrix M = dPhi/dy and, if asked, dPhi/dp.
+
+    Central differences of the stroboscopic map: members y +- h_k e_k for every state
+    component, plus (if `parameter_columns` = (column at p + dp, column at p - dp, dp) is
+    given) y under the two perturbed parameter columns, all in one ensemble call.
+    """
+    return monodromy_fd(shooter, y, column, parameter_columns)
+
+
+def monodromy_fd(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
+    """Central finite-difference monodromy (also the test oracle once the engine's lands)."""
+    n = y.size
+    h = shooter.options.fd_step * np.maximum(1.0, np.abs(y))
+    states = np.repeat(y[:, None], 2 * n + 1, axis=1)
+    idx = np.arange(n)
+    states[idx, 1 + idx] += h
+    states[idx, 1 + n + idx] -= h
+    columns = np.repeat(column[:, None], 2 * n + 1, axis=1)
+    if parameter_columns is not None:
+        c_plus, c_minus, _ = parameter_columns
+        states = np.concatenate([states, y[:, None], y[:, None]], axis=1)
+        columns = np.concatenate([columns, c_plus[:, None], c_minus[:, None]], axis=1)
+    run = shooter.map(states, columns)
+    _check_status(run, "shooting")
+    Y = run.state
+    M = (Y[:, 1:1 + n] - Y[:, 1 + n:1 + 2 * n]) / (2 * h[None, :])
+    dp = None
+    if parameter_columns is not None:
+        dp = (Y[:, -2] - Y[:, -1]) / (2 * parameter_columns[2])
+    return Y[:, 0].copy(), M, dp
+
+
+def orbit_extremes(shooter: Shooter, y: np.ndarray, column: np.ndarray):
+    """Turning points of every probe row (mesh deformations, bearing coordinates) over the orbit.
+
+    Returns (run, rows) with rows[r] = (tau, value, kind) arrays of the local extrema of
+    row r, kind +1 maximum / -1 minimum, refined on the cubic Hermite interpolant of the
+    dense samples of x and x' (error O(h^4) away from the kinks).
+    """
+    run = shooter.orbit_run(y, column)
+    tau = run.series_tau[:, 0]
+    x = run.series_x[:, :, 0]
+    v = run.series_v[:, :, 0]
+    return run, [_turning_points(tau, x[:, r], v[:, r]) for r in range(x.shape[1])]
+
+
+def _turning_points(tau, x, v):
+    """Local extrema of x(t) on uniform samples of x and x' (cubic Hermite refinement)."""
+    h = tau[1] - tau[0]
+    v0, v1 = v[:-1], v[1:]
+    is_max = (v0 > 0) & (v1 <= 0)
+    is_min = (v0 < 0) & (v1 >= 0)
+    idx = np.flatnonzero(is_max | is_min)
+    out_t = np.empty(idx.size)
+    out_x = np.empty(idx.size)
+    for k, i in enumerate(idx):
+        # Hermite cubic on s in [0, 1]: p(s) = ((a s + b) s + c) s + x0, p'(0) = m0, p'(1) = m1
+        x0, x1, m0, m1 = x[i], x[i + 1], v[i] * h, v[i + 1] * h
+        a = 2 * x0 - 2 * x1 + m0 + m1
+        b = -3 * x0 + 3 * x1 - 2 * m0 - m1
+        s = _root_in_unit(3 * a, 2 * b, m0, m1)
+        out_t[k] = tau[i] + s * h
+        out_x[k] = ((a * s + b) * s + m0) * s + x0
+    return out_t, out_x, np.where(is_max[idx], 1, -1)
+
+
+def _root_in_unit(A, B, C, end_value):
+    """The root in [0, 1] of A s^2 + B s + C, which changes sign there (C, end_value)."""
+    lo, hi = 0.0, 1.0
+    if end_value == 0:
+        return 1.0
+    s = C / (C - end_value)            # secant start
+    for _ in range(60):                 # safeguarded Newton
+        f = (A * s + B) * s + C
+        if f == 0:
+            return s
+        if (f > 0) == (C > 0):
+            lo = s
+        else:
+            hi = s
+        d = 2 * A * s + B
+        step = s - f / d if d != 0 else 0.5 * (lo + hi)
+        s = step if lo < step < hi else 0.5 * (lo + hi)
+        if hi - lo < 1e-15:
+            break
+    return s
+
+
+def clearance_distances(shooter: Shooter, rows, column: np.ndarray):
+    """Signed distance of the orbit's nearest turning point to every clearance surface.
+
+    For a surface y = s x reaching the gap c, a minimum of y has distance y_min - c and a
+    maximum c - y_max: positive when that turning point stays on its own side, negative
+    when the orbit crosses the surface there. The turning point with the smallest
+    |distance| is reported; its zero is a grazing (tangential contact). Surfaces with
+    gap 0 (no clearance: linear there) get NaN.
+    Returns (distance, tau, value) arrays over shooter.surfaces.
+    """
+    gaps = shooter.gaps(column)
+    dist = np.full(len(shooter.surfaces), np.nan)
+    where = np.full(len(shooter.surfaces), np.nan)
+    for k, surf in enumerate(shooter.surfaces):
+        gap = gaps[surf.row]
+        t, x, kind = rows[surf.row]
+        if gap <= 0 or t.size == 0:
+            continue
+        yv = surf.orientation * x
+        ykind = surf.orientation * kind       # +1: maximum of y
+        d = np.where(ykind < 0, yv - gap, gap - yv)
+        i = int(np.argmin(np.abs(d)))
+        dist[k], where[k] = d[i], t[i]
+    return dist, where
+
+
+# -------------------------------------------------------------------------- Newton
+@dataclass
+class NewtonResult:
+    state: np.ndarray
+    image: np.ndarray
+    monodromy: np.ndarray
+    residual: float
+    iterations: int
+    converged: bool
+
+
+def newton(shooter: Shooter, y0: np.ndarray, column: np.ndarray, tolerance: float | None = None,
+           max_iterations: int | None = None) -> NewtonResult:
+    """Newton on Phi(y) - y = 0 with a halving line search; the monodromy at the solution."""
+    o = shooter.options
+    tol = o.tolerance if tolerance is None else tolerance
+    iters = o.max_iterations if max_iterations is None else max_iterations
+    y = np.array(y0, dtype=float)
+    image, M, _ = shooter.jacobian(y, column)
+    F = image - y
+    r = float(np.abs(F).max())
+    n = y.size
+    for k in range(iters + 1):
+        if r <= tol * (1 + np.abs(y).max()):
+            return NewtonResult(y, image, M, r, k, True)
+        if k == iters:
+            break
+        try:
+            dy = np.linalg.solve(M - np.eye(n), -F)
+        except np.linalg.LinAlgError:
+            break
+        # trust region: a step far beyond the state's scale (a nearly neutral direction) is cut
+        step = min(1.0, 2.0 * (1 + np.abs(y).max()) / max(np.abs(dy).max(), 1e-300))
+        for _ in range(8):
+            y_try = y + step * dy
+            try:
+                F_try = shooter.residual(y_try, column)
+            except ShootingError:
+                F_try = np.full(n, np.inf)
+            if np.abs(F_try).max() < r or step < 0.02:
+                break
+            step /= 2
+        if not np.isfinite(F_try).all():
+            break
+        y = y_try
+        image, M, _ = shooter.jacobian(y, column)
+        F = image - y
+        r = float(np.abs(F).max())
+    return NewtonResult(y, image, M, r, iters, False)
+
+
+def sorted_multipliers(M: np.ndarray) -> np.ndarray:
+    """Eigenvalues of the monodromy matrix, largest modulus first (ties: real part)."""
+    mu = np.linalg.eigvals(M)
+    order = np.lexsort((-mu.real, -np.abs(mu)))
+    return mu[order]
+
+
+# ----------------------------------------------------------------- starting guess
+def settled_state(system: DimensionlessSystem, column: np.ndarray, transient: int, state=None) -> np.ndarray:
+    """Reduced state at a period start after `transient` fixed-step RK4 periods."""
+    from geardyn.analysis.attractor import omega_max
+    from geardyn.analysis.simulate import initial_state
+
+    cs = system.compile(FORM)
+    y0 = initial_state(system, FORM, state)
+    if transient == 0:
+        return y0
+    N = steps_per_period(float(column[0]), omega_max(system))
+    run = run_fixed(cs, column[:, None], y0[:, None], transient, N)
+    if run.diverged[0]:
+        raise ShootingError("the settling simulation diverged; give a guess")
+    return run.state[:, 0].copy()
+
+
+def _guess_state(shooter: Shooter, guess, column) -> np.ndarray:
+    n = shooter.n_state
+    if guess is None:
+        return settled_state(shooter.system, column, shooter.options.transient)
+    if isinstance(guess, xr.Dataset):
+        if "state" not in guess:
+            raise GeardynInputError("guess", "Dataset", "must hold a `state` variable (a periodic_orbit result)")
+        guess = guess["state"].values
+    g = np.asarray(guess, dtype=float).ravel()
+    if g.size == n + 2:      # a full-form state: map to the reduced coordinates
+        from geardyn.analysis.simulate import initial_state
+
+        g = initial_state(shooter.system, FORM, g)
+    if g.size != n or not np.isfinite(g).all():
+        raise GeardynInputError("guess", f"{g.size} values", f"must be {n} finite numbers (reduced state: "
+                                + ", ".join(shooter.compiled.coordinate_labels) + " then their rates)")
+    return g
+
+
+# -------------------------------------------------------------------- public verb
+def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, period: int = 1, guess=None,
+                   options=None, **overrides) -> xr.Dataset:
+    """Find an n-periodic orbit by Newton shooting and its Floquet stability.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    omega : float, optional
+        Dimensionless mesh frequency (default: the system's `omega`).
+    period : int
+        n: the orbit is a fixed point of the n-fold stroboscopic map sigma_n -> sigma_n.
+    guess : array, Dataset or None
+        Reduced state at tau = 0 (or a full-form state, or a previous result); None
+        settles a fixed-step simulation of `options.transient` periods first.
+    options : dict or ShootingOptions, optional
+    **overrides : dimensionless parameters by name.
+
+    Returns
+    -------
+    xarray.Dataset
+        `state` (coordinate), `multipliers` (complex, largest modulus first), `stable`,
+        `residual`, `converged`, `motion` per pair, the orbit series `x`, `v`, `kv`
+        (pair, tau), `x_min`, `x_max`, `kv_max` per pair, and per clearance surface
+        `clearance_distance` (signed: negative where the orbit crosses it) with
+        `clearance_tau` where it occurs. See docs/orbits.md.
+    """
+    if omega is not None:
+        overrides["omega"] = omega
+    if overrides:
+        system = system.with_params(**overrides)
+    require_positive("omega", system["omega"])
+    shooter = Shooter(system, period, options)
+    column = shooter.compiled.column.copy()
+    y0 = _guess_state(shooter, guess, column)
+    result = newton(shooter, y0, column)
+    return orbit_dataset(shooter, result, column)
+
+
+def orbit_summary(shooter: Shooter, y: np.ndarray, column: np.ndarray) -> dict:
+    """Per-orbit quantities from one sampled run: extremes, distances, impacts, motion."""
+    cs = shooter.compiled
+    nm = cs.n_mesh
+    run, rows = orbit_extremes(shooter, y, column)
+    dist, dist_tau = clearance_distances(shooter, rows, column)
+    x = run.series_x[:, :nm, 0]
+    x_min = np.array([min(x[:, j].min(), rows[j][1].min() if rows[j][1].size else np.inf) for j in range(nm)])
+    x_max = np.array([max(x[:, j].max(), rows[j][1].max() if rows[j][1].size else -np.inf) for j in range(nm)])
+    from geardyn.analysis.attractor import drive_flank_extremes
+
+    kv_hi, kv_lo = drive_flank_extremes(run.kv_max[:, :nm, 0].max(axis=0), run.kv_min[:, :nm, 0].min(axis=0),
+                                        cs.mesh_sign)
+    drive = run.impacts_drive[:, :nm, 0].sum(axis=0)
+    back = run.impacts_back[:, :nm, 0].sum(axis=0)
+    n_min = minimal_period(run.section_x[:, :nm, 0], run.section_v[:, :nm, 0], shooter.period)
+    reps = shooter.period // n_min
+    p = np.round(drive / reps).astype(int)
+    q = np.round(back / reps).astype(int)
+    motion = [label_npq(n_min, int(a), int(b)) for a, b in zip(p, q)]
+    motion_nti = [label_nti(n_min, impact_state(int(a), int(b))) for a, b in zip(p, q)]
+    return dict(run=run, distance=dist, distance_tau=dist_tau, x_min=x_min, x_max=x_max, kv_max=kv_hi,
+                kv_min=kv_lo, impacts_drive=p, impacts_back=q, motion=motion, motion_nti=motion_nti,
+                minimal_period=n_min)
+
+
+def minimal_period(section_x, section_v, n: int, tolerance: float = 1e-7) -> int:
+    """Smallest divisor d of n with sigma_n point k + d equal to point k (the orbit's own period)."""
+    pts = np.concatenate([section_x, section_v], axis=1)[:n]
+    scale = 1 + np.abs(pts).max()
+    for d in range(1, n + 1):
+        if n % d:
+            continue
+        if d == n or np.abs(pts[d:] - pts[:-d]).max() <= tolerance * scale:
+            return d
+    return n
+
+
+def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) -> xr.Dataset:
+    cs = shooter.compiled
+    nm = cs.n_mesh
+    mu = sorted_multipliers(result.monodromy)
+    s = orbit_summary(shooter, result.state, column)
+    run = s["run"]
+    pairs = list(cs.mesh_labels)
+    labels = list(cs.coordinate_labels) + [f"d{c}" for c in cs.coordinate_labels]
+    dim1 = {"units": "1"}
+    surf = shooter.surfaces
+    ds = xr.Dataset(
+        {
+            "state": (("coordinate",), result.state, {"long_name": "state on sigma_n (tau = 0) of the orbit", **dim1}),
+            "multipliers": (("multiplier",), mu, {"long_name": "Floquet multipliers (eigenvalues of the monodromy "
+                                                   "matrix of the n-fold map), largest modulus first", **dim1}),
+            "multiplier_modulus": (("multiplier",), np.abs(mu), dim1),
+            "monodromy": (("coordinate", "coordinate_in"), result.monodromy,
+                          {"long_name": "d state(n T) / d state(0)", **dim1}),
+            "stable": ((), bool(np.abs(mu).max() < 1) if result.converged else False),
+            "converged": ((), bool(result.converged)),
+            "residual": ((), result.residual, {"long_name": "max |Phi(y) - y| at the returned state", **dim1}),
+            "newton_iterations": ((), int(result.iterations)),
+            "period": ((), int(s["minimal_period"]), {"long_name": "least period of the orbit (forcing periods)"}),
+            "shooting_period": ((), int(shooter.period), {"long_name": "n of the n-fold map solved"}),
+            "motion": (("pair",), np.array(s["motion"], dtype=object)),
+            "motion_nti": (("pair",), np.array(s["motion_nti"], dtype=object)),
+            "impacts_drive": (("pair",), s["impacts_drive"], {"long_name": "drive-flank impacts per least period"}),
+            "impacts_back": (("pair",), s["impacts_back"], {"long_name": "back-flank impacts per least period"}),
+            "x_min": (("pair",), s["x_min"], {"long_name": "smallest mesh deformation over the orbit", **dim1}),
+            "x_max": (("pair",), s["x_max"], {"long_name": "largest mesh deformation over the orbit", **dim1}),
+            "kv_max": (("pair",), s["kv_max"], {"long_name": "K_vmax: largest drive-flank load over the orbit", **dim1}),
+            "x": (("pair", "tau"), run.series_x[:, :nm, 0].T, {"long_name": "mesh deformation x_j", **dim1}),
+            "v": (("pair", "tau"), run.series_v[:, :nm, 0].T, {"long_name": "dx_j/dtau", **dim1}),
+            "kv": (("pair", "tau"), run.series_kv[:, :nm, 0].T, {"long_name": "dynamic load coefficient K_v", **dim1}),
+            "clearance_distance": (("surface",), s["distance"],
+                                   {"long_name": "signed distance of the nearest turning point to the surface "
+                                                 "(negative: the orbit crosses it there)", **dim1}),
+            "clearance_tau": (("surface",), s["distance_tau"], {"long_name": "time of that turning point", **dim1}),
+            "surface_element": (("surface",), np.array([x.element for x in surf], dtype=object)),
+            "surface_kind": (("surface",), np.array([x.kind for x in surf], dtype=object)),
+            "surface_gap": (("surface",), shooter.gaps(column)[[x.row for x in surf]] if surf else np.zeros(0), dim1),
+        },
+        coords={"coordinate": labels, "coordinate_in": labels, "multiplier": np.arange(mu.size), "pair": pairs,
+                "tau": run.series_tau[:, 0], "surface": [x.label for x in surf]},
+        attrs={**dataset_attrs(shooter.system), "omega": float(column[0]), "form": FORM,
+               "kind": "periodic_orbit", "rtol": shooter.options.rtol, "atol": shooter.options.atol,
+               "monodromy_method": MONODROMY_METHOD},
+    )
+    ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
+    return ds
+
+
+MONODROMY_METHOD = "central finite differences of the DOP5 stroboscopic map (events located)"
