@@ -17,7 +17,8 @@ from geardyn.schema import Motion, MotionKind, RunFailed, Status
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
+from geardyn.analysis.orbits import periodic_orbit
 
 __all__ = ["GeardynInputError", "GeardynOptionWarning", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh",
            "Motion", "MotionKind", "RunFailed", "SolverConfig", "SolverOptions", "Status",
-           "load", "simulate", "bifurcation", "parameter_map", "__version__"]
+           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "__version__"]
