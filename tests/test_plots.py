@@ -450,6 +450,7 @@ def test_motion_map_draws_boundaries_between_different_labels(pm):
     uniform = pm.copy()
     uniform["motion_nti"] = xr.full_like(pm.motion_nti, "1T-0")
     uniform["period"] = xr.ones_like(pm.period)
+    uniform["impact_state"] = xr.zeros_like(pm.impact_state)   # plots read the typed motion, not the label
     fig = motion_map(uniform, pair="12", annotate=False)
     lines = [c for c in fig.axes[0].collections if c.__class__.__name__ == "LineCollection"]
     assert lines == []

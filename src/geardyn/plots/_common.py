@@ -20,7 +20,9 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from geardyn import schema
 from geardyn.errors import GeardynInputError
+from geardyn.schema import Motion, MotionKind
 
 # ----------------------------------------------------------------------------- style
 
@@ -89,9 +91,6 @@ FAILED_COLOR = "#f3e6b3"
 
 IMPACT_NAMES = {0: "no impact", 1: "one flank", 2: "both flanks"}
 
-#: Labels (case-insensitive) treated as irregular motion.
-IRREGULAR_LABELS = frozenset({"qp", "chaos", "chaotic", "irregular", "", "nan", "none", "-", "?"})
-
 # Shades per impact family for the nT-I maps, indexed through _N_ORDER, so that a
 # label always gets the same colour whatever else is on the map.
 _FAMILY_SHADES: dict[int, list[str]] = {
@@ -100,9 +99,6 @@ _FAMILY_SHADES: dict[int, list[str]] = {
     2: ["#1f4fd6", "#9dbcf5", "#0a2473", "#5b8cf0", "#14338f", "#cfe0ff"],
 }
 _N_ORDER = [1, 2, 4, 8, 3, 16, 6, 5, 32, 7, 12, 10]
-
-_NPQ = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*-\s*(\d+)\s*$")
-_NTI = re.compile(r"^\s*(\d+)\s*T\s*-\s*([0-2])\s*$", re.IGNORECASE)
 
 
 def as_label(value: Any) -> str:
@@ -125,28 +121,80 @@ def labels_array(values: Any) -> np.ndarray:
     return out
 
 
+def _motion_of_label(label: str) -> Motion | None:
+    """A stored label as a Motion (files without motion_kind); None if it is no motion."""
+    text = as_label(label)
+    if not text:
+        return None
+    if "T-" in text:                       # nT-I: period and impact state only
+        n, _, state = text.partition("T-")
+        if n.isdigit() and state in ("0", "1", "2"):
+            i = int(state)
+            return Motion(MotionKind.PERIODIC, int(n), int(i > 0), int(i > 1))
+        return None
+    try:
+        return Motion.from_label(text)
+    except GeardynInputError:
+        return None
+
+
 def parse_motion(label: str) -> tuple[int, int] | None:
-    """(n, I) from an ``n-p-q`` or ``nT-I`` code; None for irregular / unknown labels."""
-    m = _NTI.match(label)
-    if m:
-        return int(m.group(1)), int(m.group(2))
-    m = _NPQ.match(label)
-    if m:
-        n, p, q = (int(g) for g in m.groups())
-        return n, int(p > 0) + int(q > 0)
-    return None
+    """(n, I) of a stored ``n-p-q`` or ``nT-I`` label; None without a period (legacy input)."""
+    m = _motion_of_label(label)
+    if m is None or not m.is_periodic:
+        return None
+    return m.period, m.impact_state
 
 
 def is_irregular(label: str, period: Any = None) -> bool:
-    if label.lower() in IRREGULAR_LABELS:
+    """Irregular (schema.is_irregular) for a stored label; unknown labels count as irregular."""
+    m = _motion_of_label(label)
+    if m is None:
         return True
-    if period is not None:
-        try:
-            if not math.isfinite(float(period)) or int(period) == 0:
-                return True
-        except (TypeError, ValueError):
-            return True
-    return parse_motion(label) is None
+    return m.is_irregular or m.kind is MotionKind.DIVERGED
+
+
+def motion_classes(sub: Any) -> Any:
+    """Per point of a result (dims of ``impact_state``): what the plots colour by.
+
+    Returns a Dataset with ``impact`` (I), ``period`` (n), ``irregular`` (the schema's one
+    definition), ``periodic`` (a period was found), ``failed`` (the run failed) and
+    ``name`` (the status of a failed point, else the motion label), read from the typed
+    variables (``motion_kind``, ``period``, ``impact_state``, ``status``); files without
+    ``motion_kind`` are read from their labels.
+    """
+    import xarray as xr
+
+    ref = sub["impact_state"] if "impact_state" in sub else sub["motion"]
+    dims = ref.dims
+    if "motion_kind" in sub:
+        kinds = labels_array(sub["motion_kind"].transpose(*dims).values)
+    elif "motion" in sub or "motion_nti" in sub:
+        labels = labels_array(sub["motion" if "motion" in sub else "motion_nti"].transpose(*dims).values)
+        kinds = np.empty(labels.shape, dtype=object)
+        for idx, lab in np.ndenumerate(labels):
+            m = _motion_of_label(lab)
+            kinds[idx] = m.kind.value if m is not None else ""
+    else:
+        kinds = np.full(ref.shape, MotionKind.PERIODIC.value, dtype=object)
+    period = (np.nan_to_num(np.asarray(sub["period"].transpose(*dims).values, dtype=float), nan=0).astype(int)
+              if "period" in sub else np.zeros(ref.shape, dtype=int))
+    impact = np.nan_to_num(np.asarray(ref.values if "impact_state" in sub else np.full(ref.shape, -1),
+                                      dtype=float), nan=-1).astype(int)
+    unknown = kinds == ""
+    irregular = np.asarray(schema.is_irregular(kinds, period), dtype=bool) | unknown
+    failed = kinds == MotionKind.DIVERGED.value
+    source = "motion" if "motion" in sub else ("motion_nti" if "motion_nti" in sub else None)
+    names = labels_array(sub[source].transpose(*dims).values) if source else np.full(ref.shape, "", object)
+    if "status" in sub:
+        status = labels_array(sub["status"].broadcast_like(ref).transpose(*dims).values)
+        bad = schema.status_failed(status)
+        failed = failed | bad
+        names = np.where(bad, status, names)
+    periodic = (kinds == MotionKind.PERIODIC.value) & ~failed
+    return xr.Dataset({"impact": (dims, impact), "period": (dims, period), "irregular": (dims, irregular & ~failed),
+                       "periodic": (dims, periodic), "failed": (dims, failed), "name": (dims, names)},
+                      coords={d: sub[d] for d in dims if d in sub.coords})
 
 
 def nti_color(n: int, impact: int) -> str:
@@ -156,7 +204,7 @@ def nti_color(n: int, impact: int) -> str:
 
 
 def motion_color(label: str, period: Any = None) -> str:
-    """The colour of a motion label: impact family shade, or grey when irregular."""
+    """The colour of a stored motion label: impact family shade, or grey when irregular."""
     if is_irregular(label, period):
         return IRREGULAR_COLOR
     n, impact = parse_motion(label)  # type: ignore[misc]

@@ -22,10 +22,9 @@ from geardyn.plots._common import (
     directions,
     finish,
     impact_handles,
-    is_irregular,
     labels_array,
     mark_backlash,
-    parse_motion,
+    motion_classes,
     new_figure,
     pair_labels,
     panel_letter,
@@ -66,29 +65,13 @@ def _sorted_sweep(sub: Any, param: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _point_classes(sub: Any, param: str, chaos_grey: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Per parameter value: class 0/1/2 (impact state) or 3 (irregular), -1 = nothing."""
+    """Per parameter value: class 0/1/2 (impact state) or 3 (irregular or failed)."""
     p, order = _sorted_sweep(sub, param)
-    n = p.size
-    imp = np.asarray(sub["impact_state"].transpose(param).values, dtype=float)[order]
-    motion = (labels_array(sub["motion"].transpose(param).values)[order]
-              if "motion" in sub else np.array([""] * n, dtype=object))
-    period = (np.asarray(sub["period"].transpose(param).values, dtype=float)[order]
-              if "period" in sub else None)
-    cls = np.full(n, -1, dtype=int)
-    for i in range(n):
-        irregular = False
-        if chaos_grey:
-            lab = motion[i]
-            per = None if period is None else period[i]
-            irregular = (lab.lower() in ("qp", "chaos", "chaotic", "irregular")
-                         or (per is not None and (not np.isfinite(per) or per == 0)))
-        if irregular:
-            cls[i] = 3
-        elif np.isfinite(imp[i]) and int(imp[i]) in (0, 1, 2):
-            cls[i] = int(imp[i])
-        else:
-            cls[i] = 3
-    return cls, order
+    mc = motion_classes(sub).transpose(param)
+    imp = mc["impact"].values[order]
+    grey = (mc["irregular"].values[order] if chaos_grey else np.zeros(p.size, dtype=bool)) | mc["failed"].values[order]
+    cls = np.where(grey | ~np.isin(imp, (0, 1, 2)), 3, imp)
+    return cls.astype(int), order
 
 
 def _scatter_sections(ax: Any, sub: Any, param: str, chaos_grey: bool,
@@ -119,27 +102,17 @@ def _motion_strip(ax: Any, sub: Any, param: str) -> list[tuple[Any, float, float
     """Coloured cells naming contiguous motion regions. Returns (text, x0, x1) for fitting."""
     p, order = _sorted_sweep(sub, param)
     edges = cell_edges(p)
-    motion = labels_array(sub["motion"].transpose(param).values)[order]
-    period = (np.asarray(sub["period"].transpose(param).values, dtype=float)[order]
-              if "period" in sub else None)
-    status = (labels_array(sub["status"].transpose(param).values)[order]
-              if "status" in sub and param in sub["status"].dims else None)
-    names = []
-    for i in range(p.size):
-        if status is not None and status[i] and status[i].lower() != "ok":
-            names.append(status[i])
-        else:
-            names.append(motion[i] or "?")
+    mc = motion_classes(sub).transpose(param)
+    names = [str(n) or "?" for n in mc["name"].values[order]]
+    failed, irregular, impact = (mc[k].values[order] for k in ("failed", "irregular", "impact"))
     texts = []
     for first, last, name in runs(names):
-        failed = status is not None and status[first] and status[first].lower() != "ok"
-        per = None if period is None else period[first]
-        if failed:
+        if failed[first]:
             colour = FAILED_COLOR
-        elif is_irregular(name, per):
+        elif irregular[first] or impact[first] not in (0, 1, 2):
             colour = IRREGULAR_COLOR
         else:  # the paper's impact-state colours; regions are separated by white edges
-            colour = IMPACT_COLORS[parse_motion(name)[1]]
+            colour = IMPACT_COLORS[int(impact[first])]
         x0, x1 = edges[first], edges[last + 1]
         ax.axvspan(x0, x1, ymin=0, ymax=1, facecolor=colour, edgecolor="white", linewidth=0.6)
         t = ax.text(0.5 * (x0 + x1), 0.5, name, ha="center", va="center", fontsize=6.5,

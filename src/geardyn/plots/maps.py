@@ -14,6 +14,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from geardyn import schema
 from geardyn.errors import GeardynInputError
 from geardyn.plots._common import (
     FAILED_COLOR,
@@ -25,11 +26,10 @@ from geardyn.plots._common import (
     check_path,
     finish,
     impact_handles,
-    is_irregular,
     labels_array,
+    motion_classes,
     new_figure,
     param_label,
-    parse_motion,
     point_size,
     require_vars,
     select_direction,
@@ -45,8 +45,8 @@ __all__ = ["motion_map", "kv_max_map", "kv_max_surface", "bifurcation_stack"]
 _OTHER_DIMS = ("pair", "direction", "sample", "interval")
 _IRREGULAR_KEY = "\x00irregular"
 _LONG_KEY = "\x02long"
-#: periodic motions with more forcing periods than this are drawn as one grey class
-LONG_PERIOD = 8
+#: periodic motions with more forcing periods than this are drawn as one grey class (schema.LONG_PERIOD)
+LONG_PERIOD = schema.LONG_PERIOD
 LONG_PERIOD_COLOR = "#9c9c9c"
 
 
@@ -83,28 +83,32 @@ def _prepare(pm: Any, pair: Any, direction: str | None) -> tuple[Any, str, str]:
 
 
 def _display_keys(sub: Any, xp: str, yp: str) -> tuple[np.ndarray, ...]:
-    """(x, y, key(y, x), label(y, x)): irregular labels merged into one key, failed runs by status."""
-    xs, ys, raw = _grid(sub, "motion_nti", xp, yp)
-    labels = labels_array(raw)
-    period = _grid(sub, "period", xp, yp)[2].astype(float) if "period" in sub else None
-    status = (labels_array(_grid(sub, "status", xp, yp)[2])
-              if "status" in sub and set(sub["status"].dims) >= {xp, yp} else None)
-    keys = np.empty(labels.shape, dtype=object)
-    for idx, lab in np.ndenumerate(labels):
-        if status is not None and status[idx] and status[idx].lower() != "ok":
-            keys[idx] = "\x01" + status[idx]
-        elif is_irregular(lab, None if period is None else period[idx]):
+    """(x, y, key(y, x), label(y, x), info): the display class of every cell, from the typed
+    motion (schema): failed runs by status, motions without a period as one irregular key,
+    periodic motions longer than LONG_PERIOD as one grey key, the others as ``nT-I``
+    (info maps such a key to its (n, I))."""
+    mc = motion_classes(sub)
+    xs, ys, names = _grid(mc, "name", xp, yp)
+    failed, periodic, period, impact = (_grid(mc, k, xp, yp)[2] for k in ("failed", "periodic", "period", "impact"))
+    labels = labels_array(_grid(sub, "motion_nti", xp, yp)[2]) if "motion_nti" in sub else names
+    keys = np.empty(names.shape, dtype=object)
+    info: dict[str, tuple[int, int]] = {}
+    for idx in np.ndindex(names.shape):
+        if failed[idx]:
+            keys[idx] = "\x01" + str(names[idx])
+        elif not periodic[idx] or impact[idx] not in (0, 1, 2):
             keys[idx] = _IRREGULAR_KEY
+        elif period[idx] > LONG_PERIOD:
+            keys[idx] = _LONG_KEY     # the paper greys long-periodic motions with the irregular ones
         else:
-            n, imp = parse_motion(lab)  # type: ignore[misc]
-            if n > LONG_PERIOD:
-                keys[idx] = _LONG_KEY     # the paper greys long-periodic motions with the irregular ones
-            else:
-                keys[idx] = f"{n}T-{imp}" if "T" in lab.upper() else lab
-    return xs, ys, keys, labels
+            n, i = int(period[idx]), int(impact[idx])
+            key = f"{n}T-{i}"             # rendered from the data at this edge
+            info[key] = (n, i)
+            keys[idx] = key
+    return xs, ys, keys, labels, info
 
 
-def _legend_entries(keys: np.ndarray, labels: np.ndarray) -> list[tuple[str, str, str]]:
+def _legend_entries(keys: np.ndarray, labels: np.ndarray, info: dict) -> list[tuple[str, str, str]]:
     """(key, legend text, colour), ordered by impact state, then n; irregular, failed last."""
     present = sorted(set(keys.ravel().tolist()))
     regular, failed, irregular = [], [], False
@@ -118,8 +122,8 @@ def _legend_entries(keys: np.ndarray, labels: np.ndarray) -> list[tuple[str, str
             failed.append(key)
         else:
             regular.append(key)
-    regular.sort(key=lambda k: (parse_motion(k)[1], parse_motion(k)[0], k))
-    out = [(k, k, nti_color(*parse_motion(k))) for k in regular]
+    regular.sort(key=lambda k: (info[k][1], info[k][0], k))
+    out = [(k, k, nti_color(*info[k])) for k in regular]
     if long_period:
         out.append((_LONG_KEY, f"long period (n > {LONG_PERIOD})", LONG_PERIOD_COLOR))
     if irregular:
@@ -257,8 +261,8 @@ def motion_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
     target = check_path(path)
     require_vars(pm, ["motion_nti"], "pm")
     sub, xp, yp = _prepare(pm, pair, direction)
-    xs, ys, keys, labels = _display_keys(sub, xp, yp)
-    entries = _legend_entries(keys, labels)
+    xs, ys, keys, labels, info = _display_keys(sub, xp, yp)
+    entries = _legend_entries(keys, labels, info)
     index = {key: k for k, (key, _, _) in enumerate(entries)}
     codes = np.vectorize(index.__getitem__, otypes=[int])(keys) if keys.size else \
         np.zeros(keys.shape, dtype=int)
@@ -309,8 +313,8 @@ def kv_max_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
         ax = fig.add_subplot()
         mesh = ax.pcolormesh(xe, ye, kv, cmap=cmap, shading="flat", rasterized=True)
         if boundaries and "motion_nti" in sub:
-            _, _, keys, labels = _display_keys(sub, xp, yp)
-            entries = _legend_entries(keys, labels)
+            _, _, keys, labels, info = _display_keys(sub, xp, yp)
+            entries = _legend_entries(keys, labels, info)
             index = {key: k for k, (key, _, _) in enumerate(entries)}
             codes = np.vectorize(index.__getitem__, otypes=[int])(keys)
             segs = _boundary_segments(codes, xe, ye)
@@ -385,17 +389,12 @@ def bifurcation_stack(pm: Any, pair: Any = "12", path: Any = None, *,
     sub = select_pair(select_direction(pm, direction), as_label(pair))
     xs, ys, px = _grid(sub, "poincare_x", xp, yp)
     px = px.astype(float).reshape(ys.size, xs.size, -1)
-    imp = _grid(sub, "impact_state", xp, yp)[2].astype(float)
-    irregular = np.zeros(imp.shape, dtype=bool)
+    mc = motion_classes(sub)
+    imp = _grid(mc, "impact", xp, yp)[2].astype(float)
+    imp[(imp < 0)] = np.nan
+    irregular = _grid(mc, "failed", xp, yp)[2].astype(bool)
     if chaos_grey:
-        if "motion_nti" in sub:
-            lab = labels_array(_grid(sub, "motion_nti", xp, yp)[2])
-            irregular |= np.vectorize(lambda s: s.lower() in ("qp", "chaos", "chaotic",
-                                                              "irregular"),
-                                      otypes=[bool])(lab) if lab.size else irregular
-        if "period" in sub:
-            per = _grid(sub, "period", xp, yp)[2].astype(float)
-            irregular |= ~np.isfinite(per) | (per == 0)
+        irregular |= _grid(mc, "irregular", xp, yp)[2].astype(bool)
     cls = np.where(irregular | ~np.isfinite(imp), 3, np.nan_to_num(imp, nan=3)).astype(int)
     X = np.broadcast_to(xs[None, :, None], px.shape)
     Y = np.broadcast_to(ys[:, None, None], px.shape)
