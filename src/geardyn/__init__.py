@@ -6,6 +6,7 @@ The verbs over a system (see docs/index.md):
     run = geardyn.simulate(system, omega=1.05)       # one operating point -> xarray.Dataset
     diagram = geardyn.bifurcation(system, "omega", values, direction="both")
     plane = geardyn.parameter_map(system, omega=omegas, b=backlashes, store="map.zarr")
+    census = geardyn.attractors(system, omega=0.576, samples=1000)   # coexisting attractors, basin fractions
 """
 
 __version__ = "0.1.0"
@@ -16,6 +17,8 @@ from geardyn.analysis.attractor import SolverConfig
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
+from geardyn.analysis.basins import attractors, basin_fractions, basins
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
-           "load", "simulate", "bifurcation", "parameter_map", "__version__"]
+           "load", "simulate", "bifurcation", "parameter_map", "attractors", "basins", "basin_fractions",
+           "__version__"]
