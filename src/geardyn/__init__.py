@@ -17,8 +17,9 @@ from geardyn.analysis.attractor import SolverConfig
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
+from geardyn.analysis.orbits import periodic_orbit
 from geardyn.analysis.basins import attractors, basin_fractions, basins
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
-           "load", "simulate", "bifurcation", "parameter_map", "attractors", "basins", "basin_fractions",
-           "__version__"]
+           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "attractors", "basins",
+           "basin_fractions", "__version__"]
