@@ -17,6 +17,8 @@ from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
 from geardyn.analysis.orbits import periodic_orbit
+from geardyn.analysis.branches import bifurcation_curve, cascade, continuation, period_doubling_branch
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
-           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "__version__"]
+           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "continuation",
+           "period_doubling_branch", "cascade", "bifurcation_curve", "__version__"]

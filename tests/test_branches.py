@@ -1,0 +1,126 @@
+"""continuation: pseudo-arclength branches, located SN / PD / grazing, branch switching.
+
+Truths: the closed-form grazing of the single pair's contact orbit (eps_n2 = 0), a fine
+brute-force up/down sweep (its jumps and hysteresis interval), the square-root growth
+of the period-doubled orbit, and the stability on each side of the bifurcations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+import geardyn
+from geardyn.analysis.branches import (bifurcation_curve, continuation, period_doubling_branch, sigma_split,
+                                       storable)
+
+ISSUE_PAIR = dict(xi_n2=0.05, eps_n2=0.2, f_m1=0.05, f_m2=0.05, e_m2=0.1, b=1.0)
+
+
+def grazing_omega(e, xi, f_m):
+    """e w^2 / sqrt((1 - w^2)^2 + (2 xi w)^2) = f_m below resonance."""
+    return brentq(lambda w: e * w**2 / math.hypot(1 - w**2, 2 * xi * w) - f_m, 0.1, 0.999)
+
+
+def test_grazing_of_the_contact_orbit_matches_the_closed_form(single_pair):
+    ds = continuation(single_pair, "omega", 0.6, 0.72, eps_n2=0.0, events=("grazing",))
+    assert ds["event_kind"].values.tolist() == ["grazing"]
+    assert ds["event_surface"].values.tolist() == ["12 drive"]
+    exact = grazing_omega(0.1, 0.05, 0.1)
+    assert exact == pytest.approx(1 / math.sqrt(1.99), abs=1e-12)
+    assert abs(ds["event_value"].item() - exact) < 1e-8
+    # before it the orbit stays in contact, after it crosses the drive flank
+    d = ds["clearance_distance"].sel(surface="12 drive").values
+    w = ds["omega"].values
+    assert (d[w < exact - 1e-6] > 0).all() and (d[w > exact + 1e-6] < 0).all()
+
+
+def test_fold_reproduces_the_jumps_of_a_fine_sweep(single_pair):
+    """The S-shaped branch: both SN inside the hysteresis interval of a 0.005 sweep."""
+    h = 0.005
+    sweep = geardyn.bifurcation(single_pair, "omega", np.round(np.arange(0.58, 0.8001, h), 6), "both")
+    start, end = float(sweep["coexistence_start"].item()), float(sweep["coexistence_end"].item())
+    ds = continuation(single_pair, "omega", 0.58, 0.8, step=0.02)
+    sn = np.sort(ds["event_value"].values[ds["event_kind"].values == "SN"])
+    assert sn.size == 2
+    # the down sweep jumps between start - h and start, the up sweep between end and end + h
+    assert start - h <= sn[0] <= start and end <= sn[1] <= end + h
+    # through the folds: the parameter turns twice and the middle part is unstable
+    w = ds["omega"].values
+    turns = np.flatnonzero(np.diff(np.sign(np.diff(w))) != 0)
+    assert turns.size == 2
+    middle = slice(turns[0] + 2, turns[1])
+    assert not ds["stable"].values[middle].any()
+    assert ds["stable"].values[: turns[0]].all() and ds["stable"].values[turns[1] + 2:].all()
+    # at an SN one multiplier is +1
+    for k in np.flatnonzero(ds["event_kind"].values == "SN"):
+        mu = ds["event_multipliers"].values[k]
+        assert np.abs(mu - 1).min() < 1e-5
+    assert ds.attrs["stop_reason"].startswith("reached")
+
+
+def test_period_doubling_and_the_square_root_split(single_pair):
+    system = single_pair.with_params(**ISSUE_PAIR)
+    ds = continuation(system, "omega", 1.55, 1.62, step=0.02, events=("PD",))
+    assert ds["event_kind"].values.tolist() == ["PD"]
+    p_pd = float(ds["event_value"].item())
+    mu = ds["event_multipliers"].values[0]
+    assert np.abs(mu + 1).min() < 1e-5
+    w = ds["omega"].values
+    assert ds["stable"].values[w < p_pd - 1e-6].all() and not ds["stable"].values[w > p_pd + 1e-6].any()
+    doubled = period_doubling_branch(system, ds, 0, p_pd + 0.006, step=0.002, events=())
+    wd = doubled["omega"].values
+    assert (wd[1:] > p_pd).all() and doubled.attrs["period"] == 2
+    assert doubled["stable"].values[1:].all()
+    split = sigma_split(doubled, system)
+    distance = wd[1:] - p_pd
+    c = split[1:] / np.sqrt(distance)
+    assert split[0] < 1e-12 and split[1:].min() > 1e-3
+    # split ~ c sqrt(p - p_PD): c varies by less than 5 % over a factor ~ 5 in distance
+    assert distance.max() / distance.min() > 4
+    assert np.ptp(c) / c.mean() < 0.05
+
+
+def test_continuation_in_a_torque_keeps_the_balance(single_pair):
+    ds = continuation(single_pair, "f_m1", 0.05, 0.06, omega=0.5, step=0.01, events=())
+    assert ds["f_m1"].values[-1] == pytest.approx(0.06, abs=1e-12)
+    # the mean deformation follows the static load f_m = f_m1 + f_m2 (both scaled)
+    x_mean = 0.5 * (ds["x_min"].values[-1, 0] + ds["x_max"].values[-1, 0])
+    assert x_mean == pytest.approx(1.0 + 0.12, abs=2e-2)
+
+
+def test_two_parameter_grazing_curve_matches_the_closed_form(single_pair):
+    system = single_pair.with_params(eps_n2=0.0)
+    ds = continuation(system, "omega", 0.6, 0.72, events=("grazing",))
+    curve = bifurcation_curve(system, ds, 0, parameters=("omega", "e_m2"), values=[0.1, 0.105, 0.11, 0.12])
+    assert curve["event_kind"].item() == "grazing"
+    exact = [grazing_omega(e, 0.05, 0.1) for e in curve["e_m2"].values]
+    assert np.abs(curve["omega"].values - exact).max() < 1e-8
+
+
+def test_results_can_be_written(single_pair, tmp_path):
+    ds = continuation(single_pair, "omega", 0.6, 0.62, step=0.01)
+    out = storable(ds)
+    assert "multipliers_real" in out and "multipliers" not in out
+    out["event_kind"] = out["event_kind"].astype(str)
+    out["event_surface"] = out["event_surface"].astype(str)
+    out["motion"] = out["motion"].astype(str)
+    out.to_netcdf(tmp_path / "b.nc")
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(parameter="speed"), "parameter"),
+    (dict(stop=0.6), "stop"),
+    (dict(events=("SN", "hopf")), "events"),
+    (dict(step=1.0), "step"),
+    (dict(period=0), "period"),
+    (dict(stop=-0.5), "omega"),
+])
+def test_bad_input_names_the_field(single_pair, kwargs, field):
+    args = {"parameter": "omega", "start": 0.6, "stop": 0.7, **kwargs}
+    with pytest.raises(geardyn.GeardynInputError) as info:
+        continuation(single_pair, **args)
+    assert info.value.field == field
