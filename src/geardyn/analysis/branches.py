@@ -449,6 +449,8 @@ def branch_dataset(cont: Continuer, branch: Branch) -> xr.Dataset:
                    {"long_name": "K_vmax: largest drive-flank load over the orbit", **dim1}),
         "motion": (("point", "pair"), np.array([p.summary["motion"] if p.summary else ["failed"] * nm for p in pts],
                                                dtype=object).reshape(K, nm)),
+        "backlash": (("point", "pair"), np.array([sh.gaps(cont.column(p.p))[:nm] for p in pts]),
+                     {"long_name": "dimensionless backlash b", **dim1}),
         "clearance_distance": (("point", "surface"), np.array([summ(p, "distance", len(surfaces)) for p in pts]),
                                {"long_name": "signed distance of the nearest turning point to each clearance "
                                              "surface (negative: crossed)", **dim1}),

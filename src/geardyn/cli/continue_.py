@@ -1,0 +1,84 @@
+"""`geardyn continue`: pseudo-arclength continuation of periodic orbits with located events."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import typer
+from rich.table import Table
+
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+
+
+def summary(ds, console_=console):
+    """The events table and the branch's extent."""
+    parameter = ds.attrs["parameter"]
+    p = ds[parameter].values
+    stable = ds["stable"].values
+    console_.print(f"{ds.sizes['point']} points, {parameter} from {p.min():.6g} to {p.max():.6g} "
+                   f"({int(stable.sum())} stable, {int((~stable).sum())} unstable); {ds.attrs['stop_reason']}")
+    n = ds.sizes.get("event", 0)
+    if not n:
+        console_.print("No events located on the branch.")
+        return
+    table = Table(title=f"Events (located to {ds.attrs['event_tolerance']:.0e} in {parameter})",
+                  title_justify="left")
+    for col in ("event", parameter, "surface", "|mu| largest", "multipliers nearest -1 / +1 / unit circle"):
+        table.add_column(col)
+    for k in range(n):
+        mu = ds["event_multipliers"].values[k]
+        kind = str(ds["event_kind"].values[k])
+        near = {"SN": mu[np.argmin(np.abs(mu - 1))], "PD": mu[np.argmin(np.abs(mu + 1))],
+                "NS": mu[np.argmin(np.abs(np.abs(mu) - 1))]}.get(kind)
+        table.add_row(kind, f"{ds['event_value'].values[k]:.10g}", str(ds["event_surface"].values[k]),
+                      f"{np.abs(mu).max():.6g}", "" if near is None else f"{near:.6g}")
+    console_.print(table)
+
+
+@app.command("continue")
+def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+              parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to continue in"),
+              start: float = typer.Option(..., help="first value (a periodic orbit is found there)"),
+              stop: float = typer.Option(..., help="the branch ends when the parameter passes this"),
+              period: int = typer.Option(1, help="n of the n-fold stroboscopic map"),
+              set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
+              step: float = typer.Option(None, help="first arclength step (default 0.01)"),
+              max_step: float = typer.Option(None, "--max-step", help="largest arclength step (default 0.1)"),
+              max_points: int = typer.Option(None, "--max-points", help="points at most (default 400)"),
+              output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc or .zarr)"),
+              plot: Path = typer.Option(None, "--plot", help="figure file (PNG/SVG/PDF by suffix)"),
+              sweep: int = typer.Option(0, "--sweep", help="with --plot: also run a brute-force up/down sweep "
+                                                            "of N points over the same range, drawn underneath"),
+              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output")):
+    """Follow a branch of periodic orbits through folds; locate SN, PD, NS and grazing points."""
+    from geardyn.analysis.branches import continuation, storable
+    from geardyn.analysis.simulate import write_dataset
+    from geardyn.errors import GeardynInputError
+
+    if plot is not None:
+        from geardyn.plots._common import check_path
+
+        check_path(plot)
+    if output is not None and output.suffix not in (".nc", ".zarr"):
+        raise GeardynInputError("--output", str(output), "must end in .nc (NetCDF) or .zarr")
+    if sweep < 0 or sweep == 1:
+        raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
+    s = load_system(system, set_)
+    if not quiet:
+        console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
+    ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+    summary(ds)
+    if output is not None:
+        write_dataset(storable(ds), output)
+        console.print(f"wrote {output}")
+    if plot is not None:
+        from geardyn.plots.branches import branch_diagram
+
+        bif = None
+        if sweep:
+            from geardyn.sweeps.bifurcation import bifurcation
+
+            bif = bifurcation(s, parameter, np.linspace(min(start, stop), max(start, stop), sweep), "both")
+        branch_diagram(ds, path=plot, sweep=bif)
+        console.print(f"wrote {plot}")

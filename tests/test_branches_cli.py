@@ -1,0 +1,57 @@
+"""`geardyn continue` and the branch figure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import geardyn
+from geardyn.analysis.branches import continuation
+from geardyn.cli import main
+from geardyn.plots.branches import branch_diagram, _with_events
+
+
+def test_cli_continue_writes_dataset_and_figure(tmp_path, capsys):
+    out, fig = tmp_path / "branch.nc", tmp_path / "branch.png"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["continue", "--system", "single-pair", "--start", "0.58", "--stop", "0.8", "--step", "0.02",
+              "-o", str(out), "--plot", str(fig), "--set", "e_m2=0.1"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "SN" in text and "0.6177283" in text and "0.7557059" in text and "grazing" in text
+    ds = xr.open_dataset(out)
+    assert ds.attrs["parameter"] == "omega" and "multipliers_real" in ds
+    assert sorted(ds["event_kind"].values) == ["SN", "SN", "grazing"]
+    assert fig.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--param", "speed"], "parameter = 'speed'"),
+    (["--stop", "0.6"], "stop = 0.6"),
+    (["--plot", "x.gif"], "suffix"),
+    (["--period", "0"], "period = 0"),
+])
+def test_cli_bad_input_is_one_line(args, message, capsys):
+    base = ["continue", "--system", "single-pair", "--start", "0.6", "--stop", "0.7"]
+    opts = dict(zip(base[1::2], base[2::2]))
+    for k, v in zip(args[::2], args[1::2]):
+        opts[k] = v
+    argv = ["continue"] + [x for kv in opts.items() for x in kv]
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) <= 2
+
+
+def test_figure_changes_style_exactly_at_the_fold(single_pair, tmp_path):
+    ds = continuation(single_pair, "omega", 0.58, 0.8, step=0.02, events=("SN",))
+    p, y, stable = _with_events(ds, "omega", "section", "12")
+    k = int(np.flatnonzero(p == ds["event_value"].values[0])[0])
+    # the SN point is the junction: stable before it, unstable from it on (or the reverse)
+    assert stable[k - 1] != stable[k + 1]
+    fig = branch_diagram(ds, path=tmp_path / "b.svg")
+    ax = fig.axes[0]
+    styles = {line.get_linestyle() for line in ax.get_lines() if len(line.get_xdata()) > 1}
+    assert "-" in styles and "--" in styles
