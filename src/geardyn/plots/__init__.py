@@ -12,6 +12,7 @@ Colours: impact state I=0 red, I=1 black, I=2 blue; irregular motion grey.
 """
 
 from geardyn.plots._common import (
+    engineering_axes,
     IMPACT_COLORS,
     IRREGULAR_COLOR,
     STYLE,
@@ -33,6 +34,7 @@ __all__ = [
     "kv_max_map",
     "kv_max_surface",
     "bifurcation_stack",
+    "engineering_axes",
     "IMPACT_COLORS",
     "IRREGULAR_COLOR",
     "STYLE",

@@ -417,6 +417,70 @@ def finish(fig: Figure, target: Path | None) -> Figure:
     return fig
 
 
+#: what an axis can show, for engineering_axes
+AXIS_ROLES = ("omega", "displacement", "load")
+
+
+def tag_axes(ax: Any, x: str | None = None, y: str | None = None) -> None:
+    """Record what the x and y axes of `ax` show (one of AXIS_ROLES, or a parameter name)."""
+    roles = dict(getattr(ax, "_geardyn_roles", {}))
+    if x is not None:
+        roles["x"] = x
+    if y is not None:
+        roles["y"] = y
+    ax._geardyn_roles = roles
+
+
+def axis_role(ax: Any, which: str) -> str | None:
+    """What axis `which` ("x" or "y") of `ax` shows, as recorded by the plot function."""
+    return getattr(ax, "_geardyn_roles", {}).get(which)
+
+
+def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float) -> Figure:
+    """Secondary axes in engineering units on a figure of this module: input speed (rpm) on
+    top of the topmost panel of an omega axis, mesh force (kN) beside K_v, micrometres
+    beside x. The axes are found by the roles the plot functions recorded (tag_axes).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure returned by a geardyn.plots function.
+    rpm_per_omega, um_per_x, newton_per_kv : float
+        Input shaft speed per unit omega (NaN: no speed axis), micrometres per unit x,
+        newtons per unit K_v (``geardyn.model.describe.engineering_units``).
+
+    Returns
+    -------
+    Figure
+        The same figure.
+    """
+    rpm, um, newton = rpm_per_omega, um_per_x, newton_per_kv
+    flat = [ax for ax in fig.axes if ax.name == "rectilinear" and ax.get_visible()
+            and not getattr(ax, "_geardyn_secondary", False)]
+    with style():
+        omega_axes = [ax for ax in flat if axis_role(ax, "x") == "omega"]
+        if omega_axes and rpm == rpm:
+            xlim = omega_axes[0].get_xlim()
+            same = [ax for ax in omega_axes if np.allclose(ax.get_xlim(), xlim)]
+            top = max(same, key=lambda ax: ax.get_position().y1)
+            sec = top.secondary_xaxis("top", functions=(lambda w: w * rpm, lambda n: n / rpm))
+            sec.set_xlabel("input speed (rpm)", fontsize="small")
+            sec._geardyn_secondary = True
+        for ax in flat:
+            role = axis_role(ax, "y")
+            if role == "load":
+                sec = ax.secondary_yaxis("right", functions=(lambda k: k * newton / 1e3, lambda f: f * 1e3 / newton))
+                sec.set_ylabel("mesh force (kN)", fontsize="small")
+            elif role == "displacement":
+                sec = ax.secondary_yaxis("right", functions=(lambda x: x * um, lambda m: m / um))
+                sec.set_ylabel(r"displacement ($\mu$m)", fontsize="small")
+            else:
+                continue
+            sec.spines["right"].set_position(("outward", 14))
+            sec._geardyn_secondary = True
+    return fig
+
+
 def mark_backlash(ax: Any, b: float, axis: str = "y", label_side: str | None = None) -> None:
     """Dashed lines at +b and -b, labelled on a secondary axis outside the plot.
 

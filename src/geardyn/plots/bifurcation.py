@@ -37,6 +37,7 @@ from geardyn.plots._common import (
     select_pair,
     style,
     sweep_parameter,
+    tag_axes,
     text_color_on,
     x_label,
 )
@@ -171,6 +172,7 @@ def bifurcation_diagram(bd: Any, pair: Any = None, direction: str = "up", path: 
             main_axes.append(ax)
             _scatter_sections(ax, sub, param, chaos_grey, marker_size)
             ax.set_ylabel(x_label(label))
+            tag_axes(ax, x=param, y="displacement")
             ax.set_title(f"{panel_letter(k)} gear pair {label}" if len(pairs) > 1
                          else f"gear pair {label}", loc="left")
             p = np.asarray(sub[param].values, dtype=float)
@@ -184,6 +186,7 @@ def bifurcation_diagram(bd: Any, pair: Any = None, direction: str = "up", path: 
                 sax = fig.add_subplot(gs[row + 1, 0], sharex=first)
                 strip_texts += _motion_strip(sax, sub, param)
                 sax.set_ylabel("motion", rotation=0, ha="right", va="center", fontsize=8)
+                tag_axes(sax, x=param)
                 sax.tick_params(axis="x", direction="out", length=2.5)
                 ax.tick_params(axis="x", labelbottom=False)
                 bottom = sax
@@ -226,6 +229,7 @@ def kv_max_diagram(bd: Any, path: Any = None, *, direction: str = "up",
                     label=f"gear pair {label}")
         ax.set_xlabel(param_label(bd, param))
         ax.set_ylabel(r"$K_{v\max}$")
+        tag_axes(ax, x=param, y="load")
         ax.legend(loc="best", ncols=min(len(pairs), 3))
         if direction is not None and directions(bd):
             word = "increasing" if direction == "up" else "decreasing"
@@ -334,6 +338,7 @@ def hysteresis_diagram(bd: Any, pair: Any = "12", path: Any = None, *,
         sym = param_symbol(bd, param)
         ax.set_xlabel(sym[:-1] + r"^{\leftrightarrow}$" if sym.endswith("$") else sym)
         ax.set_ylabel(x_label(label))
+        tag_axes(ax, x=param, y="displacement")
         fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
         _stack_annotations(fig, notes)
         return finish(fig, target)

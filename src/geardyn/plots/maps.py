@@ -35,6 +35,7 @@ from geardyn.plots._common import (
     select_direction,
     select_pair,
     style,
+    tag_axes,
     text_color_on,
     nti_color,
     x_label,
@@ -282,6 +283,7 @@ def motion_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel(param_label(pm, xp))
         ax.set_ylabel(param_label(pm, yp))
+        tag_axes(ax, x=xp, y=yp)
         ax.set_title(f"gear pair {as_label(pair)}", loc="left")
         handles = [Patch(facecolor=c, edgecolor="black", linewidth=0.4, label=text)
                    for _, text, c in entries]
@@ -325,9 +327,11 @@ def kv_max_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
         ax.set_ylim(ye[0], ye[-1])
         ax.set_xlabel(param_label(pm, xp))
         ax.set_ylabel(param_label(pm, yp))
+        tag_axes(ax, x=xp, y=yp)
         ax.set_title(f"gear pair {as_label(pair)}", loc="left")
         cbar = fig.colorbar(mesh, ax=ax, pad=0.02, fraction=0.05)
         cbar.set_label(r"$K_{v\max}$")
+        tag_axes(cbar.ax, y="load")
         cbar.ax.tick_params(direction="in")
         return finish(fig, target)
 

@@ -23,6 +23,7 @@ from geardyn.plots._common import (
     require_vars,
     select_pair,
     style,
+    tag_axes,
     v_label,
     x_label,
 )
@@ -219,6 +220,7 @@ def time_response(ds: Any, pair: Any = "12", path: Any = None, *,
             if len(pts):
                 ax_x.scatter(pts[:, 0], pts[:, 1], **{**SECTION_STYLE[key], "s": 14})
         ax_x.set_ylabel(x_label(label))
+        tag_axes(ax_x, x="tau", y="displacement")
         ax_x.set_title("(b)", loc="left")
         ax_x.tick_params(axis="x", labelbottom=False)
         if tau.size:
@@ -229,6 +231,7 @@ def time_response(ds: Any, pair: Any = "12", path: Any = None, *,
         ax_k.plot(tau, kv, color="#7a1f5c", lw=0.7, rasterized=tau.size > 50_000)
         ax_k.axhline(0.0, color="0.35", lw=0.6, ls="-", zorder=1)
         ax_k.set_ylabel(r"$K_v$")
+        tag_axes(ax_k, x="tau", y="load")
         ax_k.set_xlabel(r"$\tau$")
         ax_k.set_title("(c)", loc="left")
         fig.suptitle(f"gear pair {label}: {_title(ds, sub, with_b=True)}")

@@ -25,7 +25,7 @@ from geardyn.errors import GeardynInputError
 from geardyn.model.dimensionless import DimensionlessSystem
 
 GRAZING_CONFIG = SolverOptions(transient_max=128, max_period=8, record_min=8, lyapunov=False, samples=16)
-PAPER_GRAZING = 0.7164
+from geardyn.report.paper import GRAZING_OMEGA as PAPER_GRAZING  # noqa: E402  (the --calibrate target)
 
 
 def _point(system: DimensionlessSystem, omega: float, state: np.ndarray, pair_index: int, config: SolverOptions):

@@ -1,46 +1,60 @@
-"""The paper's statements (Secs. 3.1-3.2, conclusions) as computed checks.
+"""The paper's statements (Secs. 3.1-3.2, conclusions) as data, judged by a few generic judges.
 
-Each claim reads the study's datasets and returns what geardyn computes and a
-verdict by the rules below (also printed in the report):
+Each :class:`Claim` declares the paper's values (constants of :mod:`geardyn.report.paper`),
+a *measure* that reads the study's datasets and returns a :class:`Measurement` (the
+computed quantity and a sentence stating it), and a *judge* with its tolerance. The
+statement is rendered from the declared paper values, the verdict and its rule from
+the judge: changing a declared tolerance changes the verdict and the printed rule.
 
-- a motion at a parameter value: *reproduced* if the motion at the nearest grid point
-  has the paper's label; *reproduced with a shift of X* if that label occurs within
-  `SHIFT_WINDOW` of the value (X = nearest occurrence minus the paper's value);
-  *not reproduced* otherwise;
-- a value (a grazing point, an interval end): *reproduced* if within `tolerance` =
-  max(0.02, 2 grid steps) of the paper's value, else *reproduced with a shift of X*
-  if the phenomenon exists, else *not reproduced*;
-- an inequality (K_vmax < 0.75): *reproduced* if it holds, else *not reproduced*;
-- an interval: *reproduced* if both ends are within tolerance, *shift* if an interval
-  of the phenomenon overlaps or lies within `SHIFT_WINDOW`, else *not reproduced*;
-- a band of irregular motion: *reproduced* if >= 70 % of it is irregular (period 0 or
-  >= 16), *shift* if an irregular interval lies within `SHIFT_WINDOW` (X = how far the
-  nearest irregular interval's start, or end, lies from the band's);
-- a sequence (quasi-periodic, then chaos at 1.6): *partly reproduced* if only chaos is found;
-- a set of motions (2T-1, 4T-1, 8T-1): *reproduced* if all occur, *partly reproduced*
-  if some do, *not reproduced* if none does;
-- the grazing with a jump: the grazing (1-0-0 into 1-1-0) is judged as a value; if K_vmax
-  changes by less than `JUMP` (5 %) between the fine-grid neighbours of the grazing
-  point there is no jump and the verdict is *partly reproduced*.
+Judges (:data:`JUDGES`): a value within a tolerance, a motion at a point, intervals
+(ends within a tolerance or overlap), a bound, a fraction of a band or region, and a set
+of conditions. Each states its rule (:meth:`Judge.rule`), which the report prints.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
+from geardyn import schema
+from geardyn.report import paper
+
+#: how far from the paper's value a phenomenon may lie and still count as shifted
 SHIFT_WINDOW = 0.3
+#: a K_vmax change larger than this fraction is a jump
 JUMP = 0.05
+#: tolerance of grid-read values: max(GRID_TOLERANCE, GRID_STEPS grid steps)
+GRID_TOLERANCE = 0.02
+GRID_STEPS = 2
 REPRODUCED = "reproduced"
 PARTLY = "partly reproduced"
 NOT = "not reproduced"
-IRREGULAR_PERIOD = 16
 
 
 def shifted(x: float) -> str:
     return f"reproduced with a shift of {x:+.3g}"
+
+
+@dataclass
+class Measurement:
+    """What a measure computed: the sentence, the judged value and facts the judges read.
+
+    value: the quantity judged (a position for motion and value judges, a fraction, a
+    bound's subject); conditions: named facts (a required one false gives *not
+    reproduced*); intervals: found intervals; step: the grid step of the data read;
+    shift: where the phenomenon lies relative to the paper's, when found elsewhere.
+    """
+
+    text: str
+    value: float | None = None
+    conditions: dict = field(default_factory=dict)
+    intervals: list = field(default_factory=list)
+    step: float = 0.0
+    shift: float | None = None
+    here: bool = False
 
 
 @dataclass
@@ -50,24 +64,261 @@ class Outcome:
     value: float | None = None
 
 
+# ------------------------------------------------------------------------------ judges
+@dataclass(frozen=True)
+class Judge:
+    """Base: `required` conditions must hold (else *not reproduced*); when `partial`
+    conditions fail the verdict is at best *partly reproduced*."""
+
+    required: tuple = ()
+    partial: tuple = ()
+
+    def __call__(self, m: Measurement) -> str:
+        if any(not m.conditions.get(c, False) for c in self.required):
+            return NOT
+        verdict = self.decide(m)
+        if verdict == REPRODUCED or verdict.startswith("reproduced with"):
+            if any(not m.conditions.get(c, False) for c in self.partial):
+                return PARTLY
+        return verdict
+
+    def decide(self, m: Measurement) -> str:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def conditions_text(self) -> str:
+        parts = []
+        if self.required:
+            parts.append("required: " + ", ".join(self.required))
+        if self.partial:
+            parts.append("else partly: " + ", ".join(self.partial))
+        return f" ({'; '.join(parts)})" if parts else ""
+
+
+def _window_text(window):
+    return "at any distance" if window is None else f"within {window:g}"
+
+
+def _tol(tolerance: float, grid_steps: int, step: float) -> float:
+    return max(tolerance, grid_steps * step) if grid_steps else tolerance
+
+
+@dataclass(frozen=True)
+class ValueJudge(Judge):
+    """A computed value against the paper's."""
+
+    paper: float = math.nan
+    tolerance: float = GRID_TOLERANCE
+    grid_steps: int = 0
+    window: float | None = SHIFT_WINDOW
+
+    def decide(self, m):
+        v = m.value
+        if v is None or not math.isfinite(v):
+            return NOT
+        tol = _tol(self.tolerance, self.grid_steps, m.step)
+        if abs(v - self.paper) <= tol:
+            return REPRODUCED
+        if self.window is None or abs(v - self.paper) <= self.window:
+            return shifted(v - self.paper)
+        return NOT
+
+    def rule(self) -> str:
+        tol = f"max({self.tolerance:g}, {self.grid_steps} grid steps)" if self.grid_steps else f"{self.tolerance:g}"
+        return (f"value: reproduced if within {tol} of {self.paper:g}; shifted if found "
+                f"{_window_text(self.window)}; else not reproduced" + self.conditions_text())
+
+
+@dataclass(frozen=True)
+class MotionJudge(Judge):
+    """The paper's motion at a parameter value: here, or nearest elsewhere (value = where)."""
+
+    at: float = math.nan
+    window: float | None = SHIFT_WINDOW
+
+    def decide(self, m):
+        if m.here:
+            return REPRODUCED
+        if m.value is not None and math.isfinite(m.value) and \
+                (self.window is None or abs(m.value - self.at) <= self.window):
+            return shifted(m.value - self.at)
+        return NOT
+
+    def rule(self) -> str:
+        return (f"motion: reproduced if the grid point nearest {self.at:g} has it; shifted if it occurs "
+                f"{_window_text(self.window)} (shift = nearest occurrence - {self.at:g})" + self.conditions_text())
+
+
+@dataclass(frozen=True)
+class IntervalJudge(Judge):
+    """Found intervals against the paper's: ends within a tolerance, or overlap."""
+
+    paper: tuple = ()
+    tolerance: float = GRID_TOLERANCE
+    grid_steps: int = GRID_STEPS
+    window: float = SHIFT_WINDOW
+    mode: str = "ends"                 # "ends": both ends within tolerance; "overlap": any overlap
+
+    def decide(self, m):
+        found = m.intervals
+        if not self.paper:
+            return REPRODUCED if not found else NOT
+        if not found:
+            return NOT
+        tol = _tol(self.tolerance, self.grid_steps, m.step)
+        verdicts, shifts = [], []
+        for lo, hi in self.paper:
+            best = min(found, key=lambda i: abs(i[0] - lo) + abs(i[1] - hi))
+            mid = 0.5 * (best[0] + best[1]) - 0.5 * (lo + hi)
+            if self.mode == "ends" and abs(best[0] - lo) <= tol and abs(best[1] - hi) <= tol:
+                verdicts.append(True)
+            elif self.mode == "overlap" and best[0] <= hi and best[1] >= lo:
+                verdicts.append(True)
+            elif best[1] >= lo - self.window and best[0] <= hi + self.window:
+                verdicts.append(None)
+                shifts.append(mid)
+            else:
+                verdicts.append(False)
+        if all(v is True for v in verdicts):
+            return REPRODUCED
+        if any(v is False for v in verdicts):
+            return NOT
+        return shifted(float(np.mean(shifts)))
+
+    def rule(self) -> str:
+        if not self.paper:
+            return "intervals: reproduced if none is found"
+        how = (f"has both ends within max({self.tolerance:g}, {self.grid_steps} grid steps) of it"
+               if self.mode == "ends" else "overlaps it")
+        spans = ", ".join(f"[{a:g}, {b:g}]" for a, b in self.paper)
+        where = "at any distance" if math.isinf(self.window) else f"within {self.window:g}"
+        return (f"intervals: reproduced if for each of {spans} the nearest found interval {how}; shifted "
+                f"(mean shift of the midpoints) if it lies {where}; else not reproduced" + self.conditions_text())
+
+
+@dataclass(frozen=True)
+class BoundJudge(Judge):
+    """A computed value below (or above) a bound."""
+
+    bound: float = 0.0
+    above: bool = False
+    grid_steps: int = 0
+
+    def decide(self, m):
+        if m.value is None or not math.isfinite(m.value):
+            return NOT
+        bound = _tol(self.bound, self.grid_steps, m.step)
+        ok = m.value > bound if self.above else m.value < bound
+        return REPRODUCED if ok else NOT
+
+    def rule(self) -> str:
+        bound = f"max({self.bound:g}, {self.grid_steps} grid steps)" if self.grid_steps else f"{self.bound:g}"
+        return f"bound: reproduced if the value is {'above' if self.above else 'below'} {bound}" + self.conditions_text()
+
+
+@dataclass(frozen=True)
+class FractionJudge(Judge):
+    """A fraction of a band or region at least a threshold."""
+
+    threshold: float = 0.5
+    partly_above: float | None = None
+    window: float | None = None
+
+    def decide(self, m):
+        if m.value is None or not math.isfinite(m.value):
+            return NOT
+        if m.value >= self.threshold:
+            return REPRODUCED
+        if self.partly_above is not None and m.value > self.partly_above:
+            return PARTLY
+        if m.shift is not None:
+            return shifted(m.shift)
+        return NOT
+
+    def rule(self) -> str:
+        text = f"fraction: reproduced if at least {100 * self.threshold:g} %"
+        if self.partly_above is not None:
+            text += f"; partly if above {100 * self.partly_above:g} %"
+        if self.window is not None:
+            text += f"; shifted if an interval of it lies within {self.window:g} (shift of its nearer end)"
+        return text + "; else not reproduced" + self.conditions_text()
+
+
+@dataclass(frozen=True)
+class ConditionsJudge(Judge):
+    """Every named condition holds; `partly_if` all hold: partly reproduced."""
+
+    partly_if: tuple = ()
+
+    def decide(self, m):
+        if m.conditions and all(m.conditions.values()):
+            return REPRODUCED
+        if self.partly_if and all(m.conditions.get(c, False) for c in self.partly_if):
+            return PARTLY
+        return NOT
+
+    def rule(self) -> str:
+        text = "conditions: reproduced if all hold"
+        if self.partly_if:
+            text += f"; partly if {', '.join(self.partly_if)}"
+        return text + "; else not reproduced" + self.conditions_text()
+
+
+JUDGES = (ValueJudge, MotionJudge, IntervalJudge, BoundJudge, FractionJudge, ConditionsJudge)
+
+
+# ------------------------------------------------------------------------------ claims
 @dataclass(frozen=True)
 class Claim:
+    """One statement of the paper: where it is, what it says (rendered from `paper`),
+    how geardyn measures it and how the measurement is judged."""
+
     key: str
     section: str
-    statement: str
-    evaluate: Callable[["object"], Outcome]
+    template: str
+    paper: dict
+    measure: Callable[["object", "Claim"], Measurement]
+    judge: Judge
+    region: dict = field(default_factory=dict)    # geardyn's reading of "small b", "low omega", ...
+
+    @property
+    def statement(self) -> str:
+        return self.template.format(**{k: _fmt(v) for k, v in self.paper.items()})
+
+    def evaluate(self, study) -> Outcome:
+        m = self.measure(study, self)
+        return Outcome(m.text, self.judge(m), m.value)
+
+    def with_judge(self, **changes) -> "Claim":
+        """The same claim with some judge fields changed (e.g. tolerance)."""
+        return replace(self, judge=replace(self.judge, **changes))
 
 
-# ---------------------------------------------------------------- helpers
-def _plane(study):
-    """The study's (omega, b) map, swept up (the map's direction dimension selected)."""
-    pm = study.maps
-    return pm.sel(direction="up") if "direction" in pm.dims else pm
+def _fmt(v) -> str:
+    if isinstance(v, (tuple, list)):
+        if v and isinstance(v[0], (tuple, list)):
+            return " and ".join(_fmt(i) for i in v)
+        if all(isinstance(i, str) for i in v):
+            return ", ".join(v)
+        return "[" + ", ".join(_fmt(i) for i in v) + "]"
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+# ---------------------------------------------------------------- reading the study
+def grid_step(values) -> float:
+    v = np.sort(np.asarray(values, dtype=float))
+    return float(np.median(np.diff(v))) if v.size > 1 else 0.0
 
 
 def grid_tolerance(values: np.ndarray) -> float:
-    step = float(np.median(np.diff(np.sort(values)))) if len(values) > 1 else 0.0
-    return max(0.02, 2 * step)
+    return max(GRID_TOLERANCE, GRID_STEPS * grid_step(values))
+
+
+def _plane(study):
+    """The study's (omega, b) map, swept up."""
+    pm = study.maps
+    return pm.sel(direction="up") if "direction" in pm.dims else pm
 
 
 def motion_along(bd, pair: str, direction: str = "up"):
@@ -79,15 +330,6 @@ def motion_along(bd, pair: str, direction: str = "up"):
 def label_at(bd, value: float, pair: str = "12", direction: str = "up") -> str:
     vals, labels, _ = motion_along(bd, pair, direction)
     return str(labels[int(np.argmin(np.abs(vals - value)))])
-
-
-def is_irregular(label: str) -> bool:
-    if label in ("chaos", "QP"):
-        return True
-    try:
-        return int(label.split("-")[0]) >= IRREGULAR_PERIOD
-    except ValueError:
-        return False
 
 
 def intervals(values: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -106,361 +348,393 @@ def fmt_interval(iv) -> str:
     return f"[{iv[0]:.4g}, {iv[1]:.4g}]"
 
 
-def motion_claim(value: float, label: str, pair: str = "12", kind: str = "motion", source: str = "fig2"):
-    """The motion `label` (or 'chaos' / prefix 'n-') at parameter `value`."""
-
-    def matches(x: str) -> bool:
-        if kind == "chaos":
-            return x == "chaos"
-        return x == label
-
-    def evaluate(study) -> Outcome:
-        bd = getattr(study, source)
-        here = label_at(bd, value, pair)
-        vals, labels, _ = motion_along(bd, pair)
-        units = study.units_text(value)
-        if matches(here):
-            return Outcome(f"{pair}: {here} at omega = {value} ({units})", REPRODUCED, value)
-        hits = [v for v, lab in zip(vals, labels) if matches(lab) and abs(v - value) <= SHIFT_WINDOW]
-        if hits:
-            near = min(hits, key=lambda v: abs(v - value))
-            return Outcome(f"{pair}: {here} at omega = {value}; {label if kind != 'chaos' else 'chaos'} "
-                           f"nearest at {near:.4g} ({study.units_text(near)})", shifted(near - value), near)
-        return Outcome(f"{pair}: {here} at omega = {value} ({units}); no {label} within +-{SHIFT_WINDOW}", NOT)
-
-    return evaluate
+def _near(found, band, window):
+    return [i for i in found if i[1] >= band[0] - window and i[0] <= band[1] + window]
 
 
-# ------------------------------------------------------------- the claims
-def _low_frequency(study) -> Outcome:
-    bd = study.fig2
-    labels = {p: label_at(bd, 0.5, p) for p in bd["pair"].values}
-    sims = {p: str(study.fig4[0.5]["motion"].sel(pair=p).values) for p in study.fig4[0.5]["pair"].values}
-    text = "sweep: " + ", ".join(f"{p} {l}" for p, l in labels.items()) + "; simulate: " + \
-           ", ".join(f"{p} {l}" for p, l in sims.items())
-    ok = all(l == "1-0-0" for l in labels.values())
-    if ok:
-        return Outcome(text, REPRODUCED)
+# ---------------------------------------------------------------- measures
+def measure_low_omega(study, claim) -> Measurement:
+    bd, at = study.fig2, claim.paper["omega"]
+    labels = {p: label_at(bd, at, p) for p in bd["pair"].values}
+    sims = {p: str(study.fig4[at]["motion"].sel(pair=p).values) for p in study.fig4[at]["pair"].values} \
+        if at in study.fig4 else {}
+    text = "sweep: " + ", ".join(f"{p} {l}" for p, l in labels.items())
+    if sims:
+        text += "; simulate: " + ", ".join(f"{p} {l}" for p, l in sims.items())
     vals = bd[bd.attrs["parameter"]].values
     last = []
     for p in bd["pair"].values:
         _, lab, _ = motion_along(bd, p)
-        good = vals[np.array([l == "1-0-0" for l in lab])]
+        good = vals[lab == claim.paper["motion"]]
         last.append(good.max() if good.size else np.nan)
-    upper = np.nanmin(last)
-    if np.isfinite(upper):
-        return Outcome(text + f"; all meshes 1-0-0 up to omega = {upper:.3g}", shifted(upper - 0.5), upper)
-    return Outcome(text, NOT)
+    upper = float(np.nanmin(last)) if np.isfinite(last).any() else float("nan")
+    here = all(l == claim.paper["motion"] for l in labels.values())
+    if not here and math.isfinite(upper):
+        text += f"; all meshes {claim.paper['motion']} up to omega = {upper:.3g}"
+    return Measurement(text, value=at if here else upper, here=here)
 
 
-def _grazing(study) -> Outcome:
-    g = study.grazing
-    jump = study.grazing_jump
+def measure_grazing(study, claim) -> Measurement:
+    g, jump = study.grazing, study.grazing_jump
+    if not math.isfinite(g):
+        return Measurement("no grazing of mesh 12 found", conditions={"grazing found": False})
     text = (f"first grazing of 12: omega = {g:.4f} ({study.units_text(g)}); motions {jump['below']} -> "
             f"{jump['above']}; x12 sigma_n max {jump['x_below']:.3g} -> {jump['x_above']:.3g} "
             f"({jump['x_below'] * study.um:.3g} -> {jump['x_above'] * study.um:.3g} um); K_vmax "
             f"{jump['kv_below']:.3g} -> {jump['kv_above']:.3g} ({jump['kv_below'] * study.newton:.0f} -> "
             f"{jump['kv_above'] * study.newton:.0f} N)")
-    if not np.isfinite(g):
-        return Outcome("no grazing of mesh 12 found", NOT)
-    if not (jump["below"] == "1-0-0" and jump["above"].startswith("1-") and jump["above"] != "1-0-0"):
-        return Outcome(text, NOT, g)
-    # a jump: K_vmax changes by more than JUMP between the fine-grid neighbours of the grazing
-    jumped = abs(jump["kv_above"] - jump["kv_below"]) > JUMP * abs(jump["kv_below"])
+    below = claim.paper["from"]
+    # into a period-1 impacting motion (1-p-q other than 1-0-0), read from the typed motion at the edge
+    into = jump["below"] == below and jump["above_period"] == 1 and jump["above_impacts"] > 0
+    jumped = abs(jump["kv_above"] - jump["kv_below"]) > claim.region["jump"] * abs(jump["kv_below"])
     if not jumped:
-        return Outcome(text + f"; no jump (K_vmax changes by less than {100 * JUMP:.0f} %)", PARTLY, g)
-    if abs(g - 0.7164) <= 0.01:
-        return Outcome(text, REPRODUCED, g)
-    return Outcome(text, shifted(g - 0.7164), g)
+        text += f"; no jump (K_vmax changes by less than {100 * claim.region['jump']:.0f} %)"
+    return Measurement(text, value=g, conditions={"grazing found": True, "1-0-0 into impacting period 1": into,
+                                                   "K_vmax jumps": jumped})
 
 
-def _hysteresis(study) -> Outcome:
+def measure_hysteresis(study, claim) -> Measurement:
     bd = study.fig3
     n = bd.sizes.get("interval", 0)
     start, end = bd["coexistence_start"].values, bd["coexistence_end"].values
     up, down, pair = (bd[v].values.astype(str) for v in ("coexistence_up", "coexistence_down", "coexistence_pair"))
     rows = [(float(start[i]), float(end[i]), up[i], down[i]) for i in range(n) if pair[i] == "12"]
-    wanted = [r for r in rows if {r[2], r[3]} == {"1-0-0", "1-1-0"}]
+    wanted = [r for r in rows if {r[2], r[3]} == set(claim.paper["motions"])]
     p = bd.attrs["parameter"]
-    start = bd.attrs.get("window_start", bd[p].values.min())
-    fine = int((bd[p].values >= start).sum())
-    span = f"[{start:.4g}, {bd[p].values.max():.4g}] ({fine} points each way, after a lead-in from {bd[p].values.min():.2g})"
+    lo = bd.attrs.get("window_start", bd[p].values.min())
+    fine = int((bd[p].values >= lo).sum())
+    span = f"[{lo:.4g}, {bd[p].values.max():.4g}] ({fine} points each way, after a lead-in from {bd[p].values.min():.2g})"
     if wanted:
         r = wanted[0]
-        text = f"up {r[2]} / down {r[3]} coexist for omega in {study.interval_text(r[:2])}; swept {span}"
-        mid = 0.5 * (r[0] + r[1])
-        if r[0] <= 0.72 and r[1] >= 0.712:
-            return Outcome(text, REPRODUCED, mid)
-        return Outcome(text, shifted(mid - 0.716), mid)
+        return Measurement(f"up {r[2]} / down {r[3]} coexist for omega in {study.interval_text(r[:2])}; swept {span}",
+                           intervals=[r[:2]], value=0.5 * (r[0] + r[1]), step=grid_step(bd[p].values))
     other = "; ".join(f"{fmt_interval(r[:2])} {r[2]}/{r[3]}" for r in rows) or "none"
-    return Outcome(f"no 1-0-0/1-1-0 coexistence in {span}; other coexistence of 12: {other}", NOT)
+    return Measurement(f"no {'/'.join(claim.paper['motions'])} coexistence in {span}; other coexistence of 12: {other}")
 
 
-def _middle_band(study) -> Outcome:
-    vals, labels, _ = motion_along(study.fig2, "12")
-    band = (vals > 0.8) & (vals < 1.9)
-    qp = [v for v, l in zip(vals[band], labels[band]) if l == "QP"]
-    chaos = [v for v, l in zip(vals[band], labels[band]) if l == "chaos"]
-    first_qp = min(qp) if qp else np.nan
-    first_chaos = min(chaos) if chaos else np.nan
-    here = label_at(study.fig2, 1.6)
-    text = (f"12 in 0.8 < omega < 1.9: {len(qp)} QP points (first {first_qp:.3g}), {len(chaos)} chaotic "
-            f"(first {first_chaos:.3g}); at 1.6: {here}")
-    if qp and chaos and first_qp < first_chaos and here == "chaos":
-        return Outcome(text, REPRODUCED)
-    if chaos:
-        # chaos is there, but not reached through quasi-periodic motion (or not at 1.6)
-        return Outcome(text + "; no quasi-periodic motion before the first chaos", PARTLY, first_chaos)
-    return Outcome(text, NOT)
+def measure_middle_band(study, claim) -> Measurement:
+    vals, labels, sub = motion_along(study.fig2, "12")
+    lo, hi = claim.paper["band"]
+    kinds = schema.kinds_of(sub)
+    band = (vals > lo) & (vals < hi)
+    qp = vals[band & (kinds == schema.MotionKind.QUASI_PERIODIC.value)]
+    chaos = vals[band & (kinds == schema.MotionKind.CHAOTIC.value)]
+    first_qp = float(qp.min()) if qp.size else float("nan")
+    first_chaos = float(chaos.min()) if chaos.size else float("nan")
+    at = claim.paper["chaos"]
+    here = label_at(study.fig2, at)
+    text = (f"12 in {lo:g} < omega < {hi:g}: {qp.size} QP points (first {first_qp:.3g}), {chaos.size} chaotic "
+            f"(first {first_chaos:.3g}); at {at:g}: {here}")
+    conditions = {"chaos in the band": bool(chaos.size), "quasi-periodic before the first chaos":
+                  bool(qp.size and chaos.size and first_qp < first_chaos), f"chaos at {at:g}": here == "chaos"}
+    if chaos.size and not conditions["quasi-periodic before the first chaos"]:
+        text += "; no quasi-periodic motion before the first chaos"
+    return Measurement(text, value=first_chaos if chaos.size else None, conditions=conditions)
 
 
-def _cascade(study) -> Outcome:
-    vals, labels, _ = motion_along(study.fig2, "12")
-    tail = [(v, l) for v, l in zip(vals, labels) if v >= 2.5]
+def measure_motion(study, claim) -> Measurement:
+    bd = study.fig2
+    at, label = claim.paper["omega"], claim.paper["motion"]
+    vals, labels, sub = motion_along(bd, "12")
+    if label == "chaos":
+        hits = vals[schema.kinds_of(sub) == schema.MotionKind.CHAOTIC.value]
+    else:
+        hits = vals[labels == label]
+    here = label_at(bd, at)
+    text = f"12: {here} at omega = {at:g} ({study.units_text(at)})"
+    is_here = here == label
+    nearest = float(hits[np.argmin(np.abs(hits - at))]) if hits.size else None
+    if not is_here:
+        text += (f"; {label} nearest at {nearest:.4g} ({study.units_text(nearest)})" if nearest is not None
+                 else f"; no {label} in the sweep")
+    return Measurement(text, value=at if is_here else nearest, here=is_here)
+
+
+def measure_cascade(study, claim) -> Measurement:
+    vals, labels, sub = motion_along(study.fig2, "12")
+    start, end_at = claim.region["from"], claim.paper["omega"]
     periods = []
-    for v, l in tail:
-        try:
-            n = int(l.split("-")[0])
-        except ValueError:
-            n = 0
-        if n and (not periods or periods[-1][1] != n):
-            periods.append((v, n))
+    for v, n, kind in zip(vals, sub["period"].values, schema.kinds_of(sub)):
+        if v >= start and kind == schema.MotionKind.PERIODIC.value and (not periods or periods[-1][1] != int(n)):
+            periods.append((float(v), int(n)))
     seq = [n for _, n in periods]
-    end = label_at(study.fig2, 3.1)
-    halving = all(a == 2 * b for a, b in zip(seq[-4:], seq[-3:])) and len(seq) >= 2
-    text = "periods of 12 for omega >= 2.5: " + " -> ".join(f"{n} ({v:.3g})" for v, n in periods) + f"; at 3.1: {end}"
-    if end == "1-1-0" and halving:
-        return Outcome(text, REPRODUCED)
-    if halving and seq and seq[-1] == 1:
-        v1 = periods[-1][0]
-        return Outcome(text, shifted(v1 - 3.1), v1)
-    return Outcome(text, NOT)
+    end = label_at(study.fig2, end_at)
+    halving = len(seq) >= 2 and all(a == 2 * b for a, b in zip(seq[-4:], seq[-3:]))
+    text = (f"periods of 12 for omega >= {start:g}: " + " -> ".join(f"{n} ({v:.3g})" for v, n in periods)
+            + f"; at {end_at:g}: {end}")
+    reached = periods[-1][0] if halving and seq[-1] == 1 else None
+    return Measurement(text, value=end_at if end == claim.paper["motion"] else reached,
+                       here=end == claim.paper["motion"], conditions={"period halving": halving})
 
 
-def _kv_1t0(study) -> Outcome:
+def measure_kv_1t0(study, claim) -> Measurement:
     pm = _plane(study)
     y = pm.attrs.get("y_parameter", "b")
     # b = 0 is the linear limit (no backlash, nothing to impact): not the paper's 1T-0 domain
     sub = pm.sel(pair="12").where(pm[y] > 0, drop=True)
     mask = sub["motion_nti"].values.astype(str) == "1T-0"
     if not mask.any():
-        return Outcome("no 1T-0 points with b > 0 in the map", NOT)
+        return Measurement("no 1T-0 points with b > 0 in the map", conditions={"1T-0 points": False})
     kv = float(np.nanmax(sub["kv_max"].values[mask]))
-    text = f"max K_vmax of 12 over {int(mask.sum())} 1T-0 map points with b > 0 = {kv:.3g} ({kv * study.newton:.0f} N)"
-    return Outcome(text, REPRODUCED if kv < 0.75 else NOT, kv)
+    return Measurement(f"max K_vmax of 12 over {int(mask.sum())} 1T-0 map points with b > 0 = {kv:.3g} "
+                       f"({kv * study.newton:.0f} N)", value=kv, conditions={"1T-0 points": True})
 
 
-def _kv_bilateral(study) -> Outcome:
+def measure_kv_bilateral(study, claim) -> Measurement:
     pm = _plane(study)
     y = pm.attrs.get("y_parameter", "b")
-    sub = pm.sel(pair="12")
-    small = pm[y].values <= 0.3
-    state = sub["impact_state"].values
-    mask = (state == 2) & small[:, None] if sub["impact_state"].dims[0] == y else (state == 2) & small[None, :]
+    b_max = claim.region["b_max"]
+    sub = pm.sel(pair="12").where(pm[y] <= b_max, drop=True)
+    mask = sub["impact_state"].values == 2
     if not mask.any():
-        return Outcome("no bilateral (I = 2) points of 12 with b <= 0.3", NOT)
+        return Measurement(f"no bilateral (I = 2) points of 12 with b <= {b_max:g}", conditions={"I = 2 points": False})
     kv = float(np.nanmax(sub["kv_max"].values[mask]))
-    text = f"max K_vmax of 12 over {int(mask.sum())} I=2 points with b <= 0.3 = {kv:.3g} ({kv * study.newton:.0f} N)"
-    return Outcome(text, REPRODUCED if kv > 4 else NOT, kv)
+    return Measurement(f"max K_vmax of 12 over {int(mask.sum())} I=2 points with b <= {b_max:g} = {kv:.3g} "
+                       f"({kv * study.newton:.0f} N)", value=kv, conditions={"I = 2 points": True})
 
 
-def bilateral_claim(b: float, windows: list[tuple[float, float]]):
-    def evaluate(study) -> Outcome:
-        bd = study.fig7[b]
-        vals, _, sub = motion_along(bd, "12")
-        state = sub["impact_state"].values
-        found = intervals(vals, state == 2)
-        tol = grid_tolerance(vals)
-        text = f"b = {b}: I = 2 windows of 12: " + (", ".join(study.interval_text(i) for i in found) or "none")
-        if not windows:
-            return Outcome(text, REPRODUCED if not found else NOT)
-        if not found:
-            return Outcome(text, NOT)
-        verdicts, shifts = [], []
-        for w in windows:
-            best = min(found, key=lambda i: abs(i[0] - w[0]) + abs(i[1] - w[1]))
-            if abs(best[0] - w[0]) <= tol and abs(best[1] - w[1]) <= tol:
-                verdicts.append(True)
-            elif best[1] >= w[0] - SHIFT_WINDOW and best[0] <= w[1] + SHIFT_WINDOW:
-                verdicts.append(None)
-                shifts.append(0.5 * (best[0] + best[1]) - 0.5 * (w[0] + w[1]))
-            else:
-                verdicts.append(False)
-        text += f" (tolerance {tol:.3g})"
-        if all(v is True for v in verdicts):
-            return Outcome(text, REPRODUCED)
-        if any(v is False for v in verdicts):
-            return Outcome(text, NOT)
-        return Outcome(text, shifted(float(np.mean(shifts))), float(np.mean(shifts)))
-
-    return evaluate
+def measure_bilateral(study, claim) -> Measurement:
+    b = claim.paper["b"]
+    bd = study.fig7[b]
+    vals, _, sub = motion_along(bd, "12")
+    found = intervals(vals, sub["impact_state"].values == 2)
+    text = f"b = {b:g}: I = 2 windows of 12: " + (", ".join(study.interval_text(i) for i in found) or "none")
+    step = grid_step(vals)
+    if claim.judge.paper:
+        text += f" (tolerance {_tol(claim.judge.tolerance, claim.judge.grid_steps, step):.3g})"
+    return Measurement(text, intervals=found, step=step)
 
 
-def _fig8(study) -> Outcome:
-    ds = study.fig8
-    sub = ds.sel(pair="12")
+def measure_fig8(study, claim) -> Measurement:
+    sub = study.fig8.sel(pair="12")
     motion = str(sub["motion"].values)
     kv = sub["kv"].values
     b = float(sub["backlash"])
     # teeth apart (|x| < b): the stiffness force is zero; K_v then is the damping term only
     apart = float(np.mean(np.abs(sub["x"].values) < b))
-    text = (f"b = 0.35, omega = 1.05: 12 is {motion}; K_v from {kv.min():.3g} to {kv.max():.3g} "
-            f"({kv.min() * study.newton:.0f} to {kv.max() * study.newton:.0f} N), teeth apart (elastic load zero) "
-            f"{100 * apart:.0f} % of the time")
-    signs = kv.min() < 0 < kv.max() and apart > 0
-    if motion == "1-1-1" and signs:
-        return Outcome(text, REPRODUCED)
-    return Outcome(text, NOT)
+    text = (f"b = {claim.paper['b']:g}, omega = {claim.paper['omega']:g}: 12 is {motion}; K_v from {kv.min():.3g} "
+            f"to {kv.max():.3g} ({kv.min() * study.newton:.0f} to {kv.max() * study.newton:.0f} N), teeth apart "
+            f"(elastic load zero) {100 * apart:.0f} % of the time")
+    return Measurement(text, conditions={f"12 is {claim.paper['motion']}": motion == claim.paper["motion"],
+                                         "K_v positive and negative": bool(kv.min() < 0 < kv.max()),
+                                         "teeth apart some of the time": apart > 0})
 
 
-def _map_low_large_b(study) -> Outcome:
-    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
-    sub = pm.sel(pair="12").where((pm[y] >= 0.5) & (pm[x] <= 0.4), drop=True)
+def _region(pm, region, x, y):
+    cond = True
+    for name, (lo, hi) in region.items():
+        axis = pm[x if name == "omega" else y]
+        if lo is not None:
+            cond = cond & (axis >= lo)
+        if hi is not None:
+            cond = cond & (axis <= hi)
+    return cond
+
+
+def measure_label_fraction(study, claim) -> Measurement:
+    pm = _plane(study)
+    x, y = pm.attrs.get("x_parameter", "omega"), pm.attrs.get("y_parameter", "b")
+    sub = pm.sel(pair="12").where(_region(pm, claim.region["where"], x, y), drop=True)
     labels = sub["motion_nti"].values.astype(str).ravel()
-    frac = float(np.mean(labels == "1T-0")) if labels.size else np.nan
-    text = f"12, b >= 0.5 and omega <= 0.4: {100 * frac:.0f} % of {labels.size} points are 1T-0"
-    return Outcome(text, REPRODUCED if frac >= 0.9 else NOT, frac)
+    frac = float(np.mean(labels == claim.paper["label"])) if labels.size else float("nan")
+    return Measurement(f"12, {claim.region['text']}: {100 * frac:.0f} % of {labels.size} points are "
+                       f"{claim.paper['label']}", value=frac)
 
 
-def _map_jump_independent(study) -> Outcome:
-    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
+def measure_jump_independent(study, claim) -> Measurement:
+    pm = _plane(study)
+    x, y = pm.attrs.get("x_parameter", "omega"), pm.attrs.get("y_parameter", "b")
     sub = pm.sel(pair="12").transpose(y, x, ...)
     xs = pm[x].values
     firsts = []
     for k, b in enumerate(pm[y].values):
-        if b < 0.3:
+        if b < claim.region["b_min"]:
             continue
-        state = sub["impact_state"].values[k]
-        hit = np.flatnonzero(state > 0)
+        hit = np.flatnonzero(sub["impact_state"].values[k] > 0)
         if hit.size:
-            firsts.append((b, xs[hit[0]]))
+            firsts.append((float(b), float(xs[hit[0]])))
     if not firsts:
-        return Outcome("no impacts of 12 for b >= 0.3", NOT)
+        return Measurement(f"no impacts of 12 for b >= {claim.region['b_min']:g}", conditions={"impacts": False})
     spread = max(f for _, f in firsts) - min(f for _, f in firsts)
-    tol = grid_tolerance(xs)
-    text = "first impacting omega of 12 per b row (b >= 0.3): " + ", ".join(f"b={b:.3g}: {f:.3g}" for b, f in firsts)
-    return Outcome(text + f"; spread {spread:.3g} (tolerance {tol:.3g})", REPRODUCED if spread <= tol else NOT, spread)
+    step = grid_step(xs)
+    text = (f"first impacting omega of 12 per b row (b >= {claim.region['b_min']:g}): "
+            + ", ".join(f"b={b:.3g}: {f:.3g}" for b, f in firsts) + f"; spread {spread:.3g}")
+    return Measurement(text, value=spread, step=step, conditions={"impacts": True})
 
 
-def _map_small_b_bilateral(study) -> Outcome:
-    pm, y = _plane(study), _plane(study).attrs.get("y_parameter", "b")
-    sub = pm.sel(pair="12").where((pm[y] > 0) & (pm[y] <= 0.2), drop=True)
+def measure_small_b(study, claim) -> Measurement:
+    pm = _plane(study)
+    y = pm.attrs.get("y_parameter", "b")
+    sub = pm.sel(pair="12").where((pm[y] > 0) & (pm[y] <= claim.region["b_max"]), drop=True)
     labels = sub["motion_nti"].values.astype(str).ravel()
-    n = int(np.sum(labels == "1T-2"))
-    return Outcome(f"12, 0 < b <= 0.2: {n} of {labels.size} points are 1T-2", REPRODUCED if n > 0 else NOT, n)
+    n = int(np.sum(labels == claim.paper["label"]))
+    return Measurement(f"12, 0 < b <= {claim.region['b_max']:g}: {n} of {labels.size} points are {claim.paper['label']}",
+                       value=float(n))
 
 
-def _map_period_doubling_group(study) -> Outcome:
-    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
-    sub = pm.sel(pair="12").where((pm[y] >= 0.5) & (pm[x] >= 2.0), drop=True)
+def measure_label_set(study, claim) -> Measurement:
+    pm = _plane(study)
+    x, y = pm.attrs.get("x_parameter", "omega"), pm.attrs.get("y_parameter", "b")
+    sub = pm.sel(pair="12").where(_region(pm, claim.region["where"], x, y), drop=True)
     labels = {str(v) for v in sub["motion_nti"].values.astype(str).ravel()}
-    wanted = {"2T-1", "4T-1", "8T-1"}
+    wanted = set(claim.paper["labels"])
     have = sorted(wanted & labels)
-    text = f"12, b >= 0.5 and omega >= 2: labels present {sorted(labels)[:12]}; of 2T-1/4T-1/8T-1: {have or 'none'}"
-    return Outcome(text, REPRODUCED if len(have) == 3 else (NOT if not have else PARTLY), len(have))
+    text = (f"12, {claim.region['text']}: labels present {sorted(labels)[:12]}; of {'/'.join(claim.paper['labels'])}: "
+            f"{have or 'none'}")
+    return Measurement(text, value=len(have) / len(wanted))
 
 
-def _map_high_frequency_independent(study) -> Outcome:
-    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
-    sub = pm.sel(pair="12").where((pm[x] > 2.835) & (pm[y] >= 0.3), drop=True).transpose(x, y, ...)
+def measure_column_uniformity(study, claim) -> Measurement:
+    pm = _plane(study)
+    x, y = pm.attrs.get("x_parameter", "omega"), pm.attrs.get("y_parameter", "b")
+    lo = claim.paper["omega"]
+    sub = pm.sel(pair="12").where((pm[x] > lo) & (pm[y] >= claim.region["b_min"]), drop=True).transpose(x, y, ...)
     if sub.sizes.get(x, 0) == 0:
-        return Outcome("no map columns with omega > 2.835", NOT)
+        return Measurement(f"no map columns with omega > {lo:g}")
     fractions = []
     for k in range(sub.sizes[x]):
         labels = sub["motion_nti"].values[k].astype(str)
-        values, counts = np.unique(labels, return_counts=True)
+        _, counts = np.unique(labels, return_counts=True)
         fractions.append(counts.max() / labels.size)
     frac = float(np.mean(fractions))
-    text = f"12, omega > 2.835, b >= 0.3: on average {100 * frac:.0f} % of each column shares one label"
-    return Outcome(text, REPRODUCED if frac >= 0.8 else NOT, frac)
+    return Measurement(f"12, omega > {lo:g}, b >= {claim.region['b_min']:g}: on average {100 * frac:.0f} % of each "
+                       "column shares one label", value=frac)
 
 
-def _map_13_14_high(study) -> Outcome:
-    pm, y, x = _plane(study), _plane(study).attrs.get("y_parameter", "b"), _plane(study).attrs.get("x_parameter", "omega")
-    last = pm[x].values.max()
-    parts, ok = [], True
-    for pair in ("13", "14"):
-        sub = pm.sel(pair=pair).sel({x: last}).where(pm[y] >= 0.3, drop=True)
-        labels = sub["motion_nti"].values.astype(str)
-        frac1 = float(np.mean(labels == "1T-1"))
-        frac0 = float(np.mean(labels == "1T-0"))
-        parts.append(f"{pair}: {100 * frac1:.0f} % 1T-1, {100 * frac0:.0f} % 1T-0")
-        ok &= frac1 >= 0.8 and frac0 == 0
-    return Outcome(f"at omega = {last:.3g}, b >= 0.3: " + "; ".join(parts), REPRODUCED if ok else NOT)
-
-
-def _map_14_bilateral_larger(study) -> Outcome:
+def measure_13_14_high(study, claim) -> Measurement:
     pm = _plane(study)
-    a12 = float(np.mean(pm.sel(pair="12")["impact_state"].values == 2))
-    a14 = float(np.mean(pm.sel(pair="14")["impact_state"].values == 2))
-    text = f"fraction of the map with I = 2: 12 {100 * a12:.1f} %, 14 {100 * a14:.1f} %"
-    return Outcome(text, REPRODUCED if a14 > a12 else NOT, a14 - a12)
+    x, y = pm.attrs.get("x_parameter", "omega"), pm.attrs.get("y_parameter", "b")
+    last = pm[x].values.max()
+    parts, fracs, none0 = [], [], True
+    for pair in claim.paper["pairs"]:
+        sub = pm.sel(pair=pair).sel({x: last}).where(pm[y] >= claim.region["b_min"], drop=True)
+        labels = sub["motion_nti"].values.astype(str)
+        frac1 = float(np.mean(labels == claim.paper["label"]))
+        frac0 = float(np.mean(labels == "1T-0"))
+        parts.append(f"{pair}: {100 * frac1:.0f} % {claim.paper['label']}, {100 * frac0:.0f} % 1T-0")
+        fracs.append(frac1)
+        none0 &= frac0 == 0
+    return Measurement(f"at omega = {last:.3g}, b >= {claim.region['b_min']:g}: " + "; ".join(parts),
+                       value=min(fracs), conditions={"no 1T-0": none0})
 
 
-def band_claim(band: tuple[float, float]):
-    def evaluate(study) -> Outcome:
-        bd = study.large_b
-        vals, labels, _ = motion_along(bd, "12")
-        irregular = np.array([is_irregular(l) for l in labels])
-        inside = (vals >= band[0]) & (vals <= band[1])
-        cover = float(np.mean(irregular[inside])) if inside.any() else np.nan
-        found = intervals(vals, irregular)
-        text = (f"b = {study.large_b_value:g}: {100 * cover:.0f} % of {study.interval_text(band)} irregular; irregular "
-                f"intervals near it: " + (", ".join(study.interval_text(i) for i in found
-                                                    if i[1] >= band[0] - SHIFT_WINDOW and i[0] <= band[1] + SHIFT_WINDOW) or "none"))
-        if cover >= 0.7:
-            return Outcome(text, REPRODUCED, cover)
-        near = [i for i in found if i[1] >= band[0] - SHIFT_WINDOW and i[0] <= band[1] + SHIFT_WINDOW]
-        if near:
-            def gap(i):
-                return max(0.0, i[0] - band[1], band[0] - i[1])
-
-            best = min(near, key=lambda i: (gap(i), -(min(i[1], band[1]) - max(i[0], band[0]))))
-            shift = best[0] - band[0] if not best[0] <= band[0] <= best[1] else best[1] - band[1]
-            return Outcome(text, shifted(shift), cover)
-        return Outcome(text, NOT, cover)
-
-    return evaluate
+def measure_bilateral_area(study, claim) -> Measurement:
+    pm = _plane(study)
+    a, b = (float(np.mean(pm.sel(pair=p)["impact_state"].values == 2)) for p in claim.paper["pairs"])
+    return Measurement(f"fraction of the map with I = 2: {claim.paper['pairs'][0]} {100 * a:.1f} %, "
+                       f"{claim.paper['pairs'][1]} {100 * b:.1f} %", value=b - a)
 
 
+def measure_band(study, claim) -> Measurement:
+    bd = study.large_b
+    vals, _, sub = motion_along(bd, "12")
+    irregular = schema.irregular(sub)
+    band = claim.paper["band"]
+    window = claim.judge.window
+    inside = (vals >= band[0]) & (vals <= band[1])
+    cover = float(np.mean(irregular[inside])) if inside.any() else float("nan")
+    found = intervals(vals, irregular)
+    near = _near(found, band, window)
+    text = (f"b = {study.large_b_value:g}: {100 * cover:.0f} % of {study.interval_text(band)} irregular; irregular "
+            f"intervals near it: " + (", ".join(study.interval_text(i) for i in near) or "none"))
+    shift = None
+    if near:
+        def gap(i):
+            return max(0.0, i[0] - band[1], band[0] - i[1])
+
+        best = min(near, key=lambda i: (gap(i), -(min(i[1], band[1]) - max(i[0], band[0]))))
+        shift = best[0] - band[0] if not best[0] <= band[0] <= best[1] else best[1] - band[1]
+    return Measurement(text, value=cover, shift=shift)
+
+
+# ---------------------------------------------------------------- the claims
+P = paper
+_JUMP = {"jump": JUMP}
 CLAIMS: list[Claim] = [
-    Claim("low-omega", "3.1, Fig. 4a", "All meshes are in 1-0-0 motion at low omega (omega = 0.5).", _low_frequency),
-    Claim("grazing", "3.1, Figs. 2, 4b", "Mesh 12 grazes from 1-0-0 into 1-1-0 at omega = 0.7164, with a jump of x12 and of K_vmax.", _grazing),
-    Claim("hysteresis", "3.1, Fig. 3", "1-0-0 and 1-1-0 coexist in a narrow hysteresis zone near the grazing point (simulated in [0.712, 0.72]; saddle-node named at 0.8448).", _hysteresis),
-    Claim("middle-band", "3.1, Fig. 4d", "In the middle band 1-1-0 becomes quasi-periodic, then chaotic; chaos at omega = 1.6.", _middle_band),
-    Claim("2-2-0", "3.1, Fig. 4e", "2-2-0 motion at omega = 1.89.", motion_claim(1.89, "2-2-0")),
-    Claim("4-4-0", "3.1, Fig. 4f", "4-4-0 motion and a saddle-node near omega = 2.05.", motion_claim(2.05, "4-4-0")),
-    Claim("chaos-2.8", "3.1, Fig. 4g", "Chaotic motion at omega = 2.8.", motion_claim(2.8, "chaos", kind="chaos")),
-    Claim("16-12-0", "3.1, Fig. 4h", "16-12-0 motion at omega = 2.856.", motion_claim(2.856, "16-12-0")),
-    Claim("cascade", "3.1, Fig. 4i", "An inverse period-doubling cascade ends in 1-1-0 at omega = 3.1.", _cascade),
-    Claim("kv-1T0", "3.2, Fig. 6", "K_vmax < 0.75 in the 1T-0 domain.", _kv_1t0),
-    Claim("kv-bilateral", "3.2, Fig. 6", "K_vmax > 4 in the small-b bilateral (I = 2) domain.", _kv_bilateral),
-    Claim("b0.2", "3.2, Fig. 7a", "At b = 0.2 mesh 12 has bilateral windows omega in [0.739, 1.459] (1T-2) and [2.539, 2.692] (4T-2).",
-          bilateral_claim(0.2, [(0.739, 1.459), (2.539, 2.692)])),
-    Claim("b0.35", "3.2, Fig. 7b", "At b = 0.35 the bilateral window narrows to omega in [0.79, 1.207].",
-          bilateral_claim(0.35, [(0.79, 1.207)])),
-    Claim("b0.75", "3.2, Fig. 7c", "At b = 0.75 there is no bilateral impact.", bilateral_claim(0.75, [])),
-    Claim("fig8", "3.2, Fig. 8", "At b = 0.35, omega = 1.05 mesh 12 is in 1-1-1 motion with K_v positive, zero and negative.", _fig8),
-    Claim("map-1T0", "3.2, Fig. 5b", "Low omega and large b: mesh 12 is in 1T-0 (complete meshing).", _map_low_large_b),
-    Claim("map-jump", "3.2, Fig. 5b", "The low-frequency jump (grazing) value is independent of b.", _map_jump_independent),
-    Claim("map-small-b", "3.2, Fig. 5b", "Small b: mesh 12 is in 1T-2 bilateral impact.", _map_small_b_bilateral),
-    Claim("map-PD", "3.2, Fig. 5b", "Upper right of the plane: period doubling gives 2T-1, 4T-1, 8T-1 motions.", _map_period_doubling_group),
-    Claim("map-high", "3.2, Fig. 5b", "For omega > 2.835 the motion type of mesh 12 does not change with b.", _map_high_frequency_independent),
-    Claim("map-13-14", "3.2, Figs. 5c-d", "Meshes 13 and 14 stay in 1T-1 at high frequency (no 1T-0).", _map_13_14_high),
-    Claim("map-14-I2", "3.2, Fig. 5d", "Mesh 14 has a larger I = 2 domain than mesh 12.", _map_14_bilateral_larger),
-    Claim("band-1", "3.2, conclusions", "At large b, omega in [0.79, 1.0] is chaotic / long-period.", band_claim((0.79, 1.0))),
-    Claim("band-2", "3.2, conclusions", "At large b, omega in [1.58, 1.8] is chaotic / long-period.", band_claim((1.58, 1.8))),
-    Claim("band-3", "3.2, conclusions", "At large b, omega in [2.125, 2.85] is chaotic / long-period.", band_claim((2.125, 2.85))),
+    Claim("low-omega", "3.1, Fig. 4a", "All meshes are in {motion} motion at low omega (omega = {omega}).",
+          {"omega": P.LOW_OMEGA, "motion": "1-0-0"}, measure_low_omega, MotionJudge(at=P.LOW_OMEGA, window=None)),
+    Claim("grazing", "3.1, Figs. 2, 4b",
+          "Mesh 12 grazes from {from} into {to} at omega = {omega}, with a jump of x12 and of K_vmax.",
+          {"omega": P.GRAZING_OMEGA, "from": "1-0-0", "to": "1-1-0"}, measure_grazing,
+          ValueJudge(paper=P.GRAZING_OMEGA, tolerance=0.01, window=None,
+                     required=("grazing found", "1-0-0 into impacting period 1"), partial=("K_vmax jumps",)), _JUMP),
+    Claim("hysteresis", "3.1, Fig. 3",
+          "{motions} coexist in a narrow hysteresis zone near the grazing point (simulated in {interval}; "
+          "saddle-node named at {saddle_node}).",
+          {"motions": ("1-0-0", "1-1-0"), "interval": P.HYSTERESIS_INTERVAL, "saddle_node": P.SADDLE_NODE_OMEGA},
+          measure_hysteresis, IntervalJudge(paper=(P.HYSTERESIS_INTERVAL,), mode="overlap", window=math.inf)),
+    Claim("middle-band", "3.1, Fig. 4d", "In the middle band 1-1-0 becomes quasi-periodic, then chaotic; "
+          "chaos at omega = {chaos}.", {"band": P.MIDDLE_BAND, "chaos": P.CHAOS_OMEGA}, measure_middle_band,
+          ConditionsJudge(partly_if=("chaos in the band",))),
+    Claim("2-2-0", "3.1, Fig. 4e", "{motion} motion at omega = {omega}.",
+          {"omega": P.MOTION_2_2_0_OMEGA, "motion": "2-2-0"}, measure_motion, MotionJudge(at=P.MOTION_2_2_0_OMEGA)),
+    Claim("4-4-0", "3.1, Fig. 4f", "{motion} motion and a saddle-node near omega = {omega}.",
+          {"omega": P.MOTION_4_4_0_OMEGA, "motion": "4-4-0"}, measure_motion, MotionJudge(at=P.MOTION_4_4_0_OMEGA)),
+    Claim("chaos-2.8", "3.1, Fig. 4g", "Chaotic motion at omega = {omega}.",
+          {"omega": P.CHAOS_HIGH_OMEGA, "motion": "chaos"}, measure_motion, MotionJudge(at=P.CHAOS_HIGH_OMEGA)),
+    Claim("16-12-0", "3.1, Fig. 4h", "{motion} motion at omega = {omega}.",
+          {"omega": P.MOTION_16_12_0_OMEGA, "motion": "16-12-0"}, measure_motion,
+          MotionJudge(at=P.MOTION_16_12_0_OMEGA)),
+    Claim("cascade", "3.1, Fig. 4i", "An inverse period-doubling cascade ends in {motion} at omega = {omega}.",
+          {"omega": P.CASCADE_END_OMEGA, "motion": "1-1-0"}, measure_cascade,
+          MotionJudge(at=P.CASCADE_END_OMEGA, window=None, required=("period halving",)), {"from": 2.5}),
+    Claim("kv-1T0", "3.2, Fig. 6", "K_vmax < {bound} in the 1T-0 domain.", {"bound": P.KV_1T0_BOUND},
+          measure_kv_1t0, BoundJudge(bound=P.KV_1T0_BOUND, required=("1T-0 points",))),
+    Claim("kv-bilateral", "3.2, Fig. 6", "K_vmax > {bound} in the small-b bilateral (I = 2) domain.",
+          {"bound": P.KV_BILATERAL_BOUND}, measure_kv_bilateral,
+          BoundJudge(bound=P.KV_BILATERAL_BOUND, above=True, required=("I = 2 points",)), {"b_max": 0.3}),
+    Claim("b0.2", "3.2, Fig. 7a", "At b = {b} mesh 12 has bilateral windows omega in {windows} (1T-2 and 4T-2).",
+          {"b": P.FIG7_BACKLASH[0], "windows": P.BILATERAL_WINDOWS_B020}, measure_bilateral,
+          IntervalJudge(paper=P.BILATERAL_WINDOWS_B020)),
+    Claim("b0.35", "3.2, Fig. 7b", "At b = {b} the bilateral window narrows to omega in {windows}.",
+          {"b": P.FIG7_BACKLASH[1], "windows": P.BILATERAL_WINDOWS_B035}, measure_bilateral,
+          IntervalJudge(paper=P.BILATERAL_WINDOWS_B035)),
+    Claim("b0.75", "3.2, Fig. 7c", "At b = {b} there is no bilateral impact.",
+          {"b": P.FIG7_BACKLASH[2], "windows": P.BILATERAL_WINDOWS_B075}, measure_bilateral,
+          IntervalJudge(paper=P.BILATERAL_WINDOWS_B075)),
+    Claim("fig8", "3.2, Fig. 8", "At b = {b}, omega = {omega} mesh 12 is in {motion} motion with K_v positive, "
+          "zero and negative.", {"b": P.FIG8_BACKLASH, "omega": P.FIG8_OMEGA, "motion": "1-1-1"}, measure_fig8,
+          ConditionsJudge()),
+    Claim("map-1T0", "3.2, Fig. 5b", "Low omega and large b: mesh 12 is in {label} (complete meshing).",
+          {"label": "1T-0"}, measure_label_fraction, FractionJudge(threshold=0.9),
+          {"where": {"b": (0.5, None), "omega": (None, 0.4)}, "text": "b >= 0.5 and omega <= 0.4"}),
+    Claim("map-jump", "3.2, Fig. 5b", "The low-frequency jump (grazing) value is independent of b.", {},
+          measure_jump_independent, BoundJudge(bound=GRID_TOLERANCE, grid_steps=GRID_STEPS, required=("impacts",)),
+          {"b_min": 0.3}),
+    Claim("map-small-b", "3.2, Fig. 5b", "Small b: mesh 12 is in {label} bilateral impact.", {"label": "1T-2"},
+          measure_small_b, BoundJudge(bound=0, above=True), {"b_max": 0.2}),
+    Claim("map-PD", "3.2, Fig. 5b", "Upper right of the plane: period doubling gives {labels} motions.",
+          {"labels": P.PERIOD_DOUBLING_LABELS}, measure_label_set, FractionJudge(threshold=1.0, partly_above=0.0),
+          {"where": {"b": (0.5, None), "omega": (2.0, None)}, "text": "b >= 0.5 and omega >= 2"}),
+    Claim("map-high", "3.2, Fig. 5b", "For omega > {omega} the motion type of mesh 12 does not change with b.",
+          {"omega": P.HIGH_OMEGA}, measure_column_uniformity, FractionJudge(threshold=0.8), {"b_min": 0.3}),
+    Claim("map-13-14", "3.2, Figs. 5c-d", "Meshes 13 and 14 stay in {label} at high frequency (no 1T-0).",
+          {"label": "1T-1", "pairs": ("13", "14")}, measure_13_14_high,
+          FractionJudge(threshold=0.8, required=("no 1T-0",)), {"b_min": 0.3}),
+    Claim("map-14-I2", "3.2, Fig. 5d", "Mesh 14 has a larger I = 2 domain than mesh 12.", {"pairs": ("12", "14")},
+          measure_bilateral_area, BoundJudge(bound=0, above=True)),
+] + [
+    Claim(f"band-{k + 1}", "3.2, conclusions", "At large b, omega in {band} is chaotic / long-period.",
+          {"band": band}, measure_band, FractionJudge(threshold=0.7, window=SHIFT_WINDOW))
+    for k, band in enumerate(P.IRREGULAR_BANDS)
 ]
 
 
-def evaluate_all(study) -> list[dict]:
+def evaluate_all(study, claims: list[Claim] | None = None) -> list[dict]:
+    """Rows of the claims table: key, section, statement, computed, verdict, value, rule."""
     rows = []
-    for claim in CLAIMS:
+    for claim in CLAIMS if claims is None else claims:
         try:
             out = claim.evaluate(study)
         except Exception as exc:  # a claim that cannot be computed is reported, not hidden
             out = Outcome(f"could not be computed: {type(exc).__name__}: {exc}", NOT)
         rows.append({"key": claim.key, "section": claim.section, "statement": claim.statement,
-                     "computed": out.computed, "verdict": out.verdict, "value": out.value})
+                     "computed": out.computed, "verdict": out.verdict, "value": out.value, "rule": claim.judge.rule()})
     return rows
+
+
+def verdict_rules(claims: list[Claim] | None = None) -> str:
+    """The rule of every claim's judge, as the report prints it (rendered from the judges)."""
+    lines = [f"- {c.key}: {c.judge.rule()}" for c in (CLAIMS if claims is None else claims)]
+    return "\n".join(lines + [f"- a shift is the computed value minus the paper's; grid-read tolerances use the "
+                              f"median grid step of the data"])

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from geardyn import plots
 
 # Paper captions, shown beside our figures in the report.
@@ -30,44 +28,10 @@ CAPTIONS = {
 }
 
 
-def _is_displacement(label: str) -> bool:
-    return ("x_{" in label or label.startswith("$x")) and "dot" not in label
-
-
-def engineering_axes(fig, study) -> None:
-    """Secondary axes in engineering units: input speed (rpm) on top of the topmost
-    panel of an omega axis, mesh force (kN) beside K_v, micrometres beside x."""
-    from geardyn.plots._common import style
-
-    u = study.units
-    rpm, um, newton = u["input_rpm_per_omega"], u["um_per_x"], u["newton_per_kv"]
-    flat = [ax for ax in fig.axes if ax.name == "rectilinear" and ax.get_visible()
-            and not getattr(ax, "_geardyn_secondary", False)]
-    with style():
-        omega_axes = [ax for ax in flat if "omega" in ax.get_xlabel()]
-        if omega_axes and rpm == rpm:
-            xlim = omega_axes[0].get_xlim()
-            same = [ax for ax in flat if np.allclose(ax.get_xlim(), xlim)]
-            top = max(same, key=lambda ax: ax.get_position().y1)
-            sec = top.secondary_xaxis("top", functions=(lambda w: w * rpm, lambda n: n / rpm))
-            sec.set_xlabel("input speed (rpm)", fontsize="small")
-            sec._geardyn_secondary = True
-        for ax in flat:
-            ylabel = ax.get_ylabel()
-            if "K_v" in ylabel or "K_{v" in ylabel:
-                sec = ax.secondary_yaxis("right", functions=(lambda k: k * newton / 1e3, lambda f: f * 1e3 / newton))
-                sec.set_ylabel("mesh force (kN)", fontsize="small")
-            elif _is_displacement(ylabel):
-                sec = ax.secondary_yaxis("right", functions=(lambda x: x * um, lambda m: m / um))
-                sec.set_ylabel(r"displacement ($\mu$m)", fontsize="small")
-            else:
-                continue
-            sec.spines["right"].set_position(("outward", 14))
-            sec._geardyn_secondary = True
-
-
 def save(fig, study, path: Path) -> Path:
-    engineering_axes(fig, study)
+    """The figure with engineering-unit axes (plots.engineering_axes), written to `path`."""
+    u = study.units
+    plots.engineering_axes(fig, u["input_rpm_per_omega"], u["um_per_x"], u["newton_per_kv"])
     fig.savefig(path, dpi=200 if path.suffix == ".png" else None)
     return path
 

@@ -10,8 +10,43 @@ from geardyn.report.figures import CAPTIONS
 
 
 def verdict_rules() -> str:
-    doc = claims_module.__doc__ or ""
-    return doc.split("below (also printed in the report):", 1)[-1].strip()
+    """The rules of the claims' judges, rendered from their declared data."""
+    return claims_module.verdict_rules()
+
+
+#: a grazing shift smaller than this is within the bisection and settling accuracy
+SENSITIVITY_RESOLUTION = 1e-3
+
+
+def sensitivity_sentences(rows: list[dict], resolution: float = SENSITIVITY_RESOLUTION) -> list[str]:
+    """The findings of the sensitivity table, computed from it (one sentence each).
+
+    Examples
+    --------
+    >>> rows = [{"variant": "preset", "first_grazing": 0.43, "shift": 0.0},
+    ...         {"variant": "inertia x2", "first_grazing": 0.55, "shift": 0.12},
+    ...         {"variant": "phase psi_0 = pi/2", "first_grazing": 0.4301, "shift": 1e-4}]
+    >>> print(sensitivity_sentences(rows)[0])
+    The largest shift of the first grazing is +0.12 (inertia x2); 1 of 2 variants move it by more than 0.001.
+    """
+    variants = [r for r in rows if r["variant"] != "preset" and r["shift"] == r["shift"]]
+    out = []
+    if variants:
+        big = max(variants, key=lambda r: abs(r["shift"]))
+        moved = sum(abs(r["shift"]) > resolution for r in variants)
+        out.append(f"The largest shift of the first grazing is {big['shift']:+.3g} ({big['variant']}); {moved} of "
+                   f"{len(variants)} variants move it by more than {resolution:g}.")
+    phase = next((r for r in variants if r["variant"].startswith("phase")), None)
+    if phase is not None:
+        if abs(phase["shift"]) <= resolution:
+            out.append(f"A common phase psi_0 of stiffness and transmission error is a pure shift of time, so it "
+                       f"cannot move any attractor; the table shows it does not (shift {phase['shift']:+.2g}, within "
+                       f"{resolution:g}).")
+        else:
+            out.append(f"A common phase psi_0 of stiffness and transmission error is a pure shift of time, so it "
+                       f"cannot move any attractor; yet the table shows a shift of {phase['shift']:+.4f}, more than "
+                       f"{resolution:g}: a settling or continuation effect of this resolution, not physics.")
+    return out
 
 
 def _claims_md(rows_default, rows_cal):
@@ -55,8 +90,7 @@ def write_report(out: Path, meta: dict, figures: dict[str, str], rows_default, r
         md.append(f"| {r['variant']} | {r['assumption']} | {r['first_grazing']:.4f} | {r['shift']:+.4f} | "
                   f"{r['first_grazing'] * meta['rpm_per_omega']:.0f} | {r['first_grazing'] * meta['hz_per_omega']:.0f} |")
     md.append("")
-    md.append("A common phase psi_0 of stiffness and transmission error is a pure shift of time, so it cannot move "
-              "any attractor; the table shows it does not.")
+    md += sensitivity_sentences(sensitivity_rows)
     md.append("")
     if calibration:
         md += ["## Calibration", "", calibration["text"], ""]
@@ -110,7 +144,8 @@ def _html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, 
             f"<h2>Claims</h2><p>Default: {e(_tally(rows_default))}" + (f"; calibrated: {e(_tally(rows_cal))}" if rows_cal else "") +
             f"</p><table>{head}{''.join(rows)}</table>"
             f"<h2>Sensitivity of the first grazing of mesh 12</h2><table><tr><th>variant</th><th>assumption</th>"
-            f"<th>first grazing omega</th><th>shift</th><th>rpm</th><th>Hz</th></tr>{sens}</table>{cal}"
+            f"<th>first grazing omega</th><th>shift</th><th>rpm</th><th>Hz</th></tr>{sens}</table>"
+            + "".join(f"<p>{e(t)}</p>" for t in sensitivity_sentences(sensitivity_rows)) + f"{cal}"
             f"<h2>Figures</h2>{figs}<h2>Data</h2><ul>{data}</ul><h2>Verdict rules</h2><pre>{e(verdict_rules())}</pre>"
             f"<h2>Engineering units</h2><p>omega = 1 is {meta['hz_per_omega']:.1f} Hz mesh frequency and "
             f"{meta['rpm_per_omega']:.0f} rpm input; x = 1 is {meta['um_per_x']:.1f} um; K_v = 1 is "

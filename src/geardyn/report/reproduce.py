@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from geardyn.analysis.simulate import write_dataset
+from geardyn.analysis.simulate import write_dataset  # dataset I/O (moves to geardyn.io with issue 10)
 from geardyn.errors import GeardynInputError
 from geardyn.model.describe import engineering_units
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -47,16 +47,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     if calibrate:
         status("calibration")
         kappa, calibrated, g = calibrate_inertia(system, PAPER_GRAZING, "12")
-        calibration = {"kappa": kappa, "grazing": g,
-                       "text": (f"Unknown adjusted: the rotating inertia of every shaft (gear plus attached masses), "
-                                f"scaled by kappa = {kappa:.4g} times the solid-disc value, so that the first grazing of "
-                                f"mesh 12 lands at omega = {g:.4f} (paper {PAPER_GRAZING}). Why this one: the grazing "
-                                "point is set by how close the forcing is to the mesh-12 dominated mode, whose "
-                                "frequency relative to omega_n depends on the ratio of translating mass to rotating "
-                                "inertia; the inertia is the least known of the undeclared values (motor rotor, "
-                                "couplings and wheelset sit on the shafts), and the torque split or the phase cannot "
-                                "move the grazing point that far (see the sensitivity table). Bearing damping keeps "
-                                "xi_ix = 0.1.")}
+        calibration = {"kappa": kappa, "grazing": g, "text": calibration_text(kappa, g, sens)}
         status("study: calibrated system")
         cal_study = run_study(calibrated, res, progress, executor)
         for name, ds in cal_study.datasets().items():
@@ -81,6 +72,23 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
                                                 indent=1, default=float))
     return {"report_md": md, "report_html": html_path, "figures": figures, "datasets": datasets,
             "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"]}
+
+
+def calibration_text(kappa: float, grazing: float, sensitivity_rows: list[dict]) -> str:
+    """Why the inertia was the unknown adjusted, with the numbers of this run's sensitivity table."""
+    preset = next((r["first_grazing"] for r in sensitivity_rows if r["variant"] == "preset"), float("nan"))
+    others = [r for r in sensitivity_rows if r["variant"].startswith(("torque split", "phase"))]
+    most = max((abs(r["shift"]) for r in others), default=float("nan"))
+    needed = PAPER_GRAZING - preset
+    verdict = ("cannot move it that far" if most < abs(needed) else "could move it that far too")
+    return (f"Unknown adjusted: the rotating inertia of every shaft (gear plus attached masses), scaled by kappa = "
+            f"{kappa:.4g} times the solid-disc value, so that the first grazing of mesh 12 lands at omega = "
+            f"{grazing:.4f} (paper {PAPER_GRAZING}). Why this one: the grazing point is set by how close the forcing "
+            "is to the mesh-12 dominated mode, whose frequency relative to omega_n depends on the ratio of translating "
+            "mass to rotating inertia; the inertia is the least known of the undeclared values (motor rotor, couplings "
+            f"and wheelset sit on the shafts). The preset grazes at {preset:.4f}, {needed:+.4f} from the paper; the "
+            f"torque split and the phase move it by at most {most:.3g} in the sensitivity table, so they {verdict}. "
+            "Bearing damping keeps xi_ix = 0.1.")
 
 
 def _relative_figures(figures: dict[str, Path], out: Path) -> dict[str, str]:

@@ -16,9 +16,7 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.report.calibration import first_grazing
 from geardyn.sweeps.bifurcation import bifurcation
 
-#: the paper's omega values of Fig. 4 (a)-(i)
-FIG4_OMEGAS = (0.5, 0.7164, 0.75, 1.6, 1.89, 2.05, 2.8, 2.856, 3.1)
-FIG7_BACKLASH = (0.2, 0.35, 0.75)
+from geardyn.report.paper import FIG4_OMEGAS, FIG7_BACKLASH, FIG8_BACKLASH, FIG8_OMEGA  # noqa: E402  (where the paper looked)
 
 
 @dataclass(frozen=True)
@@ -115,7 +113,9 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     study.fig2 = bifurcation(system, "omega", omegas, "both", options=cfg, executor=executor, progress=progress)
     study.grazing = first_grazing(system, "12")
     progress(40)
-    g = study.grazing if math.isfinite(study.grazing) else 0.7164
+    # the Fig. 3 window is centred on the computed grazing; without one, on the first impact of
+    # mesh 12 in the Fig. 2 up sweep (never on the paper's value)
+    g = study.grazing if math.isfinite(study.grazing) else _first_impact(study.fig2, "12")
     fine = np.linspace(max(0.05, g - 0.04), g + 0.16, res.fine_points)
     # a coarse lead-in from omega = 0.1 puts the up sweep on the non-impacting branch that
     # grazes (a start from the static state can land on a coexisting impacting orbit)
@@ -132,9 +132,17 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     for b in FIG7_BACKLASH:
         study.fig7[b] = bifurcation(system, "omega", omegas, "up", options=cfg, executor=executor, progress=progress,
                                     b=b)
-    study.fig8 = simulate(system, 1.05, b=0.35, transient=res.transient, periods=res.periods)
+    study.fig8 = simulate(system, FIG8_OMEGA, b=FIG8_BACKLASH, transient=res.transient, periods=res.periods)
     progress(1)
     return study
+
+
+def _first_impact(bd: xr.Dataset, pair: str) -> float:
+    """Lowest omega of the up sweep where `pair` impacts (the middle of the sweep if never)."""
+    up = bd.sel(direction="up", pair=pair)
+    w = bd["omega"].values
+    hit = np.flatnonzero(up["impact_state"].values > 0)
+    return float(w[hit[0]]) if hit.size else float(np.median(w))
 
 
 def _jump(bd: xr.Dataset, grazing: float) -> dict:
@@ -150,6 +158,8 @@ def _jump(bd: xr.Dataset, grazing: float) -> dict:
             "x_below": float(np.nanmax(up["poincare_x"].values[below])),
             "x_above": float(np.nanmax(up["poincare_x"].values[above])),
             "kv_below": float(up["kv_max"].values[below]), "kv_above": float(up["kv_max"].values[above]),
+            "above_period": int(up["period"].values[above]) if up["motion_kind"].values[above] == "periodic" else 0,
+            "above_impacts": int(up["impacts_drive"].values[above] + up["impacts_back"].values[above]),
             "omega_below": float(w[below]), "omega_above": float(w[above])}
 
 
