@@ -188,3 +188,13 @@ def test_status_names_in_docs():
     text = (DOCS / "outputs.md").read_text()
     for status in Status:
         assert re.search(rf"`{status.label}`", text), status
+
+
+def test_gear_train_does_not_rewrite_the_callers_mesh(locomotive):
+    import dataclasses
+
+    train = locomotive.train
+    a, b = (dataclasses.replace(m, key="k") for m in train.meshes[:2])
+    rebuilt = dataclasses.replace(train, meshes=(a, b, *train.meshes[2:]))
+    assert [m.key for m in rebuilt.meshes[:2]] == [a.name, b.name]      # clashing keys fall back to names
+    assert a.key == "k" and b.key == "k"                                # on copies: the caller's meshes unchanged

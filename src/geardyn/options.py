@@ -17,7 +17,7 @@ Examples
 >>> import warnings
 >>> with warnings.catch_warnings(record=True) as caught:
 ...     warnings.simplefilter("always")
-...     SolverOptions(method="rk4", rtol=1e-6).check("simulate")
+...     _ = SolverOptions(method="rk4", rtol=1e-6).check("simulate")
 >>> print(caught[0].message)
 rtol = 1e-06 does not apply to method 'rk4' (only to dopri5); it is ignored
 """

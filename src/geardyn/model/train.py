@@ -8,6 +8,8 @@ Q_k = -F_j dDelta_j/dq_k = -F_j G_jk. No equation of motion is written by hand.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 
@@ -76,8 +78,9 @@ class GearTrain:
                 if gear not in names:
                     raise GeardynInputError(f"mesh {mesh.name}.{end}", gear,
                                             f"no such gear (gears are {', '.join(names)})")
-            if keys.count(mesh.key) > 1:
-                object.__setattr__(mesh, "key", mesh.name)
+        # clashing keys fall back to the mesh names, on copies: the caller's frozen Mesh is not rewritten
+        object.__setattr__(self, "meshes", tuple(dataclasses.replace(m, key=m.name) if keys.count(m.key) > 1 else m
+                                                 for m in self.meshes))
         if self.reference_mesh is None:
             object.__setattr__(self, "reference_mesh", self.meshes[0].name)
         elif self.reference_mesh not in mesh_names:

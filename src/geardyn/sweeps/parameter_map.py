@@ -262,25 +262,63 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
                   **axes):
     """Classify a two-parameter plane by continuation sweeps along x, one per value of y.
 
-    axes: two dimensionless parameters with arrays of values, the first (x) swept by
-    continuation along each row, the second (y) one row per value, e.g.
-    ``parameter_map(system, omega=np.linspace(0.1, 3.1, 301), b=np.linspace(0, 1, 31))``
-    (the default). Scalar keywords fix other parameters (``k_a=0.3``).
-    direction: "up", "down" or "both" (independent chains; dims get `direction`).
-    options: SolverOptions of every point (any method; ``config`` is its deprecated name).
-    throw: raise schema.RunFailed at the end if any point failed (rows stay stored).
-    store: path of a Zarr store written row by row as rows finish (default: in memory);
-    resume: continue an existing store (only with the same settings; rows already done
-    are kept); overwrite: replace an existing store.
-    executor / client / scheduler / workers: where rows run: default local threads on
-    all cores (workers=N threads); a dask.distributed Client or scheduler address;
-    executor="dask" with workers=N starts a local Dask cluster of N processes.
-    group_size: rows integrated as one ensemble (default: up to 16, at least one group
-    per worker); it never changes a number.
-    progress: called as progress(points, rows) with increments of points integrated and
-    rows stored; if it has a method start(points, rows, stored_rows) that is called
-    first with the totals still to compute and the rows already stored.
-    Returns the map as an xarray Dataset (see docs/maps.md).
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The gear system.
+    direction : {"up", "down", "both"}
+        Sweep direction of every row (independent chains); the result always has a
+        ``direction`` dimension.
+    options : SolverOptions, optional
+        How every point is integrated, settled and classified (any method; ``config``
+        is its deprecated name).
+    store : path, optional
+        Zarr store written row by row as rows finish (default: in memory).
+    resume, overwrite : bool
+        Continue an existing store (only with the same settings; rows already done are
+        kept), or replace it.
+    executor, client, scheduler, workers
+        Where rows run: default local threads on all cores (``workers=N`` threads); a
+        dask.distributed Client or scheduler address; ``executor="dask"`` with
+        ``workers=N`` starts a local Dask cluster of N processes.
+    group_size : int, optional
+        Rows integrated as one ensemble (default: up to 16, at least one group per
+        worker); it never changes a number.
+    progress : callable, optional
+        ``progress(points, rows)`` with increments of points integrated and rows
+        stored; if it has a method ``start(points, rows, stored_rows)`` that is called
+        first with the totals still to compute and the rows already stored.
+    form : {"reduced", "full"}
+        Coordinates.
+    throw : bool
+        Raise :class:`~geardyn.schema.RunFailed` at the end if any point failed (the
+        rows stay stored).
+    **axes
+        Two dimensionless parameters with arrays of values, the first (x) swept by
+        continuation along each row, the second (y) one row per value, e.g.
+        ``omega=np.linspace(0.1, 3.1, 301), b=np.linspace(0, 1, 31)`` (the default).
+        Scalar keywords fix other parameters (``k_a=0.3``).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims ``direction``, y, x, ``pair``, ``sample``, ``state``, ``interval``
+        (docs/outputs.md, docs/maps.md).
+
+    Raises
+    ------
+    GeardynInputError
+        For bad input, before any work (a refused resume leaves the store untouched).
+    RunFailed
+        With ``throw=True`` when a point failed.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.4, 0.5], b=[0.5, 1.0])
+    >>> pm["motion_nti"].sel(direction="up", pair="12").values.tolist()
+    [['1T-0', '1T-0'], ['1T-0', '1T-0']]
     """
     from geardyn.options import progress_adapter, resolve_options
     from geardyn.schema import check_direction
