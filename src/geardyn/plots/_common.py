@@ -20,7 +20,9 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
+from geardyn import schema
 from geardyn.errors import GeardynInputError
+from geardyn.schema import Motion, MotionKind
 
 # ----------------------------------------------------------------------------- style
 
@@ -89,9 +91,6 @@ FAILED_COLOR = "#f3e6b3"
 
 IMPACT_NAMES = {0: "no impact", 1: "one flank", 2: "both flanks"}
 
-#: Labels (case-insensitive) treated as irregular motion.
-IRREGULAR_LABELS = frozenset({"qp", "chaos", "chaotic", "irregular", "", "nan", "none", "-", "?"})
-
 # Shades per impact family for the nT-I maps, indexed through _N_ORDER, so that a
 # label always gets the same colour whatever else is on the map.
 _FAMILY_SHADES: dict[int, list[str]] = {
@@ -100,9 +99,6 @@ _FAMILY_SHADES: dict[int, list[str]] = {
     2: ["#1f4fd6", "#9dbcf5", "#0a2473", "#5b8cf0", "#14338f", "#cfe0ff"],
 }
 _N_ORDER = [1, 2, 4, 8, 3, 16, 6, 5, 32, 7, 12, 10]
-
-_NPQ = re.compile(r"^\s*(\d+)\s*-\s*(\d+)\s*-\s*(\d+)\s*$")
-_NTI = re.compile(r"^\s*(\d+)\s*T\s*-\s*([0-2])\s*$", re.IGNORECASE)
 
 
 def as_label(value: Any) -> str:
@@ -125,28 +121,80 @@ def labels_array(values: Any) -> np.ndarray:
     return out
 
 
+def _motion_of_label(label: str) -> Motion | None:
+    """A stored label as a Motion (files without motion_kind); None if it is no motion."""
+    text = as_label(label)
+    if not text:
+        return None
+    if "T-" in text:                       # nT-I: period and impact state only
+        n, _, state = text.partition("T-")
+        if n.isdigit() and state in ("0", "1", "2"):
+            i = int(state)
+            return Motion(MotionKind.PERIODIC, int(n), int(i > 0), int(i > 1))
+        return None
+    try:
+        return Motion.from_label(text)
+    except GeardynInputError:
+        return None
+
+
 def parse_motion(label: str) -> tuple[int, int] | None:
-    """(n, I) from an ``n-p-q`` or ``nT-I`` code; None for irregular / unknown labels."""
-    m = _NTI.match(label)
-    if m:
-        return int(m.group(1)), int(m.group(2))
-    m = _NPQ.match(label)
-    if m:
-        n, p, q = (int(g) for g in m.groups())
-        return n, int(p > 0) + int(q > 0)
-    return None
+    """(n, I) of a stored ``n-p-q`` or ``nT-I`` label; None without a period (legacy input)."""
+    m = _motion_of_label(label)
+    if m is None or not m.is_periodic:
+        return None
+    return m.period, m.impact_state
 
 
 def is_irregular(label: str, period: Any = None) -> bool:
-    if label.lower() in IRREGULAR_LABELS:
+    """Irregular (schema.is_irregular) for a stored label; unknown labels count as irregular."""
+    m = _motion_of_label(label)
+    if m is None:
         return True
-    if period is not None:
-        try:
-            if not math.isfinite(float(period)) or int(period) == 0:
-                return True
-        except (TypeError, ValueError):
-            return True
-    return parse_motion(label) is None
+    return m.is_irregular or m.kind is MotionKind.DIVERGED
+
+
+def motion_classes(sub: Any) -> Any:
+    """Per point of a result (dims of ``impact_state``): what the plots colour by.
+
+    Returns a Dataset with ``impact`` (I), ``period`` (n), ``irregular`` (the schema's one
+    definition), ``periodic`` (a period was found), ``failed`` (the run failed) and
+    ``name`` (the status of a failed point, else the motion label), read from the typed
+    variables (``motion_kind``, ``period``, ``impact_state``, ``status``); files without
+    ``motion_kind`` are read from their labels.
+    """
+    import xarray as xr
+
+    ref = sub["impact_state"] if "impact_state" in sub else sub["motion"]
+    dims = ref.dims
+    if "motion_kind" in sub:
+        kinds = labels_array(sub["motion_kind"].transpose(*dims).values)
+    elif "motion" in sub or "motion_nti" in sub:
+        labels = labels_array(sub["motion" if "motion" in sub else "motion_nti"].transpose(*dims).values)
+        kinds = np.empty(labels.shape, dtype=object)
+        for idx, lab in np.ndenumerate(labels):
+            m = _motion_of_label(lab)
+            kinds[idx] = m.kind.value if m is not None else ""
+    else:
+        kinds = np.full(ref.shape, MotionKind.PERIODIC.value, dtype=object)
+    period = (np.nan_to_num(np.asarray(sub["period"].transpose(*dims).values, dtype=float), nan=0).astype(int)
+              if "period" in sub else np.zeros(ref.shape, dtype=int))
+    impact = np.nan_to_num(np.asarray(ref.values if "impact_state" in sub else np.full(ref.shape, -1),
+                                      dtype=float), nan=-1).astype(int)
+    unknown = kinds == ""
+    irregular = np.asarray(schema.is_irregular(kinds, period), dtype=bool) | unknown
+    failed = kinds == MotionKind.DIVERGED.value
+    source = "motion" if "motion" in sub else ("motion_nti" if "motion_nti" in sub else None)
+    names = labels_array(sub[source].transpose(*dims).values) if source else np.full(ref.shape, "", object)
+    if "status" in sub:
+        status = labels_array(sub["status"].broadcast_like(ref).transpose(*dims).values)
+        bad = schema.status_failed(status)
+        failed = failed | bad
+        names = np.where(bad, status, names)
+    periodic = (kinds == MotionKind.PERIODIC.value) & ~failed
+    return xr.Dataset({"impact": (dims, impact), "period": (dims, period), "irregular": (dims, irregular & ~failed),
+                       "periodic": (dims, periodic), "failed": (dims, failed), "name": (dims, names)},
+                      coords={d: sub[d] for d in dims if d in sub.coords})
 
 
 def nti_color(n: int, impact: int) -> str:
@@ -156,7 +204,7 @@ def nti_color(n: int, impact: int) -> str:
 
 
 def motion_color(label: str, period: Any = None) -> str:
-    """The colour of a motion label: impact family shade, or grey when irregular."""
+    """The colour of a stored motion label: impact family shade, or grey when irregular."""
     if is_irregular(label, period):
         return IRREGULAR_COLOR
     n, impact = parse_motion(label)  # type: ignore[misc]
@@ -366,6 +414,70 @@ def finish(fig: Figure, target: Path | None) -> Figure:
     fig.savefig(target, format=fmt, dpi=PNG_DPI if fmt == "png" else VECTOR_RASTER_DPI,
                 bbox_inches="tight" if tight else None, pad_inches=0.04, metadata=metadata,
                 facecolor="white")
+    return fig
+
+
+#: what an axis can show, for engineering_axes
+AXIS_ROLES = ("omega", "displacement", "load")
+
+
+def tag_axes(ax: Any, x: str | None = None, y: str | None = None) -> None:
+    """Record what the x and y axes of `ax` show (one of AXIS_ROLES, or a parameter name)."""
+    roles = dict(getattr(ax, "_geardyn_roles", {}))
+    if x is not None:
+        roles["x"] = x
+    if y is not None:
+        roles["y"] = y
+    ax._geardyn_roles = roles
+
+
+def axis_role(ax: Any, which: str) -> str | None:
+    """What axis `which` ("x" or "y") of `ax` shows, as recorded by the plot function."""
+    return getattr(ax, "_geardyn_roles", {}).get(which)
+
+
+def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float) -> Figure:
+    """Secondary axes in engineering units on a figure of this module: input speed (rpm) on
+    top of the topmost panel of an omega axis, mesh force (kN) beside K_v, micrometres
+    beside x. The axes are found by the roles the plot functions recorded (tag_axes).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        A figure returned by a geardyn.plots function.
+    rpm_per_omega, um_per_x, newton_per_kv : float
+        Input shaft speed per unit omega (NaN: no speed axis), micrometres per unit x,
+        newtons per unit K_v (``geardyn.model.describe.engineering_units``).
+
+    Returns
+    -------
+    Figure
+        The same figure.
+    """
+    rpm, um, newton = rpm_per_omega, um_per_x, newton_per_kv
+    flat = [ax for ax in fig.axes if ax.name == "rectilinear" and ax.get_visible()
+            and not getattr(ax, "_geardyn_secondary", False)]
+    with style():
+        omega_axes = [ax for ax in flat if axis_role(ax, "x") == "omega"]
+        if omega_axes and rpm == rpm:
+            xlim = omega_axes[0].get_xlim()
+            same = [ax for ax in omega_axes if np.allclose(ax.get_xlim(), xlim)]
+            top = max(same, key=lambda ax: ax.get_position().y1)
+            sec = top.secondary_xaxis("top", functions=(lambda w: w * rpm, lambda n: n / rpm))
+            sec.set_xlabel("input speed (rpm)", fontsize="small")
+            sec._geardyn_secondary = True
+        for ax in flat:
+            role = axis_role(ax, "y")
+            if role == "load":
+                sec = ax.secondary_yaxis("right", functions=(lambda k: k * newton / 1e3, lambda f: f * 1e3 / newton))
+                sec.set_ylabel("mesh force (kN)", fontsize="small")
+            elif role == "displacement":
+                sec = ax.secondary_yaxis("right", functions=(lambda x: x * um, lambda m: m / um))
+                sec.set_ylabel(r"displacement ($\mu$m)", fontsize="small")
+            else:
+                continue
+            sec.spines["right"].set_position(("outward", 14))
+            sec._geardyn_secondary = True
     return fig
 
 

@@ -9,16 +9,14 @@ from typing import Callable
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import SolverConfig
+from geardyn.options import SolverOptions
 from geardyn.analysis.simulate import simulate
 from geardyn.model.describe import engineering_units
 from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.report.calibration import first_grazing
 from geardyn.sweeps.bifurcation import bifurcation
 
-#: the paper's omega values of Fig. 4 (a)-(i)
-FIG4_OMEGAS = (0.5, 0.7164, 0.75, 1.6, 1.89, 2.05, 2.8, 2.856, 3.1)
-FIG7_BACKLASH = (0.2, 0.35, 0.75)
+from geardyn.report.paper import FIG4_OMEGAS, FIG7_BACKLASH, FIG8_BACKLASH, FIG8_OMEGA  # noqa: E402  (where the paper looked)
 
 
 @dataclass(frozen=True)
@@ -30,14 +28,14 @@ class Resolution:
     map_b: int
     transient: int             # simulate runs (Figs. 4, 8)
     periods: int
-    config: SolverConfig = SolverConfig()
+    config: SolverOptions = SolverOptions()
 
 
 RESOLUTIONS = {
     "full": Resolution("full", 301, 161, 301, 31, 300, 64),
-    "quick": Resolution("quick", 61, 41, 31, 11, 200, 32, SolverConfig(transient_max=192, max_period=64)),
+    "quick": Resolution("quick", 61, 41, 31, 11, 200, 32, SolverOptions(transient_max=192, max_period=64)),
     "tiny": Resolution("tiny", 13, 9, 7, 3, 40, 8,
-                       SolverConfig(transient_min=16, transient_max=32, max_period=8, record_min=8, samples=16)),
+                       SolverOptions(transient_min=16, transient_max=32, max_period=8, record_min=8, samples=16)),
 }
 
 
@@ -112,15 +110,17 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     cfg = res.config
     study = Study(system, res)
     omegas = np.linspace(0.1, 3.1, res.sweep_points)
-    study.fig2 = bifurcation(system, "omega", omegas, "both", config=cfg, executor=executor, progress=progress)
+    study.fig2 = bifurcation(system, "omega", omegas, "both", options=cfg, executor=executor, progress=progress)
     study.grazing = first_grazing(system, "12")
     progress(40)
-    g = study.grazing if math.isfinite(study.grazing) else 0.7164
+    # the Fig. 3 window is centred on the computed grazing; without one, on the first impact of
+    # mesh 12 in the Fig. 2 up sweep (never on the paper's value)
+    g = study.grazing if math.isfinite(study.grazing) else _first_impact(study.fig2, "12")
     fine = np.linspace(max(0.05, g - 0.04), g + 0.16, res.fine_points)
     # a coarse lead-in from omega = 0.1 puts the up sweep on the non-impacting branch that
     # grazes (a start from the static state can land on a coexisting impacting orbit)
     lead_in = np.arange(0.1, fine[0] - 1e-9, 0.02)
-    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "both", config=cfg,
+    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "both", options=cfg,
                              executor=executor, progress=progress)
     study.fig3.attrs["window_start"] = float(fine[0])
     study.grazing_jump = _jump(study.fig3, g)
@@ -128,13 +128,21 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
         study.fig4[w] = simulate(system, w, transient=res.transient, periods=res.periods)
         progress(1)
     study.maps = _map(system, omegas=np.linspace(0.1, 3.1, res.map_omega), bs=np.linspace(0.0, 1.0, res.map_b),
-                      config=cfg, executor=executor, progress=progress)
+                      options=cfg, executor=executor, progress=progress)
     for b in FIG7_BACKLASH:
-        study.fig7[b] = bifurcation(system, "omega", omegas, "up", config=cfg, executor=executor, progress=progress,
+        study.fig7[b] = bifurcation(system, "omega", omegas, "up", options=cfg, executor=executor, progress=progress,
                                     b=b)
-    study.fig8 = simulate(system, 1.05, b=0.35, transient=res.transient, periods=res.periods)
+    study.fig8 = simulate(system, FIG8_OMEGA, b=FIG8_BACKLASH, transient=res.transient, periods=res.periods)
     progress(1)
     return study
+
+
+def _first_impact(bd: xr.Dataset, pair: str) -> float:
+    """Lowest omega of the up sweep where `pair` impacts (the middle of the sweep if never)."""
+    up = bd.sel(direction="up", pair=pair)
+    w = bd["omega"].values
+    hit = np.flatnonzero(up["impact_state"].values > 0)
+    return float(w[hit[0]]) if hit.size else float(np.median(w))
 
 
 def _jump(bd: xr.Dataset, grazing: float) -> dict:
@@ -150,11 +158,13 @@ def _jump(bd: xr.Dataset, grazing: float) -> dict:
             "x_below": float(np.nanmax(up["poincare_x"].values[below])),
             "x_above": float(np.nanmax(up["poincare_x"].values[above])),
             "kv_below": float(up["kv_max"].values[below]), "kv_above": float(up["kv_max"].values[above]),
+            "above_period": int(up["period"].values[above]) if up["motion_kind"].values[above] == "periodic" else 0,
+            "above_impacts": int(up["impacts_drive"].values[above] + up["impacts_back"].values[above]),
             "omega_below": float(w[below]), "omega_above": float(w[above])}
 
 
-def _map(system, omegas, bs, config, executor, progress):
+def _map(system, omegas, bs, options, executor, progress):
     from geardyn.sweeps.parameter_map import parameter_map
 
-    return parameter_map(system, omega=omegas, b=bs, direction="up", config=config, executor=executor,
+    return parameter_map(system, omega=omegas, b=bs, direction="up", options=options, executor=executor,
                          progress=lambda points, rows=0: progress(points))
