@@ -140,7 +140,10 @@ def test_locomotive_impacting_orbit_monodromy(locomotive):
 
 def test_period_four_orbit_of_the_locomotive(locomotive):
     """At omega = 1.05 the period-1 orbit is unstable; the attractor is period 4."""
-    ds1 = periodic_orbit(locomotive, omega=1.05, period=1)
+    # the settled state lies on the period-4 attractor, far from the unstable period-1
+    # orbit, where Newton's path is sensitive to the last bit: start from omega = 1.0
+    near = periodic_orbit(locomotive, omega=1.0, period=1)
+    ds1 = periodic_orbit(locomotive, omega=1.05, period=1, guess=near)
     assert ds1["converged"] and not bool(ds1["stable"])
     ds4 = periodic_orbit(locomotive, omega=1.05, period=4)
     assert ds4["converged"] and bool(ds4["stable"]) and int(ds4["period"]) == 4

@@ -169,7 +169,8 @@ _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
 
 
-def _threads() -> int:
+def thread_count() -> int:
+    """Threads a parallel run uses: one per core this process may run on."""
     return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)
 
 
@@ -193,14 +194,14 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
     module = kernel(system)
     mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
     M = problem.state.shape[1]
-    n_tasks = min(_threads(), max(1, M // max(min_task, 1))) if parallel else 1
+    n_tasks = min(thread_count(), max(1, M // max(min_task, 1))) if parallel else 1
     if n_tasks <= 1:
         module.integrate_members(problem, controls, outputs, _workspace(system, problem, controls), mesh_sign, 0, M)
         return
     global _pool
     with _pool_lock:
         if _pool is None:
-            _pool = ThreadPoolExecutor(max_workers=_threads(), thread_name_prefix="geardyn-kernel")
+            _pool = ThreadPoolExecutor(max_workers=thread_count(), thread_name_prefix="geardyn-kernel")
     bounds = np.linspace(0, M, n_tasks + 1).astype(int)
     futures = [_pool.submit(module.integrate_members, problem, controls, outputs,
                             _workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
