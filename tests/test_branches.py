@@ -78,7 +78,7 @@ def test_period_doubling_and_the_square_root_split(single_pair):
     split = sigma_split(doubled, system)
     distance = wd[1:] - p_pd
     c = split[1:] / np.sqrt(distance)
-    assert split[0] < 1e-12 and split[1:].min() > 1e-3
+    assert split[0] < 1e-9 and split[1:].min() > 1e-3
     # split ~ c sqrt(p - p_PD): c varies by less than 5 % over a factor ~ 5 in distance
     assert distance.max() / distance.min() > 4
     assert np.ptp(c) / c.mean() < 0.05

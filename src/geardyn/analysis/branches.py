@@ -86,7 +86,11 @@ class Continuer:
         key = float(p)
         col = self._column_cache.get(key)
         if col is None:
-            col = parameter_column(self.system, self.parameter, key)
+            if self.parameter == "omega":       # one row of the block: no need to rebuild the system
+                col = self.shooter.compiled.column.copy()
+                col[0] = require_positive("omega", key)
+            else:
+                col = parameter_column(self.system, self.parameter, key)
             if len(self._column_cache) > 64:
                 self._column_cache.clear()
             self._column_cache[key] = col
@@ -121,27 +125,56 @@ class Continuer:
             t = -t
         return t
 
-    def correct(self, u_pred: np.ndarray, t: np.ndarray) -> BranchPoint | None:
-        """Newton on [Phi - y; t.(u - u_pred)] from u_pred."""
+    def correct(self, u_pred: np.ndarray, t: np.ndarray, base: BranchPoint | None = None) -> BranchPoint | None:
+        """Newton on [Phi - y; t.(u - u_pred)] from u_pred.
+
+        With `base` (a nearby corrected point), its monodromy serves as a chord Jacobian:
+        the iterations then cost one map each instead of a finite-difference ensemble, and
+        the Jacobian is refreshed only when the residual stops falling fast. The point
+        returned always carries the monodromy evaluated at itself.
+        """
         n = u_pred.size - 1
         u = u_pred.copy()
         tol = self.shooter.options.tolerance
-        for k in range(self.settings.max_corrector):
+        J = None if base is None else self._augmented(base.M, base.dp, t)
+        fresh = None
+        r_prev = np.inf
+        refreshes = 0
+        for k in range(3 * self.settings.max_corrector):
             try:
-                image, M, dp = self.evaluate(u[:n], u[n])
+                if J is None:
+                    refreshes += 1
+                    if refreshes > self.settings.max_corrector:
+                        return None
+                    fresh = self.evaluate(u[:n], u[n])
+                    image = fresh[0]
+                    J = self._augmented(fresh[1], fresh[2], t)
+                else:
+                    fresh = None
+                    image = self.shooter.map(u[:n, None], self.column(u[n])[:, None]).state[:, 0]
+                    if not np.isfinite(image).all():
+                        return None
             except ShootingError:
                 return None
             F = image - u[:n]
             r = float(np.abs(F).max())
             g = float(t @ (u - u_pred))
             if r <= tol * (1 + np.abs(u[:n]).max()) and abs(g) <= 1e-10 * (1 + np.abs(u).max()):
-                point = BranchPoint(u[:n].copy(), float(u[n]), image, M, dp, r)
+                if fresh is None:
+                    try:
+                        fresh = self.evaluate(u[:n], u[n])
+                    except ShootingError:
+                        return None
+                image, M, dp = fresh
+                point = BranchPoint(u[:n].copy(), float(u[n]), image, M, dp, float(np.abs(image - u[:n]).max()))
                 point.iterations = k
+                point.refreshes = refreshes
                 return point
-            J = np.zeros((n + 1, n + 1))
-            J[:n, :n] = M - np.eye(n)
-            J[:n, n] = dp
-            J[n] = t
+            if fresh is None and r > 0.25 * r_prev:
+                J = None            # the chord stalls: refresh the Jacobian at this u
+                r_prev = np.inf
+                continue
+            r_prev = r
             try:
                 du = np.linalg.solve(J, -np.append(F, g))
             except np.linalg.LinAlgError:
@@ -153,13 +186,22 @@ class Continuer:
                 return None
         return None
 
-    def correct_at(self, u_guess: np.ndarray, p: float) -> BranchPoint | None:
+    @staticmethod
+    def _augmented(M, dp, t):
+        n = M.shape[0]
+        J = np.zeros((n + 1, n + 1))
+        J[:n, :n] = M - np.eye(n)
+        J[:n, n] = dp
+        J[n] = t
+        return J
+
+    def correct_at(self, u_guess: np.ndarray, p: float, base: BranchPoint | None = None) -> BranchPoint | None:
         """A point with the parameter fixed at p, from a guess (plane p = const)."""
         t = np.zeros(u_guess.size)
         t[-1] = 1.0
         u = u_guess.copy()
         u[-1] = p
-        return self.correct(u, t)
+        return self.correct(u, t, base)
 
     # per-point quantities
     def complete(self, point: BranchPoint) -> BranchPoint:
@@ -220,10 +262,10 @@ class Continuer:
             s = sb - fb * (sb - sa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
             if not (min(sa, sb) < s < max(sa, sb)):
                 s = 0.5 * (sa + sb)
-            point = self.correct(ua + s * t, t)
+            point = self.correct(ua + s * t, t, base=a)
             if point is None:
                 s = 0.5 * (sa + sb)
-                point = self.correct(ua + s * t, t)
+                point = self.correct(ua + s * t, t, base=a)
                 if point is None:
                     return best
             fs = self.test_value(point, kind, surface)
@@ -301,7 +343,8 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
     current = first
     while len(branch.points) < st.max_points:
         t = current.tangent
-        nxt = cont.correct(current.u() + ds * t, t)
+        # from a branch point the chord Jacobian is singular: start the first step afresh
+        nxt = cont.correct(current.u() + ds * t, t, base=None if (skip_first and current is first) else current)
         if nxt is None:
             ds /= 2
             if ds < st.min_step:
@@ -316,7 +359,8 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
             continue
         passed_stop = (nxt.p - stop) * direction > 0
         if passed_stop:
-            end = cont.correct_at(current.u() + (stop - current.p) / (nxt.p - current.p) * (nxt.u() - current.u()), stop)
+            end = cont.correct_at(current.u() + (stop - current.p) / (nxt.p - current.p) * (nxt.u() - current.u()), stop,
+                                 base=nxt)
             if end is not None:
                 end.arclength = current.arclength + float(t @ (end.u() - current.u()))
                 end.tangent = cont.tangent(end, t)
@@ -337,10 +381,11 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
         if not (lo <= nxt.p <= hi):
             branch.stop_reason = f"left [{lo:.6g}, {hi:.6g}] at {cont.parameter} = {nxt.p:.10g}"
             break
-        iters = getattr(nxt, "iterations", 3)
-        if iters <= 2:
+        # effort: Jacobian refreshes count fully, chord iterations (one map each) a little
+        effort = getattr(nxt, "refreshes", 1) + 0.25 * getattr(nxt, "iterations", 3)
+        if effort <= 2.0:
             ds = min(ds * 1.5, st.max_step)
-        elif iters >= 5:
+        elif effort >= 3.5:
             ds = max(ds * 0.6, st.min_step)
         current = nxt
     else:
@@ -689,7 +734,8 @@ def _relocate(system2, original, p1, period, options, tol, kind, surface_label, 
     surfaces = [s.label for s in cont.shooter.surfaces]
     target = surfaces.index(surface_label) if kind == "grazing" else -1
     start = None
-    for offset in (0.0, 0.25, -0.25, 0.5, -0.5):
+    # start off the predicted point, so the event lies inside an interval, not on its end
+    for offset in (-0.5, 0.5, -0.25, 0.25, 0.0):
         start = cont.solve_fixed(y_guess, p_guess + offset * window)
         if start is not None:
             break

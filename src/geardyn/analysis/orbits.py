@@ -587,3 +587,82 @@ def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) ->
 
 
 MONODROMY_METHOD = "central finite differences of the DOP5 stroboscopic map (events located)"
+
+
+# ------------------------------------------------------------ verified sweep labels
+#: shooting settings of the verification: a few Newton steps from the settled state
+VERIFY_OPTIONS = ShootingOptions(rtol=1e-10, atol=1e-12, tolerance=1e-8, max_iterations=4, transient=0)
+
+
+def verify_point(system: DimensionlessSystem, state: np.ndarray, settled_periods, options=VERIFY_OPTIONS) -> dict:
+    """Refine one settled sweep point into a periodic orbit; its label if found and stable.
+
+    Tries every divisor d of the settled period n (lcm over the meshes), smallest first:
+    a few Newton steps of the d-fold map from the settled state. The first converged,
+    stable orbit is the verified one. Returns verified (bool), period, motion (per mesh
+    or None), multiplier_max (largest |mu|, NaN if none) and residual.
+    """
+    periods = [int(p) for p in np.ravel(settled_periods) if int(p) > 0]
+    out = dict(verified=False, period=0, motion=None, motion_nti=None, multiplier_max=math.nan, residual=math.nan)
+    if not periods or not np.isfinite(state).all():
+        return out
+    state = np.asarray(state, dtype=float)
+    if state.size == 2 * len(system.coordinate_labels):       # a full-form sweep: to reduced coordinates
+        from geardyn.analysis.simulate import initial_state
+
+        state = initial_state(system, FORM, state)
+    n = int(np.lcm.reduce(periods))
+    for d in [k for k in range(1, n + 1) if n % k == 0]:
+        shooter = Shooter(system, d, options)
+        column = shooter.compiled.column.copy()
+        try:
+            res = newton(shooter, state, column)
+        except ShootingError:
+            continue
+        if not res.converged:
+            continue
+        mu = np.abs(np.linalg.eigvals(res.monodromy)).max()
+        if mu >= 1:
+            continue
+        try:
+            s = orbit_summary(shooter, res.state, column)
+        except ShootingError:
+            continue
+        return dict(verified=True, period=int(s["minimal_period"]), motion=s["motion"], motion_nti=s["motion_nti"],
+                    multiplier_max=float(mu), residual=res.residual)
+    return out
+
+
+def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points: np.ndarray, parameter: str) -> xr.Dataset:
+    """Add `verified`, `verified_period`, `multiplier_max` to a bifurcation Dataset; take the label
+    of every verified point from its orbit (the settled labels stay in `motion_settled`).
+
+    points: the PointResult objects, shape (direction, value), whose final states start Newton.
+    """
+    vals = ds[parameter].values
+    shape = points.shape
+    verified = np.zeros(shape, dtype=bool)
+    period = np.zeros(shape, dtype=int)
+    mu_max = np.full(shape, np.nan)
+    motion = ds["motion"].values.copy()
+    motion_nti = ds["motion_nti"].values.copy()
+    for i in range(shape[0]):
+        for k in range(shape[1]):
+            r = points[i, k]
+            if r is None or r.status != "ok":
+                continue
+            v = verify_point(set_parameter(system, parameter, float(vals[k])), r.final_state, r.period)
+            verified[i, k], period[i, k], mu_max[i, k] = v["verified"], v["period"], v["multiplier_max"]
+            if v["verified"]:
+                motion[i, k] = v["motion"]
+                motion_nti[i, k] = v["motion_nti"]
+    dims = ds["motion"].dims[:2]
+    out = ds.copy()
+    out["motion_settled"] = (ds["motion"].dims, ds["motion"].values, {"long_name": "label from the settled simulation"})
+    out["motion"] = (ds["motion"].dims, motion, ds["motion"].attrs)
+    out["motion_nti"] = (ds["motion_nti"].dims, motion_nti, ds["motion_nti"].attrs)
+    out["verified"] = (dims, verified, {"long_name": "label taken from a converged, stable periodic orbit (Newton)"})
+    out["verified_period"] = (dims, period, {"long_name": "least period of the verified orbit (0: not verified)"})
+    out["multiplier_max"] = (dims, mu_max, {"long_name": "largest Floquet multiplier modulus of the verified orbit",
+                                            "units": "1"})
+    return out

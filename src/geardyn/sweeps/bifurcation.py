@@ -32,8 +32,11 @@ def check_values(parameter: str, values) -> np.ndarray:
 
 def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: str = "both", *,
                 config: SolverConfig = SolverConfig(), executor=None, progress: Callable[[int], None] | None = None,
-                form: str = "reduced", **fixed) -> xr.Dataset:
+                form: str = "reduced", verify: bool = False, **fixed) -> xr.Dataset:
     """Sweep `parameter` through `values` by continuation and classify every point.
+
+    verify: refine every settled periodic point with a few Newton steps (orbits.verify_sweep):
+    adds `verified`, `verified_period`, `multiplier_max` and takes the label from the orbit.
 
     direction: "up", "down" or "both" (each direction is an independent chain, run in
     parallel); fixed: other dimensionless parameters to set first.
@@ -63,7 +66,12 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     for i, chain in enumerate(per_direction):
         for k, r in enumerate(chain):
             points[i, k] = r
-    return assemble(system, parameter, vals, directions, points, config, form)
+    ds = assemble(system, parameter, vals, directions, points, config, form)
+    if verify:
+        from geardyn.analysis.orbits import verify_sweep
+
+        ds = verify_sweep(ds, system, points, parameter)
+    return ds
 
 
 def _run_task(args):

@@ -1,0 +1,39 @@
+"""Verified sweep labels: a settled point refined by Newton takes its label from the orbit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import geardyn
+from geardyn.analysis.orbits import verify_point
+
+ISSUE_PAIR = dict(xi_n2=0.05, eps_n2=0.2, f_m1=0.05, f_m2=0.05, e_m2=0.1, b=1.0)
+
+
+def test_issue_example_is_verified_as_period_one(single_pair):
+    """omega = 1.55: the settling test takes the slow alternation near the PD for period 2."""
+    system = single_pair.with_params(**ISSUE_PAIR)
+    ds = geardyn.bifurcation(system, "omega", [1.5, 1.55], "up", verify=True)
+    point = ds.sel(direction="up", omega=1.55)
+    assert bool(point["verified"]) and int(point["verified_period"]) == 1
+    assert point["motion"].values.tolist() == ["1-1-0"]
+    assert float(point["multiplier_max"]) == pytest.approx(0.9247, abs=5e-4)
+    # the settled label is kept alongside
+    assert "motion_settled" in ds
+    plain = geardyn.bifurcation(system, "omega", [1.5, 1.55], "up")
+    assert "verified" not in plain
+    np.testing.assert_array_equal(plain["motion"].values, ds["motion_settled"].values)
+
+
+def test_a_point_without_a_period_is_not_verified(single_pair):
+    v = verify_point(single_pair, np.array([1.0, 0.0]), [0])
+    assert not v["verified"] and v["period"] == 0 and np.isnan(v["multiplier_max"])
+
+
+def test_an_unstable_orbit_is_not_taken(locomotive):
+    """omega = 1.05: the period-1 orbit exists but is unstable; the settled motion is period 4."""
+    system = locomotive.with_params(omega=1.05)
+    orbit1 = geardyn.periodic_orbit(system, period=1)
+    v = verify_point(system, orbit1["state"].values, [1])
+    assert not v["verified"]
