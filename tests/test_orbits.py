@@ -178,3 +178,19 @@ def test_turning_points_of_a_sampled_sine():
     np.testing.assert_allclose(t, [math.pi / 2 - 0.3, 3 * math.pi / 2 - 0.3], atol=1e-3)
     np.testing.assert_allclose(x, [1, -1], atol=1e-4)
     assert kind.tolist() == [1, -1]
+
+
+@pytest.mark.skipif(not orbits.ENGINE_MONODROMY, reason="the engine's run_adaptive(monodromy=True) has not landed")
+@pytest.mark.parametrize("which", ["single pair 1.55", "locomotive 0.75"])
+def test_engine_monodromy_matches_central_differences(single_pair, locomotive, which):
+    """Variational equations with the events located against the FD oracle, on impacting orbits."""
+    system = single_pair.with_params(**ISSUE_PAIR, omega=1.55) if which.startswith("single") \
+        else locomotive.with_params(omega=0.75)
+    ds = periodic_orbit(system)
+    assert (ds["impacts_drive"].values > 0).all()
+    shooter = Shooter(system, 1)
+    y, col = ds["state"].values, shooter.compiled.column
+    image, M, _ = orbits.monodromy(shooter, y, col)
+    image_fd, M_fd, _ = monodromy_fd(shooter, y, col)
+    np.testing.assert_allclose(M, M_fd, atol=1e-6)
+    np.testing.assert_allclose(image, image_fd, atol=1e-12)

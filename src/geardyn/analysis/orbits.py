@@ -248,14 +248,44 @@ def probe_columns(cs: CompiledSystem, columns: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------ the two engine hooks
+def _engine_option(name: str) -> bool:
+    import inspect
+
+    return name in inspect.signature(run_adaptive).parameters
+
+
+#: the engine's variational equations (issue 8: run_adaptive(monodromy=True)) when present
+ENGINE_MONODROMY = _engine_option("monodromy")
+
+
 def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
     """Phi(y), the monodromy matrix M = dPhi/dy and, if asked, dPhi/dp.
 
-    Central differences of the stroboscopic map: members y +- h_k e_k for every state
-    component, plus (if `parameter_columns` = (column at p + dp, column at p - dp, dp) is
-    given) y under the two perturbed parameter columns, all in one ensemble call.
+    With the engine's variational equations (`run_adaptive(monodromy=True)`, the Jacobian
+    switching exactly at the located clearance events) M comes from them; otherwise from
+    central differences of the stroboscopic map (`monodromy_fd`). dPhi/dp is always a
+    central difference: `parameter_columns` = (column at p + dp, column at p - dp, dp), two
+    more members of the same ensemble call.
     """
-    return monodromy_fd(shooter, y, column, parameter_columns)
+    if not ENGINE_MONODROMY:
+        return monodromy_fd(shooter, y, column, parameter_columns)
+    states, columns = y[:, None], column[:, None]
+    if parameter_columns is not None:
+        c_plus, c_minus, _ = parameter_columns
+        states = np.repeat(states, 3, axis=1)
+        columns = np.concatenate([columns, c_plus[:, None], c_minus[:, None]], axis=1)
+    o = shooter.options
+    try:
+        run = run_adaptive(shooter.compiled, np.ascontiguousarray(columns), np.ascontiguousarray(states),
+                           shooter.period, rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel,
+                           monodromy=True)
+    except ZeroDivisionError:
+        raise ShootingError("the integration failed (division by zero in the step control)") from None
+    _check_status(run, "shooting")
+    dp = None
+    if parameter_columns is not None:
+        dp = (run.state[:, 1] - run.state[:, 2]) / (2 * parameter_columns[2])
+    return run.state[:, 0].copy(), np.array(run.monodromy[:, :, 0]), dp
 
 
 def monodromy_fd(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
@@ -586,7 +616,8 @@ def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) ->
     return ds
 
 
-MONODROMY_METHOD = "central finite differences of the DOP5 stroboscopic map (events located)"
+MONODROMY_METHOD = ("variational equations of the DOP5 stroboscopic map (events located)" if ENGINE_MONODROMY
+                    else "central finite differences of the DOP5 stroboscopic map (events located)")
 
 
 # ------------------------------------------------------------ verified sweep labels
