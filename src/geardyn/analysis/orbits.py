@@ -680,7 +680,7 @@ def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points: np.ndarray
     for i in range(shape[0]):
         for k in range(shape[1]):
             r = points[i, k]
-            if r is None or r.status != "ok":
+            if r is None or (r.failed if hasattr(r, "failed") else r.status != "ok"):
                 continue
             v = verify_point(set_parameter(system, parameter, float(vals[k])), r.final_state, r.period)
             verified[i, k], period[i, k], mu_max[i, k] = v["verified"], v["period"], v["multiplier_max"]
