@@ -38,3 +38,41 @@ def require_nonnegative(field: str, value: Any) -> float:
     if number < 0.0:
         raise GeardynInputError(field, value, "must be >= 0")
     return number
+
+
+class ClusterLostError(RuntimeError):
+    """The Dask scheduler or every worker went away during a run (rows already stored are kept)."""
+
+
+def require_int(field: str, value: Any, minimum: int | None = None) -> int:
+    """An integer (not a bool, not a float), at least `minimum`."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise GeardynInputError(field, value, "must be an integer")
+    if minimum is not None and value < minimum:
+        raise GeardynInputError(field, value, f"must be >= {minimum}")
+    return int(value)
+
+
+def require_bool(field: str, value: Any) -> bool:
+    """True or False only (not 1, "yes" or "false")."""
+    import numpy as np
+
+    if not isinstance(value, (bool, np.bool_)):
+        raise GeardynInputError(field, value, "must be True or False")
+    return bool(value)
+
+
+def require_str(field: str, value: Any, choices=None) -> str:
+    if not isinstance(value, str):
+        raise GeardynInputError(field, value, "must be a string" + (f": one of {', '.join(choices)}" if choices else ""))
+    if choices is not None and value not in choices:
+        raise GeardynInputError(field, value, f"must be one of {', '.join(choices)}")
+    return value
+
+
+def require_callable(field: str, value: Any) -> Any:
+    if value is not None and not callable(value):
+        raise GeardynInputError(field, value, "must be a callable (or None)")
+    return value

@@ -12,6 +12,9 @@ from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_P
                                        DEFAULT_PERIOD_TOLERANCE, classify_mesh)
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError, require_positive
+from geardyn.io import write_dataset  # noqa: F401  (moved to geardyn.io; kept importable here)
+from geardyn.model.files import as_system
+from geardyn.sizes import check_memory, simulate_bytes
 from geardyn.integrate import run_fixed, steps_per_period as auto_steps
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -50,11 +53,17 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, transie
     the clearance surfaces when locate_events).
     Returns an xarray Dataset (see docs/outputs.md).
     """
+    system = as_system(system)
     if omega is not None:
+        if "omega" in overrides:
+            raise GeardynInputError("omega", overrides["omega"], "given twice (as omega and in the overrides)")
         overrides["omega"] = omega
     if overrides:
         system = system.with_params(**overrides)
     omega = require_positive("omega", system["omega"])
+    rtol, atol = require_positive("rtol", rtol), require_positive("atol", atol)
+    if not isinstance(form, str) or form not in ("reduced", "full"):
+        raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
     if method not in METHODS:
         raise GeardynInputError("method", method, f"must be one of {', '.join(METHODS)}")
     for name, value in (("transient", transient), ("periods", periods), ("samples_per_period", samples_per_period)):
@@ -64,6 +73,7 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, transie
     if steps_per_period is not None and (isinstance(steps_per_period, bool) or
                                          not isinstance(steps_per_period, (int, np.integer)) or steps_per_period < 1):
         raise GeardynInputError("steps_per_period", steps_per_period, "must be a positive integer (omit for automatic)")
+    check_memory(simulate_bytes(system, periods, samples_per_period), "periods", periods)
     compiled = system.compile(form)
     column = compiled.column[:, None]
     y0 = initial_state(system, form, state)[:, None]
@@ -157,21 +167,3 @@ def _dataset(system, compiled, rec, lyap, method, n_steps, transient, periods, m
     )
     ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
     return ds
-
-
-def write_dataset(ds: xr.Dataset, path) -> None:
-    """NetCDF (.nc) or Zarr (.zarr); object (string) variables are stored as fixed strings."""
-    from pathlib import Path
-
-    p = Path(path)
-    out = ds.copy()
-    for name, var in out.variables.items():
-        if var.dtype == object:
-            out[name] = var.astype(str)
-    if p.suffix == ".nc":
-        out.to_netcdf(p, engine="netcdf4")
-    elif p.suffix == ".zarr":
-        # Zarr format 2 stores fixed-width strings natively (format 3 has no spec for them yet)
-        out.to_zarr(p, mode="w", zarr_format=2, consolidated=True)
-    else:
-        raise GeardynInputError("output", str(path), "must end in .nc (NetCDF) or .zarr")

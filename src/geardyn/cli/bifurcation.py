@@ -10,6 +10,7 @@ from rich.table import Table
 
 from geardyn.cli.common import (SET_HELP, SYSTEM_HELP, app, cli_executor, console, load_system, progress_bar,
                                 solver_config)
+from geardyn.sizes import check_memory, sweep_bytes
 
 
 def summary(ds, console_=console):
@@ -65,20 +66,34 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                 scheduler: str = typer.Option(None, "--scheduler", help="run on an existing Dask cluster (address)"),
                 workers: int = typer.Option(None, "--workers", help="start a local Dask cluster of N worker processes"),
                 threads: int = typer.Option(None, "--threads", help="local threads (default: all cores)"),
-                quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
+                quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+                overwrite: bool = typer.Option(False, "--overwrite",
+                                               help="replace existing -o/--plot files written by geardyn")):
     """Sweep one parameter by continuation; classify every point; report hysteresis."""
-    from geardyn.analysis.simulate import write_dataset
-    from geardyn.errors import GeardynInputError
+    from geardyn.errors import GeardynInputError, require_finite
+    from geardyn.io import check_output, write_dataset
     from geardyn.sweeps.bifurcation import DIRECTIONS, bifurcation as sweep
 
     if num < 1:
         raise GeardynInputError("--num", num, "must be >= 1")
     if direction not in DIRECTIONS:
         raise GeardynInputError("--direction", direction, "must be up, down or both")
+    require_finite("--start", start)
+    require_finite("--stop", stop)
+    if output is not None:
+        check_output(output, "--output", "dataset", overwrite=overwrite)
+    if plot is not None:
+        if plot.suffix and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+            raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
+        suffix = plot.suffix or ".png"
+        kinds = ("diagram", "kvmax") + (("hysteresis",) if direction == "both" else ())
+        for kind in kinds:
+            check_output(f"{plot.with_suffix('')}_{kind}{suffix}", "--plot", "figure", overwrite=overwrite)
     config = solver_config(transient_max=transient_max, max_period=max_period, samples=samples,
                            resolution=resolution, early_stop=False if no_early_stop else None)
-    s = load_system(system, set_)
+    s = load_system(system, set_, also={"--param": parameter})
     values = np.linspace(start, stop, num)
+    check_memory(sweep_bytes(s, config, num * len(DIRECTIONS[direction])), "--num", num)
     executor, _ = cli_executor(scheduler, workers, threads)
     try:
         with progress_bar(num * len(DIRECTIONS[direction]), f"bifurcation {parameter}", quiet) as advance:
@@ -87,7 +102,7 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
         executor.close()
     summary(ds)
     if output is not None:
-        write_dataset(ds, output)
+        write_dataset(ds, output, overwrite=overwrite, field="--output")
         console.print(f"wrote {output}")
     if plot is not None:
         from geardyn import plots

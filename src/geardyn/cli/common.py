@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
                            TimeRemainingColumn)
 
-from geardyn.errors import GeardynInputError
+from geardyn.errors import ClusterLostError, GeardynInputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="geardyn: nonlinear dynamics of multi-shaft gear transmissions.")
@@ -23,23 +23,35 @@ SET_HELP = "override a dimensionless parameter, NAME=VALUE (repeatable), e.g. --
 
 
 def parse_sets(items: list[str] | None) -> dict[str, float]:
-    """--set NAME=VALUE pairs -> dict; a malformed item is a GeardynInputError."""
+    """--set NAME=VALUE pairs -> dict; a malformed or repeated item is a GeardynInputError."""
     out: dict[str, float] = {}
     for item in items or []:
         if "=" not in item:
             raise GeardynInputError("--set", item, "must be NAME=VALUE")
         name, _, text = item.partition("=")
+        name = name.strip()
+        if name in out:
+            raise GeardynInputError(f"--set {name}", text, f"{name} is given twice; give each parameter once")
         try:
-            out[name.strip()] = float(text)
+            out[name] = float(text)
         except ValueError:
-            raise GeardynInputError(f"--set {name.strip()}", text, "value must be a number") from None
+            raise GeardynInputError(f"--set {name}", text, "value must be a number") from None
     return out
 
 
-def load_system(system: str, sets: list[str] | None):
+def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None = None):
+    """The system with --set applied; refuses two settings of one parameter.
+
+    also: other options that set parameters, label -> parameter name (``{"--omega": "omega"}``,
+    ``{"--param": "b"}``): a --set of the same parameter (or one an alias covers) is refused.
+    """
     import geardyn
 
-    return geardyn.load(system, **parse_sets(sets))
+    values = parse_sets(sets)
+    s = geardyn.load(system)
+    s.check_distinct([(label, name) for label, name in (also or {}).items()]
+                     + [(f"--set {name}", name) for name in values])
+    return s.with_params(**values) if values else s
 
 
 @contextmanager
@@ -72,6 +84,10 @@ def main(argv=None):
         # the message is plain text: escape it, or rich would eat "[[meshes]]" as markup
         err_console.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         sys.exit(2)
+    except ClusterLostError as exc:
+        err_console.print(f"[red]error:[/red] {escape(str(exc))}; nothing was written (run again when the cluster "
+                          "is back)", highlight=False, soft_wrap=True)
+        sys.exit(3)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except typer.Abort:
@@ -96,6 +112,9 @@ def solver_config(**options):
     from geardyn.analysis.attractor import SolverConfig
 
     given = {k: v for k, v in options.items() if v is not None}
+    for name, value in given.items():       # each option blamed under its own name
+        if isinstance(value, int) and not isinstance(value, bool) and value < 1:
+            raise GeardynInputError("--" + name.replace("_", "-"), value, "must be >= 1")
     if "transient_max" in given and "transient_min" not in given:
         given["transient_min"] = min(SolverConfig().transient_min, given["transient_max"])
     return SolverConfig(**given)
@@ -103,7 +122,7 @@ def solver_config(**options):
 
 def cli_executor(scheduler: str | None, workers: int | None, threads: int | None):
     """(executor, description) from --scheduler / --workers / --threads (at most one)."""
-    from geardyn.sweeps.executors import DaskExecutor, LocalExecutor
+    from geardyn.sweeps.executors import DaskExecutor, LocalExecutor, check_address
 
     if sum(v is not None for v in (scheduler, workers, threads)) > 1:
         raise GeardynInputError("--scheduler/--workers/--threads", "several", "choose one executor")
@@ -111,6 +130,7 @@ def cli_executor(scheduler: str | None, workers: int | None, threads: int | None
         if value is not None and value < 1:
             raise GeardynInputError(name, value, "must be >= 1")
     if scheduler:
+        check_address(scheduler, "--scheduler")
         return DaskExecutor(address=scheduler), f"Dask cluster {scheduler}"
     if workers:
         return DaskExecutor(workers=workers), f"local Dask cluster of {workers} worker processes"

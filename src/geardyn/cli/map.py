@@ -10,7 +10,8 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system, solver_config
+from geardyn.errors import ClusterLostError
 
 
 class MapProgress:
@@ -47,14 +48,18 @@ class MapProgress:
         rate = f"{self.points_done / elapsed:.1f} points/s" if elapsed > 0 else ""
         self.progress.update(self.task, advance=points, rows=f"{self.rows_done}/{self.rows_total}", rate=rate)
 
+    def note(self, message: str):
+        """A repair or a stale lock taken over: one line on stderr, even with --quiet."""
+        err_console.print(message, highlight=False, soft_wrap=True)
+
     def stop(self):
         if self.progress is not None:
             self.progress.stop()
             self.progress = None
 
 
-def _axis(name: str, given, which: str) -> np.ndarray:
-    from geardyn.errors import GeardynInputError
+def _axis_size(name: str, given, which: str) -> int:
+    from geardyn.errors import GeardynInputError, require_finite
     from geardyn.sweeps.parameter_map import DEFAULT_AXES
 
     if given is None:
@@ -63,9 +68,29 @@ def _axis(name: str, given, which: str) -> np.ndarray:
                                     "(defaults exist only for omega and b)")
         given = DEFAULT_AXES[name]
     start, stop, num = given
+    require_finite(f"--{which}-range START", start)
+    require_finite(f"--{which}-range STOP", stop)
     if num < 1:
         raise GeardynInputError(f"--{which}-range", num, "NUM must be >= 1")
-    return np.linspace(start, stop, int(num))
+    return int(num)
+
+
+def _axis(name: str, given, which: str) -> np.ndarray:
+    from geardyn.sweeps.parameter_map import DEFAULT_AXES
+
+    num = _axis_size(name, given, which)
+    start, stop, _ = DEFAULT_AXES[name] if given is None else given
+    return np.linspace(start, stop, num)
+
+
+def _verify(path: Path, quiet: bool) -> int:
+    """`geardyn map --verify STORE`: 0 if every row marked done is intact, 1 if not."""
+    from geardyn.sweeps.store import verify_store
+
+    report = verify_store(path)
+    for line in report.lines():
+        (console if report.ok else err_console).print(line, highlight=False, soft_wrap=True)
+    return 0 if report.ok else 1
 
 
 def summary(ds, console_=console):
@@ -96,6 +121,14 @@ def summary(ds, console_=console):
         console_.print(f"[yellow]{failed} point(s) failed (see the status variable)[/yellow]")
     if not done.all():
         console_.print(f"[yellow]{int((~done).sum())} row(s) not computed[/yellow]")
+
+
+def _plot_paths(pairs, directions, plot: Path) -> list[str]:
+    """The figure files `--plot PREFIX` writes (one per pair, kind and direction)."""
+    suffix = plot.suffix or ".png"
+    stem = plot.with_suffix("")
+    return [f"{stem}_{kind}_{pair}{f'_{d}' if d else ''}{suffix}" for d in directions for pair in pairs
+            for kind in ("motion", "kvmax", "kvsurface", "stack")]
 
 
 def _plots(ds, plot: Path) -> list[str]:
@@ -146,25 +179,24 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                 resolution: float = typer.Option(None, "--resolution", help="h * omega_max of the RK4 step"),
                 form: str = typer.Option("reduced", help="reduced (Eq. 11 coordinates) or full (12 coordinates)"),
                 plot: Path = typer.Option(None, "--plot", help="figure file prefix (PNG/SVG/PDF by suffix)"),
-                quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar and no summary")):
+                quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar and no summary"),
+                verify: Path = typer.Option(None, "--verify", metavar="STORE",
+                                            help="check a store (every row marked done: chunks present, decodable, "
+                                                 "checksum right) without computing; exit 1 on damage")):
     """Map two parameters (default omega x b, the paper's Fig. 5/6) by continuation rows.
 
     Every row is stored as soon as it finishes; --resume continues a killed run.
     """
-    from geardyn.analysis.attractor import SolverConfig
     from geardyn.errors import GeardynInputError
-    from geardyn.sweeps.executors import LocalExecutor
+    from geardyn.io import check_output
+    from geardyn.sizes import check_memory, map_bytes
     from geardyn.sweeps.parameter_map import DIRECTIONS, parameter_map
     from geardyn.sweeps.store import export_netcdf
 
+    if verify is not None:
+        raise typer.Exit(_verify(verify, quiet))
     if direction not in DIRECTIONS:
         raise GeardynInputError("--direction", direction, "must be up, down or both")
-    if output.suffix != ".zarr":
-        raise GeardynInputError("--output", str(output), "must end in .zarr")
-    if netcdf is not None and netcdf.suffix != ".nc":
-        raise GeardynInputError("--netcdf", str(netcdf), "must end in .nc")
-    if plot is not None and plot.suffix.lower() not in ("", ".png", ".svg", ".pdf"):
-        raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf")
     if resume and overwrite:
         raise GeardynInputError("--resume", "--overwrite", "choose one")
     if sum(v is not None for v in (scheduler, workers, threads)) > 1:
@@ -174,19 +206,33 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
             raise GeardynInputError(name, value, "must be >= 1")
     if x == y:
         raise GeardynInputError("--y", y, "must differ from --x")
-    solver = {k: v for k, v in dict(transient_min=transient_min, transient_max=transient_max, chunk=chunk,
-                                    record_min=record_min, max_period=max_period, samples=samples,
-                                    resolution=resolution).items() if v is not None}
-    if "transient_max" in solver and "transient_min" not in solver:
-        solver["transient_min"] = min(SolverConfig().transient_min, solver["transient_max"])
-    config = SolverConfig(**solver)
-    s = load_system(system, set_)
+    if scheduler is not None:
+        from geardyn.sweeps.executors import check_address
+
+        check_address(scheduler, "--scheduler")
+    # outputs first: a bad path must never cost a computed map
+    check_output(output, "--output", "store", overwrite=resume or overwrite,
+                 replace_hint="pass --resume to continue it or --overwrite to start again")
+    if netcdf is not None:
+        check_output(netcdf, "--netcdf", "netcdf", overwrite=overwrite or resume)
+    if plot is not None and plot.suffix and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
+    config = solver_config(transient_min=transient_min, transient_max=transient_max, chunk=chunk,
+                           record_min=record_min, max_period=max_period, samples=samples, resolution=resolution)
+    s = load_system(system, set_, also={"--x": x, "--y": y})
+    nx, ny = (_axis_size(name, given, which) for name, given, which in ((x, x_range, "x"), (y, y_range, "y")))
+    check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx), "--x-range/--y-range", f"{nx} x {ny}")
+    if plot is not None:
+        for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction] if direction == "both" else (None,), plot):
+            check_output(path, "--plot", "figure", overwrite=overwrite or resume)
     axes = {x: _axis(x, x_range, "x"), y: _axis(y, y_range, "y")}
     if scheduler:
         executor, ex_label = None, f"Dask cluster {scheduler}"
     elif workers:
         executor, ex_label = "dask", f"local Dask cluster of {workers} worker processes"
     else:
+        from geardyn.sweeps.executors import LocalExecutor
+
         executor = LocalExecutor(threads)
         ex_label = f"{executor.workers} local thread(s)"
     bar = MapProgress(f"map {x} x {y}", quiet)
@@ -203,6 +249,11 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
         err_console.print(f"interrupted: {bar.rows_done} row(s) stored in {output} this run; "
                           "run the same command with --resume to continue", highlight=False)
         raise SystemExit(130) from None         # typer would turn KeyboardInterrupt into a return value
+    except ClusterLostError as exc:
+        bar.stop()
+        err_console.print(f"error: {exc}; {bar.rows_done} row(s) stored in {output} this run are kept; "
+                          "run the same command with --resume to continue", highlight=False, soft_wrap=True)
+        raise SystemExit(3) from None
     finally:
         bar.stop()
     elapsed = time.perf_counter() - t0

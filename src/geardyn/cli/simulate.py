@@ -8,6 +8,7 @@ import typer
 from rich.table import Table
 
 from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.sizes import check_memory, simulate_bytes
 
 
 @app.command()
@@ -24,16 +25,20 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
              atol: float = typer.Option(1e-11, help="dopri5 absolute tolerance"),
              output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc NetCDF or .zarr)"),
              plot: Path = typer.Option(None, "--plot", help="phase diagram and time responses (PNG, SVG or PDF)"),
-             pair: str = typer.Option(None, help="mesh to plot (default: the first)")):
+             pair: str = typer.Option(None, help="mesh to plot (default: the first)"),
+             overwrite: bool = typer.Option(False, "--overwrite",
+                                            help="replace existing -o/--plot files written by geardyn")):
     """Simulate one operating point and report the motion of every mesh."""
-    from geardyn.analysis.simulate import simulate as run, write_dataset
-    from geardyn.errors import GeardynInputError
+    from geardyn.analysis.simulate import simulate as run
+    from geardyn.io import check_output, write_dataset
 
-    if output is not None and output.suffix not in (".nc", ".zarr"):
-        raise GeardynInputError("--output", str(output), "must end in .nc or .zarr")
-    if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
-        raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf")
-    s = load_system(system, set_)
+    # every output path is checked before the run, so a bad one never costs the results
+    if output is not None:
+        check_output(output, "--output", "dataset", overwrite=overwrite)
+    if plot is not None:
+        check_output(plot, "--plot", "figure", overwrite=overwrite)
+    s = load_system(system, set_, also={"--omega": "omega"} if omega is not None else None)
+    check_memory(simulate_bytes(s, periods, samples_per_period), "--periods", periods)
     ds = run(s, omega, transient=transient, periods=periods, method=method, steps_per_period=steps_per_period,
              samples_per_period=samples_per_period, form=form, rtol=rtol, atol=atol)
     table = Table(title=f"{s.name} at omega = {ds.attrs['omega']:.6g} ({method})", title_justify="left")
@@ -46,7 +51,7 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
     console.print(table)
     console.print(f"largest Lyapunov exponent: {float(ds['lyapunov']):.4g} per unit tau")
     if output is not None:
-        write_dataset(ds, output)
+        write_dataset(ds, output, overwrite=overwrite, field="--output")
         console.print(f"wrote {output}")
     if plot is not None:
         from geardyn.plots import time_response

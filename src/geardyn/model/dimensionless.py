@@ -133,6 +133,29 @@ class DimensionlessSystem:
         self._check_name(name)
         return self._values[name]
 
+    def coefficients_of(self, name: str) -> set[str]:
+        """The independent parameters a name sets (an alias sets one per mesh)."""
+        if name in ALIASES:
+            return {f"{ALIASES[name]}{m.key}" for m in self.train.meshes}
+        return {name}
+
+    def check_distinct(self, given: list[tuple[str, str]]) -> None:
+        """Refuse two entries of (label, parameter name) that set the same parameter.
+
+        label: how the user gave it (``--set b_n2``, ``--param``, ``b``); the error names the
+        later entry and the earlier one it collides with (a conflict is never resolved silently).
+        """
+        seen: list[tuple[str, str, set[str]]] = []
+        for label, name in given:
+            mine = self.coefficients_of(name)
+            for other_label, other_name, theirs in seen:
+                if mine & theirs:
+                    same = "is given twice" if name == other_name else \
+                        f"both set the same coefficients ({', '.join(sorted(mine & theirs))})"
+                    raise GeardynInputError(label, name, f"conflicts with {other_label} ({other_name}): {same}; "
+                                            "give each parameter once (a swept parameter cannot also be fixed)")
+            seen.append((label, name, mine))
+
     def _check_name(self, name: str, value=None):
         if name not in self._info:
             derived = self.derived()

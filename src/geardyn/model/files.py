@@ -7,6 +7,7 @@ GeardynInputError naming the key and what is allowed.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -226,6 +227,16 @@ def _mesh(m: dict, i: int, alpha: float) -> Mesh:
             raise GeardynInputError(f"{where}.projection", projection,
                                     f"(nx, ny) must be a unit vector along the line of action (|(nx, ny)| = {norm:.6g})")
     return Mesh(name, gear_a, gear_b, projection=tuple(projection), **kwargs)
+
+
+def as_system(system, field: str = "system") -> DimensionlessSystem:
+    """A DimensionlessSystem as given, or loaded from a preset name or gear-train file path."""
+    if isinstance(system, DimensionlessSystem):
+        return system
+    if isinstance(system, (str, os.PathLike)) and not isinstance(system, bool):
+        return load(system)
+    raise GeardynInputError(field, system, "must be a DimensionlessSystem (geardyn.load(...)), a preset name "
+                            f"({', '.join(PRESETS)}) or a gear-train TOML file path")
 
 
 def load_train(name_or_path: str | Path) -> tuple[GearTrain, dict[str, float]]:

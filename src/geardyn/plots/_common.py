@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from geardyn.errors import GeardynInputError
+from geardyn.io import save_figure
 
 # ----------------------------------------------------------------------------- style
 
@@ -356,16 +357,15 @@ def finish(fig: Figure, target: Path | None) -> Figure:
         fig.draw_without_rendering()
         return fig
     fmt = _FORMATS[target.suffix.lower()]
-    target.parent.mkdir(parents=True, exist_ok=True)
     metadata = {"png": {"Software": "geardyn/matplotlib"},
                 "svg": {"Date": None},
                 "pdf": {"CreationDate": None}}[fmt]
     # constrained layout already keeps every artist inside the canvas; figures without a
     # layout engine (3-D) are cropped to their content instead.
     tight = fig.get_layout_engine() is None
-    fig.savefig(target, format=fmt, dpi=PNG_DPI if fmt == "png" else VECTOR_RASTER_DPI,
+    save_figure(fig, target, dpi=PNG_DPI if fmt == "png" else VECTOR_RASTER_DPI,
                 bbox_inches="tight" if tight else None, pad_inches=0.04, metadata=metadata,
-                facecolor="white")
+                facecolor="white")     # geardyn.io: atomic, never over someone else's file
     return fig
 
 

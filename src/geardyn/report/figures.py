@@ -68,7 +68,9 @@ def engineering_axes(fig, study) -> None:
 
 def save(fig, study, path: Path) -> Path:
     engineering_axes(fig, study)
-    fig.savefig(path, dpi=200 if path.suffix == ".png" else None)
+    from geardyn.io import save_figure
+
+    save_figure(fig, path, dpi=200 if path.suffix == ".png" else None)
     return path
 
 

@@ -36,7 +36,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     datasets = {}
     for name, ds in study.datasets().items():
         path = out / "data" / f"{name}.nc"
-        write_dataset(ds, path)
+        write_dataset(ds, path, overwrite=True)
         datasets[name] = path
     status("figures")
     figures = make_figures(study, out)
@@ -61,7 +61,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         cal_study = run_study(calibrated, res, progress, executor)
         for name, ds in cal_study.datasets().items():
             path = out / "data" / f"calibrated_{name}.nc"
-            write_dataset(ds, path)
+            write_dataset(ds, path, overwrite=True)
             datasets[f"calibrated_{name}"] = path
         cal_figs = make_figures(cal_study, out / "calibrated")
         figures.update({f"calibrated/{k}": v for k, v in cal_figs.items()})

@@ -9,7 +9,9 @@ import xarray as xr
 
 from geardyn.analysis.attractor import SolverConfig
 from geardyn.analysis.hysteresis import coexistence_intervals
-from geardyn.errors import GeardynInputError, require_finite
+from geardyn.errors import GeardynInputError, require_callable, require_finite, require_str
+from geardyn.model.files import as_system
+from geardyn.sizes import check_memory, sweep_bytes
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.sweeps.continuation import ChainGroup, run_group
@@ -20,11 +22,14 @@ DIRECTIONS = {"up": ("up",), "down": ("down",), "both": ("up", "down")}
 
 
 def check_values(parameter: str, values) -> np.ndarray:
-    vals = np.asarray(values, dtype=float).ravel()
+    try:
+        vals = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise GeardynInputError(parameter, values, "values must be numbers") from None
     if vals.size == 0:
         raise GeardynInputError(parameter, "[]", "needs at least one value")
-    for v in vals:
-        require_finite(parameter, v)
+    if not np.isfinite(vals).all():
+        require_finite(parameter, vals[~np.isfinite(vals)][0])
     if np.unique(vals).size != vals.size:
         raise GeardynInputError(parameter, "values", "must not repeat")
     return np.sort(vals)
@@ -38,13 +43,20 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     direction: "up", "down" or "both" (each direction is an independent chain, run in
     parallel); fixed: other dimensionless parameters to set first.
     """
-    if direction not in DIRECTIONS:
+    system = as_system(system)
+    require_str("parameter", parameter)
+    require_callable("progress", progress)
+    if not isinstance(config, SolverConfig):
+        raise GeardynInputError("config", config, "must be a SolverConfig")
+    if not isinstance(direction, str) or direction not in DIRECTIONS:
         raise GeardynInputError("direction", direction, "must be 'up', 'down' or 'both'")
+    system.check_distinct([("parameter", parameter)] + [(name, name) for name in fixed])   # no silent override
     if fixed:
         system = system.with_params(**fixed)
     vals = check_values(parameter, values)
-    for value in vals:            # name and every value, before any work (and no IndexError on [])
+    for value in {vals[0], vals[-1]}:   # name and range before any work (sorted: the ends suffice)
         system.with_params(**{parameter: float(value)})
+    check_memory(sweep_bytes(system, config, vals.size * len(DIRECTIONS[direction])), "values", f"{vals.size} values")
     directions = DIRECTIONS[direction]
     groups = [ChainGroup(system, parameter, vals if d == "up" else vals[::-1], config=config, form=form, key=d)
               for d in directions]

@@ -9,10 +9,53 @@ numbers, because each task's arithmetic is fixed by the task alone.
 from __future__ import annotations
 
 import os
+import re
+import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from typing import Callable, Iterable, Sequence
 
-from geardyn.errors import GeardynInputError
+from geardyn.errors import ClusterLostError, GeardynInputError
+
+#: how long a run waits with no worker at all before calling the cluster lost (seconds)
+NO_WORKER_GRACE = 20.0
+_HOST = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+_LOST_ERRORS = {"KilledWorker", "CommClosedError", "CancelledError", "FutureCancelledError", "FutureLostError"}
+_PROTOCOLS = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def check_address(address, field: str = "scheduler") -> str:
+    """A Dask scheduler address PROTOCOL://HOST:PORT (or HOST:PORT); refuses malformed ones."""
+    import ipaddress
+
+    rule = "must be a Dask scheduler address like tcp://HOST:PORT (port 1-65535)"
+    if not isinstance(address, str) or not address.strip():
+        raise GeardynInputError(field, address, rule)
+    text = address.strip()
+    protocol, sep, rest = text.partition("://")
+    if not sep:
+        protocol, rest = "tcp", text
+    if protocol not in _PROTOCOLS:
+        raise GeardynInputError(field, address, f"{rule}; protocol must be one of {', '.join(_PROTOCOLS)}")
+    if protocol == "inproc":
+        return text
+    host, colon, port = rest.rpartition(":")
+    if not colon or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise GeardynInputError(field, address, rule)
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if not _HOST.match(host) or host.replace(".", "").isdigit():
+            raise GeardynInputError(field, address, f"{rule}; {host!r} is not a host name or IP address") from None
+    return text
+
+
+def is_dask_client(obj) -> bool:
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover
+        return False
+    return isinstance(obj, Client)
 
 
 def local_cores() -> int:
@@ -68,10 +111,13 @@ class DaskExecutor:
         self._owned = []
         if client is None:
             if address:
+                check_address(address)
                 try:
                     client = Client(address, timeout="10s")
-                except (OSError, TimeoutError) as exc:
-                    raise GeardynInputError("scheduler", address, f"cannot connect: {exc}") from None
+                except Exception as exc:   # OSError, TimeoutError, ValueError from the comm layer
+                    reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                    raise GeardynInputError("scheduler", address, f"cannot connect: {reason}") from None
+                self._owned = [client]
             else:
                 # no dashboard; the scheduler's HTTP server on a free port (not 8787, maybe taken)
                 cluster = LocalCluster(n_workers=workers or local_cores(), threads_per_worker=1,
@@ -82,17 +128,45 @@ class DaskExecutor:
         self.workers = len(client.scheduler_info().get("workers", {})) or workers or 1
 
     def run(self, fn: Callable, tasks: Sequence, on_done: Callable | None = None) -> list:
-        from dask.distributed import as_completed as dask_completed
+        from dask.distributed import wait
 
-        futures = self.client.map(fn, list(tasks), pure=False)
+        try:
+            futures = self.client.map(fn, list(tasks), pure=False)
+        except Exception as exc:
+            raise self._lost(exc) from None
         index = {f.key: i for i, f in enumerate(futures)}
         results = [None] * len(tasks)
+        waiting = set(futures)
+        no_workers_since = None
         try:
-            for future in dask_completed(futures):
-                i = index[future.key]
-                results[i] = future.result()
-                if on_done is not None:
-                    on_done(i, results[i])
+            while waiting:
+                try:
+                    finished, waiting = wait(list(waiting), timeout=1.0, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    finished = set()
+                except Exception as exc:
+                    raise self._lost(exc) from None
+                for future in sorted(finished, key=lambda f: index[f.key]):
+                    i = index[future.key]
+                    if future.status in ("error", "cancelled", "lost"):
+                        self._check_alive()
+                    try:
+                        results[i] = future.result()
+                    except Exception as exc:
+                        if type(exc).__name__ in _LOST_ERRORS:
+                            raise self._lost(exc) from None
+                        raise
+                    if on_done is not None:
+                        on_done(i, results[i])
+                if waiting and not finished:
+                    # a lost scheduler or a cluster with no worker left never finishes a task: say so
+                    self._check_alive()
+                    if self._n_workers() == 0:
+                        no_workers_since = no_workers_since or time.monotonic()
+                        if time.monotonic() - no_workers_since > NO_WORKER_GRACE:
+                            raise ClusterLostError(f"every Dask worker was lost (none for {NO_WORKER_GRACE:.0f} s)")
+                    else:
+                        no_workers_since = None
         except BaseException:
             try:
                 self.client.cancel(futures)
@@ -101,15 +175,41 @@ class DaskExecutor:
             raise
         return results
 
+    def _n_workers(self) -> int:
+        try:
+            return len(self.client.scheduler_info().get("workers", {}))
+        except Exception:
+            return 0
+
+    def _check_alive(self) -> None:
+        if self.client.status not in ("running", "connecting"):
+            raise ClusterLostError(f"the Dask scheduler was lost (client {self.client.status})")
+
+    def _lost(self, exc: BaseException) -> Exception:
+        if isinstance(exc, (ClusterLostError, GeardynInputError)):
+            return exc
+        return ClusterLostError(f"the Dask cluster was lost ({type(exc).__name__}: "
+                                f"{str(exc).splitlines()[0] if str(exc) else 'no message'})")
+
     def close(self):
         for obj in self._owned:
-            obj.close()
+            try:
+                obj.close()
+            except Exception:  # pragma: no cover - closing a client whose scheduler is gone
+                pass
 
 
 def make_executor(executor=None, *, client=None, scheduler: str | None = None, workers: int | None = None):
     """An executor from the user's choice: an executor object, a Client, an address, or local."""
-    if executor is not None and hasattr(executor, "run"):
+    if is_dask_client(executor):          # a Client has a .run too: it is not a geardyn executor
+        return DaskExecutor(client=executor)
+    if executor is not None and hasattr(executor, "run") and hasattr(executor, "close") \
+            and not isinstance(executor, type):
         return executor
+    if client is not None and not is_dask_client(client):
+        raise GeardynInputError("client", client, "must be a dask.distributed Client")
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise GeardynInputError("scheduler", scheduler, "must be a Dask scheduler address string like tcp://HOST:PORT")
     if client is not None or scheduler:
         return DaskExecutor(client=client, address=scheduler)
     if executor == "dask":

@@ -25,7 +25,10 @@ from typing import Callable
 
 import numpy as np
 
-from geardyn.errors import GeardynInputError
+from geardyn.errors import GeardynInputError, require_bool, require_callable, require_int
+from geardyn.model.files import as_system
+from geardyn.sizes import check_memory, map_bytes
+from geardyn.sweeps.store import holds_store_lock
 
 #: the paper's map (Fig. 5): omega in [0.1, 3.1] (301 values) x b in [0, 1] (31 values)
 DEFAULT_AXES = {"omega": (0.1, 3.1, 301), "b": (0.0, 1.0, 31)}
@@ -208,14 +211,14 @@ def parse_axes(system, axes: dict):
         raise GeardynInputError("axes", list(arrays), "a map needs exactly two parameters given as arrays of "
                                 "values: x first (swept along each row), then y (one row per value)")
     (x, xs), (y, ys) = arrays.items()
+    # a fixed parameter that an axis also sets would be silently overridden: refused
+    system.check_distinct([(x, x), (y, y)] + [(name, name) for name in fixed])
     if fixed:
         system = system.with_params(**fixed)
-    if _expanded(system, x) & _expanded(system, y):
-        raise GeardynInputError("axes", f"{x}, {y}", "the two parameters set the same coefficients")
     xs, ys = check_values(x, xs), check_values(y, ys)
     for name, vals in ((x, xs), (y, ys)):
-        for v in vals:
-            system.with_params(**{name: float(v)})          # names and ranges
+        for v in {vals[0], vals[-1]}:                      # names and ranges (sorted: the ends suffice)
+            system.with_params(**{name: float(v)})
     return system, x, xs, y, ys
 
 
@@ -256,6 +259,7 @@ class _Cancelled(Exception):
 
 
 # ------------------------------------------------------------------------ the map
+@holds_store_lock          # one writer per store, for the whole run (geardyn.sweeps.store)
 def parameter_map(system, *, direction: str = "up", config=None, store=None, resume: bool = False,
                   overwrite: bool = False, executor=None, client=None, scheduler: str | None = None,
                   workers: int | None = None, group_size: int | None = None,
@@ -286,10 +290,14 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
     from geardyn.sweeps.executors import LocalExecutor, make_executor
     from geardyn.sweeps.store import MapStore
 
+    system = as_system(system)
+    require_bool("resume", resume), require_bool("overwrite", overwrite), require_callable("progress", progress)
+    if workers is not None:
+        require_int("workers", workers, 1)
     config = SolverConfig() if config is None else config
     if not isinstance(config, SolverConfig):
-        raise GeardynInputError("config", type(config).__name__, "must be a SolverConfig")
-    if direction not in DIRECTIONS:
+        raise GeardynInputError("config", config, "must be a SolverConfig")
+    if not isinstance(direction, str) or direction not in DIRECTIONS:
         raise GeardynInputError("direction", direction, "must be 'up', 'down' or 'both'")
     if form not in ("reduced", "full"):
         raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
@@ -297,13 +305,15 @@ def parameter_map(system, *, direction: str = "up", config=None, store=None, res
         raise GeardynInputError("group_size", group_size, "must be a positive integer")
     system, x, xs, y, ys = parse_axes(system, axes)
     directions = DIRECTIONS[direction]
+    check_memory(map_bytes(system, config, len(ys) * len(directions), len(xs)), "axes", f"{len(xs)} x {len(ys)}")
     layout, pairs = map_layout(system, x, xs, y, ys, directions, direction, config, form)
     # an existing store is checked first, the executor started next, a new store created last:
     # a refused resume or an unreachable scheduler leaves nothing behind
     ms = None
     if store is not None and Path(store).exists():
         if resume:
-            ms = MapStore.create_or_resume(store, layout, resume=True, overwrite=False)
+            ms = MapStore.create_or_resume(store, layout, resume=True, overwrite=False,
+                                           note=getattr(progress, "note", None))
         elif not overwrite:
             MapStore.create(store, layout)             # refuses: exists
     done = ms.done() if ms is not None else np.zeros((len(ys), len(directions)), dtype=bool)

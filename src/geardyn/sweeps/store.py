@@ -6,9 +6,18 @@ Layout (Zarr format 2, one group; docs/maps.md):
   parameter ``y`` and ``direction``, chunked one row per chunk, so writing a row
   touches only that row's chunk files (each written atomically: temporary file, then
   rename);
-* ``row_done`` (y, direction) booleans, one uncompressed chunk per row, is written
-  for a row only after all of that row's data: a kill between the writes leaves the
+* ``row_sha256`` (y, direction) is the sha256 of a row's arrays as stored (name,
+  dtype, shape and bytes of every row variable), written with the row; ``row_done``
+  (y, direction) booleans, one uncompressed chunk per row, is written for a row only
+  after all of that row's data and its checksum: a kill between the writes leaves the
   row marked not done and a resume recomputes it whole;
+* :func:`verify_store` checks every row marked done (each chunk present, decodable,
+  checksum right) and every array's metadata; a resume repairs what fails (a damaged
+  array is recreated, a damaged row recomputed) and says which;
+* one writer per store: :class:`StoreLock` (``<store>.lock`` next to the store, an OS
+  file lock via ``filelock`` plus the holder's pid and host) is held for the whole
+  run; a second writer is refused naming the holder, and the lock of a killed process
+  is released by the OS (its record is reported as stale);
 * coordinates and the settings (system name and a sha256 of its parameters, axes,
   directions, solver configuration, geardyn version) are written once, into a
   temporary directory that is renamed into place, so a store either exists complete
@@ -21,9 +30,14 @@ Layout (Zarr format 2, one group; docs/maps.md):
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import os
 import shutil
+import socket
+import sys
+import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,11 +46,15 @@ import numpy as np
 
 from geardyn.errors import GeardynInputError
 
-FORMAT = 1
+FORMAT = 2                    # 2: row checksums (row_sha256)
 KIND = "geardyn-parameter-map"
 STRING_WIDTH = 32
 STRING_DTYPE = f"<U{STRING_WIDTH}"
 ROW_DIMS = 2                  # (y, direction) lead every row variable
+CHECKSUM = "row_sha256"
+CHECKSUM_DTYPE = "<U64"
+#: arrays of a store that are not result variables (bookkeeping)
+BOOKKEEPING = ("row_done", CHECKSUM)
 
 
 @dataclass(frozen=True)
@@ -111,19 +129,23 @@ class MapStore:
             group = zarr.open_group(zarr.storage.MemoryStore(), mode="w", zarr_format=2)
             _fill(group, layout)
             return cls(group, None)
+        from geardyn.io import is_geardyn_output, replace_atomically
+
         path = Path(path)
-        if path.exists() and not overwrite:
-            raise GeardynInputError("output", str(path), "exists; pass --resume to continue it or --overwrite "
-                                    "to start again")
+        if os.path.lexists(path):
+            if not (path.is_dir() and is_geardyn_output(path)):
+                raise GeardynInputError("output", str(path), "exists and is not a geardyn map store; geardyn never "
+                                        "replaces what it did not write: choose another name")
+            if not overwrite:
+                raise GeardynInputError("output", str(path), "exists; pass --resume to continue it or --overwrite "
+                                        "to start again")
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.parent / f".{path.name}.creating-{uuid.uuid4().hex[:12]}"
         try:
             group = zarr.open_group(str(tmp), mode="w", zarr_format=2)
             _fill(group, layout)
             zarr.consolidate_metadata(str(tmp), zarr_format=2)
-            if path.exists():
-                _remove(path)
-            os.rename(tmp, path)
+            replace_atomically(tmp, path)      # an old store (ours, checked above) is swapped out, then removed
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
@@ -137,10 +159,13 @@ class MapStore:
         if not path.exists():
             raise GeardynInputError("store", str(path), "does not exist")
         try:
-            group = zarr.open_group(str(path), mode=mode, zarr_format=2)
+            # not the consolidated metadata: it would hide a damaged or missing array
+            group = zarr.open_group(str(path), mode=mode, zarr_format=2, use_consolidated=False)
             kind = group.attrs.get("store_kind")
-        except Exception as exc:  # not a zarr v2 group at all
-            raise GeardynInputError("store", str(path), f"is not a geardyn map store ({type(exc).__name__})") from None
+        except Exception as exc:  # not a zarr v2 group at all, or its attributes are damaged
+            raise GeardynInputError("store", str(path), f"is not a readable geardyn map store ({type(exc).__name__}"
+                                    "; if it was one, its group metadata is damaged: start again with --overwrite)") \
+                from None
         if kind != KIND:
             raise GeardynInputError("store", str(path), "is not a geardyn parameter-map store")
         if group.attrs.get("store_format") != FORMAT:
@@ -151,10 +176,22 @@ class MapStore:
         return cls(group, path)
 
     @classmethod
-    def create_or_resume(cls, path, layout: Layout, *, resume: bool, overwrite: bool) -> "MapStore":
+    def create_or_resume(cls, path, layout: Layout, *, resume: bool, overwrite: bool,
+                         note=None) -> "MapStore":
+        """Open a store to resume (settings checked, damage repaired) or create one.
+
+        note: called with one message per repair (default: warnings.warn).
+        """
         if path is not None and resume and Path(path).exists():
             store = cls.open(path)
             store.check_settings(layout.settings, layout.attrs)
+            for message in store.repair(layout):
+                if note is not None:
+                    note(message)
+                else:
+                    import warnings
+
+                    warnings.warn(message, stacklevel=2)
             return store
         return cls.create(path, layout, overwrite=overwrite)
 
@@ -201,6 +238,9 @@ class MapStore:
         missing = set(names) - set(values)
         if missing:
             raise ValueError(f"row values lack {sorted(missing)}")
+        import zarr
+
+        converted = {}
         for name in names:
             arr = self.group[name]
             data = np.asarray(values[name])
@@ -208,40 +248,364 @@ class MapStore:
                 data = _strings(name, data)
             else:
                 data = data.astype(arr.dtype, copy=False)
-            arr[iy, idir] = data
-        self.group["row_done"][iy, idir] = True
+            converted[name] = (arr, data)
+        digest = row_digest((name, data) for name, (_, data) in converted.items())
+        # every chunk is written, even one equal to the fill value: a missing chunk is then damage
+        with zarr.config.set({"array.write_empty_chunks": True}):
+            for name, (arr, data) in converted.items():
+                self.group[name][iy, idir] = data
+            if CHECKSUM in self.group:
+                self.group[CHECKSUM][iy, idir] = digest
+            self.group["row_done"][iy, idir] = True
+
+    # ---------------------------------------------------------------- integrity
+    def verify(self, layout: Layout | None = None) -> "VerifyReport":
+        """Check metadata of every array and every row marked done (see verify_store)."""
+        return _verify(self, layout)
+
+    def repair(self, layout: Layout) -> list[str]:
+        """Recreate damaged arrays and unmark damaged rows (recomputed by the resume); the messages."""
+        report = self.verify(layout)
+        if report.ok:
+            return []
+        import zarr
+
+        messages = []
+        defs = _definitions(layout)
+        for name, reason in report.arrays.items():
+            folder = self.path / name
+            if folder.is_dir():
+                shutil.rmtree(folder)           # inside our own store: geardyn wrote it
+            elif os.path.lexists(folder):
+                folder.unlink()
+            _create(self.group, name, defs[name])
+            messages.append(f"array {name} was damaged ({reason}): recreated")
+        row_arrays = set(self.row_variables()) | {CHECKSUM}
+        rows_lost = bool(row_arrays & set(report.arrays))     # every row's data (or checksum) in it is gone
+        done = report.done
+        recompute = sorted(set(report.rows) | ({(int(i), int(d)) for i, d in zip(*np.nonzero(done))}
+                                               if rows_lost else set()))
+        ys = self.group[layout.attrs["y_parameter"]][...]
+        directions = list(self.group["direction"][...])
+        for iy, idir in recompute:
+            self.group["row_done"][iy, idir] = False
+        bad = [(iy, idir) for iy, idir in recompute if done[iy, idir]]
+        for iy, idir in bad:
+            reasons = report.rows.get((iy, idir)) or ["an array of the row was recreated"]
+            messages.append(f"row {layout.attrs['y_parameter']} = {float(ys[iy]):.6g}, sweep {directions[idir]} "
+                            f"was damaged ({'; '.join(reasons)}): recomputing it")
+        zarr.consolidate_metadata(str(self.path), zarr_format=2)
+        return messages
 
     # ---------------------------------------------------------------- reading
     def to_dataset(self):
         return _dataset(self.group)
 
 
+# ------------------------------------------------------------------------------ integrity
+def row_digest(items) -> str:
+    """sha256 over (name, array) pairs: the name, dtype, shape and bytes of each array."""
+    h = hashlib.sha256()
+    for name, data in items:
+        data = np.ascontiguousarray(data)
+        h.update(f"{name}|{data.dtype.str}|{data.shape}|".encode())
+        h.update(data.tobytes())
+    return h.hexdigest()
+
+
+@dataclass
+class VerifyReport:
+    """What verify found: damaged arrays (name -> reason), damaged rows ((iy, idir) -> reasons)."""
+
+    path: Path
+    arrays: dict
+    rows: dict
+    done: np.ndarray
+    row_labels: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return not self.arrays and not self.rows
+
+    def lines(self) -> list[str]:
+        n_done = int(self.done.sum())
+        if self.ok:
+            return [f"{self.path}: intact ({n_done} of {self.done.size} rows done, every one verified)"]
+        out = [f"{self.path}: DAMAGED: {len(self.arrays)} array(s), {len(self.rows)} row(s) marked done fail "
+               "the check; run the same map command with --resume to repair it"]
+        out += [f"  array {name}: {reason}" for name, reason in self.arrays.items()]
+        out += [f"  row {self.row_labels.get(key, key)}: {'; '.join(reasons)}" for key, reasons in self.rows.items()]
+        return out
+
+
+def _chunk_file(path: Path, name: str, arr, iy: int, idir: int) -> Path:
+    sep = getattr(arr.metadata, "dimension_separator", ".") or "."
+    return path / name / sep.join(str(i) for i in (iy, idir) + (0,) * (arr.ndim - ROW_DIMS))
+
+
+def _verify(store: "MapStore", layout: Layout | None) -> VerifyReport:
+    import zarr
+
+    group, path = store.group, store.path
+    attrs = dict(group.attrs)
+    row_vars = json.loads(attrs["row_variables"])
+    expected = {name: None for name in json.loads(attrs.get("coordinate_names", "[]"))
+                + json.loads(attrs.get("constant_names", "[]")) + row_vars + list(BOOKKEEPING)}
+    defs = _definitions(layout) if layout is not None else {}
+    arrays, opened = {}, {}
+    for name in expected:
+        if not (path / name).is_dir():
+            arrays[name] = "missing (its folder is gone)"
+            continue
+        try:
+            arr = zarr.open_array(str(path / name), mode="r", zarr_format=2)
+        except Exception as exc:
+            arrays[name] = f"metadata unreadable ({type(exc).__name__})"
+            continue
+        want = defs.get(name)
+        if want is not None and (tuple(arr.shape) != tuple(want["shape"]) or arr.dtype != want["dtype"]
+                                 or tuple(arr.chunks) != tuple(want["chunks"])):
+            arrays[name] = f"metadata wrong ({arr.dtype}{tuple(arr.shape)} chunks {tuple(arr.chunks)})"
+            continue
+        opened[name] = arr
+    if "row_done" in opened:
+        try:
+            done = np.asarray(opened["row_done"][...], dtype=bool)
+        except Exception as exc:
+            arrays["row_done"] = f"unreadable ({type(exc).__name__})"
+            done = np.zeros(opened["row_done"].shape, dtype=bool)
+    else:
+        first = next(iter(opened.values()), None)
+        done = np.zeros((0, 0), dtype=bool) if first is None else np.zeros((1, 1), dtype=bool)
+    rows = {}
+    ydim = attrs.get("y_parameter")
+    ys = opened[ydim][...] if ydim in opened else None
+    dirs = list(opened["direction"][...]) if "direction" in opened else None
+    labels = {}
+    for iy, idir in zip(*np.nonzero(done)):
+        iy, idir = int(iy), int(idir)
+        labels[(iy, idir)] = (f"{ydim} = {float(ys[iy]):.6g}, sweep {dirs[idir]}" if ys is not None and dirs
+                              else f"({iy}, {idir})")
+        reasons, items = [], []
+        for name in row_vars + [CHECKSUM]:
+            arr = opened.get(name)
+            if arr is None:
+                continue
+            if not _chunk_file(path, name, arr, iy, idir).is_file():
+                reasons.append(f"{name} chunk missing")
+                continue
+            try:
+                data = arr[iy, idir]
+            except Exception as exc:
+                reasons.append(f"{name} chunk undecodable ({type(exc).__name__})")
+                continue
+            if name != CHECKSUM:
+                items.append((name, np.asarray(data)))
+            else:
+                stored = str(data)
+        if not reasons and CHECKSUM in opened and all(n in opened for n in row_vars):
+            if row_digest(items) != stored:
+                reasons.append("checksum wrong (the stored values changed)")
+        if reasons:
+            rows[(iy, idir)] = reasons
+    return VerifyReport(path, arrays, rows, done, labels)
+
+
+def verify_store(path) -> VerifyReport:
+    """Check a map store without computing: every array's metadata, every row marked done.
+
+    A row passes if each of its chunks is present and decodes and the sha256 of its
+    arrays equals the one written with it. ``report.ok``; ``report.lines()`` says what
+    failed. A resume (``--resume``) repairs what fails.
+    """
+    return MapStore.open(path, mode="r").verify()
+
+
+# ------------------------------------------------------------------------------ locking
+class StoreLock:
+    """One writer per store: ``<store>.lock``, an OS lock (filelock) held for the whole run.
+
+    The lock file records the holder (pid, host, start time, command) so a second writer
+    is refused with a message naming it. The OS drops the lock of a process that dies,
+    however it dies; the record it leaves is then reported as stale and replaced.
+    """
+
+    def __init__(self, path):
+        self.store = Path(path)
+        self.path = self.store.with_name(self.store.name + ".lock")
+        self.stale: dict | None = None
+        self._lock = None
+        self._made_parent = None
+
+    def _holder(self) -> dict | None:
+        try:
+            text = self.path.read_text()
+            return json.loads(text) if text.strip() else None
+        except (OSError, ValueError):
+            return None
+
+    def acquire(self) -> "StoreLock":
+        import filelock
+
+        if not self.store.parent.exists():
+            from geardyn.io import existing_ancestor
+
+            self._made_parent = existing_ancestor(self.store)
+            self.store.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(3):
+            lock = filelock.FileLock(str(self.path), timeout=0)
+            try:
+                lock.acquire()
+            except filelock.Timeout:
+                self._drop_parent()
+                raise GeardynInputError("store", str(self.store), self._busy(self._holder())) from None
+            # the lock file may have been removed and recreated between our open and our lock
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(lock._context.lock_file_fd).st_ino
+            except (OSError, AttributeError, TypeError):
+                same = True
+            if same:
+                break
+            lock.release()
+        else:  # pragma: no cover - three removals in a row
+            raise GeardynInputError("store", str(self.store), self._busy(self._holder()))
+        self._lock = lock
+        previous = self._holder()
+        if previous and not (previous.get("pid") == os.getpid() and previous.get("host") == socket.gethostname()):
+            self.stale = previous            # the OS released it: its holder is gone
+        record = {"pid": os.getpid(), "host": socket.gethostname(),
+                  "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": " ".join(sys.argv)[:300]}
+        with open(self.path, "r+") as fh:        # not truncated on open: contenders only read it
+            fh.truncate(0)
+            fh.write(json.dumps(record))
+        return self
+
+    def _busy(self, holder: dict | None) -> str:
+        if not holder:
+            return f"is being written by another process (lock {self.path}); wait for it or use another output"
+        alive = _pid_alive(holder.get("pid")) if holder.get("host") == socket.gethostname() else None
+        state = "" if alive is not False else ", whose process is no longer running"
+        return (f"is being written by another geardyn process (pid {holder.get('pid')} on {holder.get('host')}, "
+                f"since {holder.get('started')}{state}; lock {self.path}); wait for it to finish or use another output")
+
+    def stale_message(self) -> str | None:
+        if not self.stale:
+            return None
+        return (f"took over the stale lock of pid {self.stale.get('pid')} on {self.stale.get('host')} "
+                f"(since {self.stale.get('started')}; that process is gone)")
+
+    def release(self) -> None:
+        if self._lock is None:
+            return
+        try:
+            self.path.unlink()          # before unlocking: a newcomer then makes a fresh file
+        except OSError:
+            pass
+        self._lock.release()
+        self._lock = None
+        self._drop_parent()
+
+    def _drop_parent(self) -> None:
+        """Remove the folders acquire created, if nothing was put in them."""
+        if self._made_parent is None:
+            return
+        here = self.store.parent
+        while here != self._made_parent and here.exists():
+            try:
+                here.rmdir()
+            except OSError:
+                break
+            here = here.parent
+        self._made_parent = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def _pid_alive(pid) -> bool | None:
+    if not isinstance(pid, int):
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def holds_store_lock(fn):
+    """Decorator: fn(..., store=PATH, ...) runs holding StoreLock(PATH) (no lock for store=None).
+
+    A stale lock taken over is reported through progress.note(message) if the progress
+    object has one.
+    """
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        store = kwargs.get("store")
+        if store is None:
+            return fn(*args, **kwargs)
+        if isinstance(store, bool) or not isinstance(store, (str, os.PathLike)):
+            raise GeardynInputError("store", store, "must be a path of a .zarr folder (str or os.PathLike) or None")
+        if Path(store).suffix != ".zarr":
+            raise GeardynInputError("store", str(store), "must end in .zarr")
+        with StoreLock(store) as lock:
+            message = lock.stale_message()
+            note = getattr(kwargs.get("progress"), "note", None)
+            if message and callable(note):
+                note(message)
+            return fn(*args, **kwargs)
+    return wrapper
+
+
 # ------------------------------------------------------------------------------ helpers
-def _fill(group, layout: Layout) -> None:
+def _definitions(layout: Layout) -> dict:
+    """name -> how to create that array: (kind, shape, chunks, dtype, fill, attrs, values or None)."""
     sizes = _sizes(layout)
+    defs = {}
     for name, (dims, values, attrs) in {**layout.coords, **layout.constants}.items():
         values = np.asarray(values)
         if values.dtype.kind in "OU":
             values = _strings(name, values)
-        arr = group.create_array(name, shape=values.shape, chunks=values.shape or (1,), dtype=values.dtype,
-                                 fill_value=None, attributes={**_json_attrs(attrs), "_ARRAY_DIMENSIONS": list(dims)})
-        arr[...] = values
+        defs[name] = dict(shape=values.shape, chunks=values.shape or (1,), dtype=values.dtype, fill_value=None,
+                          attributes={**_json_attrs(attrs), "_ARRAY_DIMENSIONS": list(dims)}, values=values)
     row_dims = None
     for var in layout.variables:
         shape = tuple(sizes[d] for d in var.dims)
         row_dims = row_dims or var.dims[:ROW_DIMS]
         if var.dims[:ROW_DIMS] != row_dims:
             raise ValueError(f"{var.name}: row variables must start with {row_dims}")
-        group.create_array(var.name, shape=shape, chunks=(1, 1) + shape[ROW_DIMS:], dtype=var.dtype,
-                           fill_value=var.fill,
-                           attributes={**_json_attrs(var.attrs), "_ARRAY_DIMENSIONS": list(var.dims)})
+        defs[var.name] = dict(shape=shape, chunks=(1, 1) + shape[ROW_DIMS:], dtype=np.dtype(var.dtype),
+                              fill_value=var.fill,
+                              attributes={**_json_attrs(var.attrs), "_ARRAY_DIMENSIONS": list(var.dims)})
     ny, nd = (sizes[d] for d in row_dims)
-    group.create_array("row_done", shape=(ny, nd), chunks=(1, 1), dtype=bool, fill_value=False, compressors=None,
-                       attributes={"long_name": "row completely written (written after the row's data)",
-                                   "_ARRAY_DIMENSIONS": list(row_dims)})
+    defs[CHECKSUM] = dict(shape=(ny, nd), chunks=(1, 1), dtype=np.dtype(CHECKSUM_DTYPE), fill_value="",
+                          compressors=None,
+                          attributes={"long_name": "sha256 of the row's arrays as stored (written with the row)",
+                                      "_ARRAY_DIMENSIONS": list(row_dims)})
+    defs["row_done"] = dict(shape=(ny, nd), chunks=(1, 1), dtype=np.dtype(bool), fill_value=False, compressors=None,
+                            attributes={"long_name": "row completely written (written after the row's data)",
+                                        "_ARRAY_DIMENSIONS": list(row_dims)})
+    return defs
+
+
+def _create(group, name: str, definition: dict) -> None:
+    spec = dict(definition)
+    values = spec.pop("values", None)
+    arr = group.create_array(name, **spec)
+    if values is not None:
+        arr[...] = values
+
+
+def _fill(group, layout: Layout) -> None:
+    for name, definition in _definitions(layout).items():
+        _create(group, name, definition)
     attrs = _json_attrs(layout.attrs)
     attrs.update(store_kind=KIND, store_format=FORMAT, row_variables=json.dumps([v.name for v in layout.variables]),
-                 coordinate_names=json.dumps(list(layout.coords)),
+                 coordinate_names=json.dumps(list(layout.coords)), constant_names=json.dumps(list(layout.constants)),
                  geardyn_settings=json.dumps(layout.settings, sort_keys=True))
     group.attrs.update(attrs)
 
@@ -281,7 +645,10 @@ def _dataset(group):
         attrs.pop(key, None)
     variables, coords = {}, {}
     coord_names = set(json.loads(attrs.pop("coordinate_names", "[]")))
+    attrs.pop("constant_names", None)
     for name in list(group.array_keys()):
+        if name == CHECKSUM:
+            continue
         arr = group[name]
         a = dict(arr.attrs)
         dims = tuple(a.pop("_ARRAY_DIMENSIONS"))
@@ -338,15 +705,18 @@ def open_map(path):
     return MapStore.open(path, mode="r").to_dataset()
 
 
-def export_netcdf(ds, path) -> None:
-    """Write a map Dataset (or the store at `ds` if it is a path) to a NetCDF file."""
-    from geardyn.analysis.simulate import write_dataset
+def export_netcdf(ds, path, *, overwrite: bool = False) -> None:
+    """Write a map Dataset (or the store at `ds` if it is a path) to a NetCDF file (atomically).
 
-    if _is_local(ds):
-        ds = open_map(ds)
+    overwrite: replace an existing NetCDF file written by geardyn (never another file).
+    """
+    from geardyn.io import write_dataset
+
     if Path(path).suffix != ".nc":
         raise GeardynInputError("netcdf", str(path), "must end in .nc")
-    write_dataset(ds, path)     # booleans become int8 with dtype="bool", read back as booleans
+    if _is_local(ds):
+        ds = open_map(ds)
+    write_dataset(ds, path, overwrite=overwrite, field="netcdf")  # booleans: int8 with dtype="bool"
 
 
 def compare_stores(a, b) -> list[str]:

@@ -1,0 +1,262 @@
+"""Every file geardyn writes goes through here: checked first, written atomically.
+
+Rules (docs/cli.md, "Output files"):
+
+* an output path is checked before any computation (:func:`check_output`): the suffix
+  fits, the target is not a directory (or, for a Zarr folder, not a file), the first
+  existing folder above it is a folder and writable;
+* an existing target is replaced only when asked (``overwrite``) and only if geardyn
+  wrote it: datasets carry the attribute ``geardyn_output``, map stores their
+  ``store_kind``, figures the text ``geardyn`` in their metadata, JSON files the key
+  ``geardyn_output``. A file geardyn did not write is never replaced or deleted;
+* writes are atomic: the data goes to a temporary name in the target's folder, which
+  is renamed onto the target only once complete, so a kill leaves the old file or the
+  new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+import uuid
+from pathlib import Path
+
+from geardyn.errors import GeardynInputError
+
+#: dataset / JSON attribute that marks a file as written by geardyn
+MARKER = "geardyn_output"
+
+#: suffixes allowed for each kind of output
+SUFFIXES = {
+    "dataset": (".nc", ".zarr"),
+    "netcdf": (".nc",),
+    "store": (".zarr",),
+    "figure": (".png", ".svg", ".pdf"),
+    "json": (".json",),
+    "folder": None,
+}
+FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+_DIRECTORY_KINDS = {".zarr"}
+
+
+def _as_path(path, field: str) -> Path:
+    if isinstance(path, bool) or not isinstance(path, (str, os.PathLike)):
+        raise GeardynInputError(field, path, "must be a file path (str or os.PathLike)")
+    text = os.fspath(path)
+    if isinstance(text, bytes) or not text or "\x00" in text:
+        raise GeardynInputError(field, path, "must be a non-empty file path")
+    return Path(text)
+
+
+def _is_directory_output(path: Path, kind: str) -> bool:
+    return kind == "folder" or path.suffix.lower() in _DIRECTORY_KINDS
+
+
+def existing_ancestor(path: Path) -> Path:
+    """The nearest existing path above `path` (its parent, or further up)."""
+    here = path.absolute().parent
+    while not os.path.lexists(here):
+        here = here.parent
+    return here
+
+
+def _writable_folder(folder: Path) -> str | None:
+    """None if a file can be created in `folder`, else why not (a real probe: root ignores modes)."""
+    if not folder.is_dir():
+        return f"{folder} is a file, not a folder"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".geardyn-probe-", dir=folder)
+    except OSError as exc:
+        return f"folder {folder} is not writable ({exc.strerror or exc})"
+    os.close(fd)
+    os.unlink(probe)
+    return None
+
+
+def is_geardyn_output(path) -> bool:
+    """True if the file or folder at `path` was written by geardyn (see the module notes)."""
+    p = Path(path)
+    try:
+        if p.is_dir():
+            if p.suffix.lower() == ".zarr":
+                for meta in (".zattrs", "zarr.json"):
+                    f = p / meta
+                    if f.is_file():
+                        attrs = json.loads(f.read_text() or "{}")
+                        attrs = attrs.get("attributes", attrs) if meta == "zarr.json" else attrs
+                        if MARKER in attrs or attrs.get("store_kind") == "geardyn-parameter-map":
+                            return True
+                return False
+            claims = p / "claims.json"          # a `geardyn reproduce` folder
+            if claims.is_file():
+                doc = json.loads(claims.read_text())
+                return isinstance(doc, dict) and (MARKER in doc or "version" in doc.get("meta", {}))
+            return False
+        if not p.is_file():
+            return False
+        suffix = p.suffix.lower()
+        if suffix == ".nc":
+            import netCDF4
+
+            with netCDF4.Dataset(str(p), "r") as nc:
+                return MARKER in nc.ncattrs()
+        if suffix in FIGURE_FORMATS:
+            return b"geardyn" in p.read_bytes()
+        if suffix == ".json":
+            doc = json.loads(p.read_text())
+            return isinstance(doc, dict) and MARKER in doc
+    except Exception:   # unreadable, not the format its name says: not ours
+        return False
+    return False
+
+
+def check_output(path, field: str, kind: str = "dataset", *, overwrite: bool = False,
+                 replace_hint: str = "pass --overwrite to replace it") -> Path:
+    """Check an output path before any computation; returns it as a Path.
+
+    kind: "dataset" (.nc or .zarr), "netcdf", "store", "figure", "json" or "folder".
+    Refuses (GeardynInputError naming `field`) a wrong suffix, a directory where a file
+    goes (or a file where a folder goes), a path under a file, an unwritable folder, an
+    existing file geardyn did not write, and an existing geardyn output unless
+    `overwrite`. Creates nothing.
+    """
+    p = _as_path(path, field)
+    allowed = SUFFIXES[kind]
+    if allowed is not None and p.suffix.lower() not in allowed:
+        raise GeardynInputError(field, str(path), "must end in " + " or ".join(allowed))
+    directory = _is_directory_output(p, kind)
+    if os.path.lexists(p):
+        if p.is_dir() and not directory:
+            raise GeardynInputError(field, str(path), "is a directory; give a file name")
+        if directory and not p.is_dir():
+            raise GeardynInputError(field, str(path), "is a file; a folder goes here")
+        if kind == "folder" and not any(p.iterdir()):
+            pass                                   # an empty folder: nothing to lose
+        elif not is_geardyn_output(p):
+            raise GeardynInputError(field, str(path), "exists and was not written by geardyn; geardyn never "
+                                    "replaces what it did not write: choose another name")
+        elif not overwrite:
+            raise GeardynInputError(field, str(path), f"exists; {replace_hint}")
+        reason = _writable_folder(p if kind == "folder" else p.absolute().parent)
+    else:
+        reason = _writable_folder(existing_ancestor(p))
+    if reason:
+        raise GeardynInputError(field, str(path), reason)
+    return p
+
+
+def temporary_sibling(path: Path, tag: str = "tmp") -> Path:
+    """A hidden name in the same folder (so the final rename stays on one filesystem)."""
+    return path.parent / f".{path.name}.{tag}-{uuid.uuid4().hex[:12]}{path.suffix}"
+
+
+def replace_atomically(tmp: Path, target: Path) -> None:
+    """Move the finished `tmp` onto `target` (a file: one rename; a folder: swap, then drop the old)."""
+    if tmp.is_dir() and os.path.lexists(target):
+        old = temporary_sibling(target, "old")
+        os.rename(target, old)
+        os.rename(tmp, target)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, target)
+
+
+def _discard(tmp: Path) -> None:
+    if tmp.is_dir():
+        shutil.rmtree(tmp, ignore_errors=True)
+    elif os.path.lexists(tmp):
+        tmp.unlink()
+
+
+def _check_replace(p: Path, field: str, overwrite: bool) -> None:
+    if os.path.lexists(p):
+        if not is_geardyn_output(p):
+            raise GeardynInputError(field, str(p), "exists and was not written by geardyn; geardyn never "
+                                    "replaces what it did not write: choose another name")
+        if not overwrite:
+            raise GeardynInputError(field, str(p), "exists; pass overwrite=True to replace it")
+
+
+def write_dataset(ds, path, *, overwrite: bool = False, field: str = "output") -> Path:
+    """Write a Dataset to NetCDF (.nc) or Zarr (.zarr, format 2), atomically.
+
+    Object (string) variables are stored as fixed-width strings; the attribute
+    ``geardyn_output`` marks the file as geardyn's. An existing file is replaced only
+    with overwrite=True and only if geardyn wrote it.
+    """
+    p = check_output(path, field, "dataset", overwrite=True)
+    _check_replace(p, field, overwrite)
+    from geardyn import __version__
+
+    out = ds.copy()
+    for name, var in out.variables.items():
+        if var.dtype == object:
+            out[name] = var.astype(str)
+    out.attrs[MARKER] = f"{out.attrs.get('kind', 'dataset')} written by geardyn {__version__}"
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_sibling(p)
+    try:
+        if p.suffix.lower() == ".nc":
+            out.to_netcdf(tmp, engine="netcdf4")
+        else:
+            # Zarr format 2 stores fixed-width strings natively (format 3 has no spec for them yet)
+            out.to_zarr(tmp, mode="w-", zarr_format=2, consolidated=True)
+        replace_atomically(tmp, p)
+    finally:
+        _discard(tmp)
+    return p
+
+
+def save_figure(fig, path, *, overwrite: bool = True, field: str = "path", **savefig_kwargs) -> Path:
+    """fig.savefig to `path` atomically, its metadata naming geardyn as the creator.
+
+    overwrite: replace an existing figure geardyn wrote (never someone else's file).
+    """
+    p = check_output(path, field, "figure", overwrite=True)
+    _check_replace(p, field, overwrite)
+    fmt = FIGURE_FORMATS[p.suffix.lower()]
+    metadata = dict(savefig_kwargs.pop("metadata", None) or {})
+    if fmt == "png":
+        metadata.setdefault("Software", "geardyn/matplotlib")
+    else:
+        metadata["Creator"] = "geardyn (matplotlib)"
+    savefig_kwargs["format"] = fmt
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_sibling(p)
+    try:
+        fig.savefig(tmp, metadata=metadata, **savefig_kwargs)
+        replace_atomically(tmp, p)
+    finally:
+        _discard(tmp)
+    return p
+
+
+def write_json(doc: dict, path, *, overwrite: bool = False, field: str = "path") -> Path:
+    """A JSON document (with the ``geardyn_output`` key added), written atomically."""
+    p = check_output(path, field, "json", overwrite=True)
+    _check_replace(p, field, overwrite)
+    from geardyn import __version__
+
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_sibling(p)
+    try:
+        tmp.write_text(json.dumps({MARKER: f"geardyn {__version__}", **doc}, indent=2, default=float))
+        replace_atomically(tmp, p)
+    finally:
+        _discard(tmp)
+    return p
+
+
+def write_text(text: str, path) -> Path:
+    """A text file written atomically (inside a folder geardyn owns, e.g. a report)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_sibling(p)
+    try:
+        tmp.write_text(text)
+        replace_atomically(tmp, p)
+    finally:
+        _discard(tmp)
+    return p
