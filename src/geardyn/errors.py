@@ -17,6 +17,10 @@ class GeardynInputError(ValueError):
 
 
 def require_finite(field: str, value: Any) -> float:
+    if isinstance(value, bool) or type(value).__name__ in ("bool_", "bool"):   # True is not 1 here
+        raise GeardynInputError(field, value, "must be a number, not a boolean")
+    if isinstance(value, (str, bytes)):
+        raise GeardynInputError(field, value, "must be a number")
     try:
         number = float(value)
     except (TypeError, ValueError):

@@ -7,7 +7,7 @@ Rules (docs/cli.md, "Output files"):
   existing folder above it is a folder and writable;
 * an existing target is replaced only when asked (``overwrite``) and only if geardyn
   wrote it: datasets carry the attribute ``geardyn_output``, map stores their
-  ``store_kind``, figures the text ``geardyn`` in their metadata, JSON files the key
+  ``store_kind``, figures geardyn as the creator in their metadata, JSON files the key
   ``geardyn_output``. A file geardyn did not write is never replaced or deleted;
 * writes are atomic: the data goes to a temporary name in the target's folder, which
   is renamed onto the target only once complete, so a kill leaves the old file or the
@@ -38,6 +38,9 @@ SUFFIXES = {
     "folder": None,
 }
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+#: the creator written into a figure's metadata (PNG Software, SVG/PDF Creator)
+FIGURE_CREATOR = {"png": "geardyn/matplotlib", "svg": "geardyn (matplotlib)", "pdf": "geardyn (matplotlib)"}
+FIGURE_TAGS = tuple({v.encode() for v in FIGURE_CREATOR.values()})
 _DIRECTORY_KINDS = {".zarr"}
 
 
@@ -103,7 +106,8 @@ def is_geardyn_output(path) -> bool:
             with netCDF4.Dataset(str(p), "r") as nc:
                 return MARKER in nc.ncattrs()
         if suffix in FIGURE_FORMATS:
-            return b"geardyn" in p.read_bytes()
+            data = p.read_bytes()
+            return any(tag in data for tag in FIGURE_TAGS)
         if suffix == ".json":
             doc = json.loads(p.read_text())
             return isinstance(doc, dict) and MARKER in doc
@@ -218,10 +222,7 @@ def save_figure(fig, path, *, overwrite: bool = True, field: str = "path", **sav
     _check_replace(p, field, overwrite)
     fmt = FIGURE_FORMATS[p.suffix.lower()]
     metadata = dict(savefig_kwargs.pop("metadata", None) or {})
-    if fmt == "png":
-        metadata.setdefault("Software", "geardyn/matplotlib")
-    else:
-        metadata["Creator"] = "geardyn (matplotlib)"
+    metadata["Software" if fmt == "png" else "Creator"] = FIGURE_CREATOR[fmt]
     savefig_kwargs["format"] = fmt
     p.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary_sibling(p)

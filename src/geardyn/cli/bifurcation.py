@@ -92,8 +92,8 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     config = solver_config(transient_max=transient_max, max_period=max_period, samples=samples,
                            resolution=resolution, early_stop=False if no_early_stop else None)
     s = load_system(system, set_, also={"--param": parameter})
-    values = np.linspace(start, stop, num)
     check_memory(sweep_bytes(s, config, num * len(DIRECTIONS[direction])), "--num", num)
+    values = np.linspace(start, stop, num)
     executor, _ = cli_executor(scheduler, workers, threads)
     try:
         with progress_bar(num * len(DIRECTIONS[direction]), f"bifurcation {parameter}", quiet) as advance:

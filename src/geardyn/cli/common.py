@@ -75,7 +75,13 @@ def progress_bar(total: int, description: str, quiet: bool = False, unit: str = 
 
 
 def main(argv=None):
-    """Entry point: bad input is one line on stderr and exit code 2, never a traceback."""
+    """Entry point: bad input is one line on stderr and exit code 2, never a traceback.
+
+    A lost Dask cluster is one line and exit code 3 (ClusterLostError).
+    """
+    from geardyn.sweeps import executors
+
+    executors.QUIET_DISTRIBUTED_LOGS = True    # a lost cluster: one ClusterLostError line, no logged tracebacks
     try:
         code = app(args=argv, standalone_mode=False)
         if isinstance(code, int) and code:
@@ -100,11 +106,27 @@ def main(argv=None):
         # usage errors (unknown option or command, bad option value) from typer's click
         if any(cls.__name__ == "ClickException" for cls in type(exc).__mro__):
             message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+            given = _given_value(argv if argv is not None else sys.argv[1:], getattr(exc, "param", None))
+            if given is not None and repr(given) not in message:
+                message += f" (given: {given!r})"
             err_console.print(f"[red]error:[/red] {escape(message)} (see geardyn --help)", highlight=False,
                               soft_wrap=True)
             sys.exit(getattr(exc, "exit_code", 2) or 2)
         raise
     sys.exit(0)
+
+
+def _given_value(argv, param):
+    """The text the user typed for an option click refused (click's message lacks it)."""
+    opts = list(getattr(param, "opts", None) or [])
+    args = [str(a) for a in argv or []]
+    for i, arg in reversed(list(enumerate(args))):       # the last one given is the one click read
+        for opt in opts:
+            if arg == opt and i + 1 < len(args):
+                return args[i + 1]
+            if arg.startswith(opt + "="):
+                return arg[len(opt) + 1:]
+    return None
 
 
 def solver_config(**options):

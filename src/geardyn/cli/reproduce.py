@@ -18,8 +18,11 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
                                              help="also fit the rotating inertia so mesh 12 first grazes at 0.7164, and redo every claim"),
               system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
               set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
-              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
+              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
+              overwrite: bool = typer.Option(False, "--overwrite",
+                                             help="replace the files of an earlier `geardyn reproduce` in --out")):
     """Redo the paper's analyses (Figs. 2-8) and report where geardyn agrees."""
+    from geardyn.io import check_output
     from geardyn.report.reproduce import reproduce as run
     from geardyn.report.study import RESOLUTIONS, steps
 
@@ -28,6 +31,9 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
         from geardyn.errors import GeardynInputError
 
         raise GeardynInputError("--resolution", level, f"must be one of {', '.join(RESOLUTIONS)}")
+    # the folder is checked before the study: empty, new, or an earlier report (with --overwrite)
+    check_output(out, "--out", "folder", overwrite=overwrite,
+                 replace_hint="it holds an earlier report: pass --overwrite to replace it")
     s = load_system(system, set_)
     total = steps(RESOLUTIONS[level]) * (2 if calibrate else 1)
     with progress_bar(total, f"reproduce ({level})", quiet) as advance:

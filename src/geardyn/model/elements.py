@@ -41,6 +41,8 @@ class Bearing:
     name: str = "bearing"
 
     def __post_init__(self):
+        if not isinstance(self.rigid, bool):
+            raise GeardynInputError(f"{self.name}.rigid", self.rigid, "must be True or False")
         if self.rigid:
             return
         for attr in ("stiffness_x", "stiffness_y"):
@@ -129,6 +131,9 @@ class Mesh:
     key: str | None = None
 
     def __post_init__(self):
+        for attr in ("name", "gear_a", "gear_b") + (("key",) if self.key is not None else ()):
+            if not isinstance(getattr(self, attr), str) or not getattr(self, attr):
+                raise GeardynInputError(f"mesh {self.name}.{attr}", getattr(self, attr), "must be a non-empty string")
         label = f"mesh {self.name}"
         if self.gear_a == self.gear_b:
             raise GeardynInputError(f"{label}.gears", (self.gear_a, self.gear_b), "a mesh needs two different gears")

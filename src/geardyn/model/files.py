@@ -52,12 +52,38 @@ def _number(table: dict, key: str, where: str, default=None, positive=False) -> 
     return require_positive(f"{where}.{key}", value) if positive else require_finite(f"{where}.{key}", value)
 
 
+def _text(table: dict, key: str, where: str, default: str | None = None, choices=None) -> str | None:
+    """A TOML string, strictly: a number, boolean, list or table is refused (never str()-ed)."""
+    if key not in table:
+        return default
+    value = table[key]
+    if not isinstance(value, str):
+        raise GeardynInputError(f"{where}.{key}" if where else key, value,
+                                f"must be a string (in quotes){'' if not choices else ': ' + ' or '.join(choices)}")
+    if choices is not None and value not in choices:
+        raise GeardynInputError(f"{where}.{key}" if where else key, value, f"must be {' or '.join(map(repr, choices))}")
+    return value
+
+
+def _flag(table: dict, key: str, where: str, default: bool = False) -> bool:
+    """A TOML boolean, strictly: "false", "yes", 0 or 1 are refused (a string "false" is truthy)."""
+    if key not in table:
+        return default
+    value = table[key]
+    if not isinstance(value, bool):
+        raise GeardynInputError(f"{where}.{key}", value, "must be a TOML boolean: true or false (without quotes)")
+    return value
+
+
 def preset_path(name: str) -> Path:
     return Path(str(resources.files("geardyn.model.presets") / f"{name}.toml"))
 
 
 def read_table(name_or_path: str | Path) -> tuple[dict, str]:
     """The parsed TOML of a preset name or a file path, and where it came from."""
+    if isinstance(name_or_path, bool) or not isinstance(name_or_path, (str, os.PathLike)):
+        raise GeardynInputError("system", name_or_path, f"must be a preset name ({', '.join(PRESETS)}) or a "
+                                "gear-train file path")
     text_name = str(name_or_path)
     if text_name in PRESETS:
         path = preset_path(text_name)
@@ -71,6 +97,9 @@ def read_table(name_or_path: str | Path) -> tuple[dict, str]:
             return tomllib.load(fh), str(path)
     except tomllib.TOMLDecodeError as exc:
         raise GeardynInputError(f"file {path}", "TOML", f"malformed: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise GeardynInputError(f"file {path}", f"byte {exc.start}", "is not a text file: a gear-train file is "
+                                "UTF-8 TOML") from None
     except OSError as exc:
         raise GeardynInputError(f"file {path}", "read", str(exc)) from None
 
@@ -90,9 +119,10 @@ def train_from_table(data: dict, where: str = "file") -> tuple[GearTrain, dict[s
     for i, g in enumerate(gear_tables):
         where_g = f"gears[{i}]"
         _check_keys(g, GEAR_KEYS, where_g)
-        name = str(g.get("name", "")) or None
+        name = _text(g, "name", where_g) or None
         if name is None:
             raise GeardynInputError(f"{where_g}.name", None, "is required")
+        _text(g, "role", where_g, choices=("input", "output"))
         where_g = f"gear {name}"
         if "teeth" in g:
             module = _number(geometry, "module", "geometry", positive=True)
@@ -144,13 +174,17 @@ def train_from_table(data: dict, where: str = "file") -> tuple[GearTrain, dict[s
     assumptions = data.get("assumptions", {})
     if not isinstance(assumptions, dict):
         raise GeardynInputError("assumptions", assumptions, "must be a table of key = \"text\"")
+    for key in assumptions:
+        _text(assumptions, key, "assumptions")
     train = GearTrain(tuple(gears), tuple(meshes), _number(data, "nominal_length", "file", positive=True),
-                      reference_mesh=data.get("reference_mesh"), name=str(data.get("name", where)),
-                      description=str(data.get("description", "")),
+                      reference_mesh=_text(data, "reference_mesh", ""), name=_text(data, "name", "", default=where),
+                      description=_text(data, "description", "", default=""),
                       assumptions=tuple(f"{k}: {v}" for k, v in assumptions.items()))
     overrides = data.get("dimensionless", {})
     if not isinstance(overrides, dict):
         raise GeardynInputError("dimensionless", overrides, "must be a table of name = value")
+    for key in overrides:
+        _number(overrides, key, "dimensionless")
     return train, overrides
 
 
@@ -159,7 +193,7 @@ def _bearing(table: Any, mass: float, where: str) -> Bearing:
         return Bearing(rigid=True, name=f"{where}.bearing")
     where_b = f"{where}.bearing"
     _check_keys(table, BEARING_KEYS, where_b)
-    if table.get("rigid", False):
+    if _flag(table, "rigid", where_b):
         return Bearing(rigid=True, name=where_b)
     kx = _number(table, "stiffness_x", where_b, default=table.get("stiffness"))
     ky = _number(table, "stiffness_y", where_b, default=table.get("stiffness"))
@@ -186,11 +220,12 @@ def paper_projection(mesh: str, alpha: float) -> tuple[float, float, float]:
 def _mesh(m: dict, i: int, alpha: float) -> Mesh:
     where = f"meshes[{i}]"
     _check_keys(m, MESH_KEYS, where)
-    name = str(m.get("name", i))
+    name = _text(m, "name", where, default=str(i))
+    key = _text(m, "key", where)
     where = f"mesh {name}"
     pair = m.get("gears")
-    if not isinstance(pair, list) or len(pair) != 2:
-        raise GeardynInputError(f"{where}.gears", pair, "must be a list of two gear names")
+    if not isinstance(pair, list) or len(pair) != 2 or not all(isinstance(g, str) for g in pair):
+        raise GeardynInputError(f"{where}.gears", pair, "must be a list of two gear names (strings)")
     if "phase" in m and "phase_deg" in m:
         raise GeardynInputError(f"{where}.phase_deg", m["phase_deg"], "give phase (rad) or phase_deg, not both")
     phase = math.radians(_number(m, "phase_deg", where)) if "phase_deg" in m else _number(m, "phase", where, default=0.0)
@@ -199,7 +234,7 @@ def _mesh(m: dict, i: int, alpha: float) -> Mesh:
                   damping_ratio=_number(m, "damping_ratio", where, default=0.0),
                   backlash=_number(m, "backlash", where, default=0.0),
                   te_amplitude=_number(m, "te_amplitude", where, default=0.0),
-                  phase=phase, key=m.get("key"))
+                  phase=phase, key=key)
     gear_a, gear_b = str(pair[0]), str(pair[1])
     if "geometry" in m:
         if "projection" in m:
@@ -209,7 +244,8 @@ def _mesh(m: dict, i: int, alpha: float) -> Mesh:
         mesh_alpha = math.radians(_number(geo, "pressure_angle_deg", f"{where}.geometry", default=math.degrees(alpha)))
         return Mesh.from_geometry(name, gear_a, gear_b, pressure_angle=mesh_alpha,
                                   line_of_centres=math.radians(_number(geo, "line_of_centres_deg", f"{where}.geometry")),
-                                  gear_a_rotation=str(geo.get("gear_a_rotation", "ccw")), **kwargs)
+                                  gear_a_rotation=_text(geo, "gear_a_rotation", f"{where}.geometry", default="ccw",
+                                                        choices=("ccw", "cw")), **kwargs)
     projection = m.get("projection")
     if isinstance(projection, str):
         options = ("paper-12", "paper-13", "paper-14")

@@ -16,11 +16,27 @@ from typing import Callable, Iterable, Sequence
 
 from geardyn.errors import ClusterLostError, GeardynInputError
 
-#: how long a run waits with no worker at all before calling the cluster lost (seconds)
-NO_WORKER_GRACE = 20.0
+#: how long a run waits with no worker at all, or for a client reconnecting to its scheduler,
+#: before calling the cluster lost (seconds; GEARDYN_DASK_GRACE replaces it)
+NO_WORKER_GRACE = NO_SCHEDULER_GRACE = float(os.environ.get("GEARDYN_DASK_GRACE", "20"))
 _HOST = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
 _LOST_ERRORS = {"KilledWorker", "CommClosedError", "CancelledError", "FutureCancelledError", "FutureLostError"}
 _PROTOCOLS = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+#: the CLI sets this: a lost cluster is then one ClusterLostError line, not distributed's logged tracebacks
+QUIET_DISTRIBUTED_LOGS = False
+
+
+def quiet_distributed_logs() -> None:
+    """Silence distributed's loggers (each has its own level, set when distributed is imported)."""
+    import logging
+
+    import distributed  # noqa: F401  (its import configures the loggers first)
+
+    for name in list(logging.root.manager.loggerDict):
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def check_address(address, field: str = "scheduler") -> str:
@@ -108,9 +124,12 @@ class DaskExecutor:
     def __init__(self, client=None, address: str | None = None, workers: int | None = None):
         from dask.distributed import Client, LocalCluster
 
+        if QUIET_DISTRIBUTED_LOGS:
+            quiet_distributed_logs()
+
         self._owned = []
         if client is None:
-            if address:
+            if address is not None:
                 check_address(address)
                 try:
                     client = Client(address, timeout="10s")
@@ -182,12 +201,25 @@ class DaskExecutor:
             return 0
 
     def _check_alive(self) -> None:
-        if self.client.status not in ("running", "connecting"):
-            raise ClusterLostError(f"the Dask scheduler was lost (client {self.client.status})")
+        status = self.client.status
+        if status == "running":
+            self._reconnecting_since = None
+            return
+        if status in ("connecting", "newly-created"):
+            # the client retries a lost scheduler for a while; a run does not wait for ever
+            since = getattr(self, "_reconnecting_since", None) or time.monotonic()
+            self._reconnecting_since = since
+            if time.monotonic() - since < NO_SCHEDULER_GRACE:
+                return
+        raise ClusterLostError(f"the Dask scheduler was lost (client {status})")
 
     def _lost(self, exc: BaseException) -> Exception:
         if isinstance(exc, (ClusterLostError, GeardynInputError)):
             return exc
+        if self.client.status != "running":
+            return ClusterLostError(f"the Dask scheduler was lost (client {self.client.status})")
+        if type(exc).__name__ == "KilledWorker":
+            return ClusterLostError("the Dask workers running a task died (KilledWorker)")
         return ClusterLostError(f"the Dask cluster was lost ({type(exc).__name__}: "
                                 f"{str(exc).splitlines()[0] if str(exc) else 'no message'})")
 
@@ -210,7 +242,7 @@ def make_executor(executor=None, *, client=None, scheduler: str | None = None, w
         raise GeardynInputError("client", client, "must be a dask.distributed Client")
     if scheduler is not None and not isinstance(scheduler, str):
         raise GeardynInputError("scheduler", scheduler, "must be a Dask scheduler address string like tcp://HOST:PORT")
-    if client is not None or scheduler:
+    if client is not None or scheduler is not None:
         return DaskExecutor(client=client, address=scheduler)
     if executor == "dask":
         return DaskExecutor(workers=workers)
