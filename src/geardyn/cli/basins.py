@@ -64,9 +64,9 @@ def fractions_table(ds):
 
 
 def _write(ds, output: Path):
-    from geardyn.analysis.simulate import write_dataset
+    from geardyn.io import write_dataset
 
-    write_dataset(ds, output)
+    write_dataset(ds, output, overwrite=True, field="--output")   # geardyn's own file only (checked first)
 
 
 @app.command("basins")
@@ -117,6 +117,12 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
         raise GeardynInputError("--resume", "--overwrite", "choose one")
     if plot is not None and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf")
+    from geardyn.io import check_output     # before any computation: never a user's file, never lost results
+
+    if output is not None and output.suffix == ".nc":
+        check_output(output, "--output", "netcdf", overwrite=True)
+    if plot is not None:
+        check_output(plot, "--plot", "figure", overwrite=True)
     if grid and len(grid) != 2:
         raise GeardynInputError("--grid", list(grid), "give exactly two axes (x then y)")
     sweep_given = [v is not None for v in (parameter, start, stop, num)]
