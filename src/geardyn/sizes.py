@@ -67,6 +67,12 @@ def check_memory(estimate: float, field: str, value) -> None:
                                 f"{human(limit)} ({source}); use fewer values or periods")
 
 
+def _samples(config) -> int:
+    """sigma_n points kept per point, from SolverOptions (value()) or a plain object."""
+    value = config.value("samples") if callable(getattr(config, "value", None)) else getattr(config, "samples", 256)
+    return int(value or 256)
+
+
 def _counts(system, samples: int) -> tuple[int, int]:
     return len(system.mesh_labels), 2 * len(system.coordinate_labels)
 
@@ -79,12 +85,12 @@ def point_bytes(system, samples: int) -> int:
 
 def sweep_bytes(system, config, points: int) -> int:
     """A bifurcation sweep of `points` points (all directions) and its Dataset."""
-    return int(points) * point_bytes(system, config.samples)
+    return int(points) * point_bytes(system, _samples(config))
 
 
 def map_bytes(system, config, rows: int, columns: int) -> int:
     """A parameter map read back as a Dataset (every row, every column)."""
-    return int(rows) * int(columns) * point_bytes(system, config.samples)
+    return int(rows) * int(columns) * point_bytes(system, _samples(config))
 
 
 def simulate_bytes(system, periods: int, samples_per_period: int, transient: int = 0) -> int:

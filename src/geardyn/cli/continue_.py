@@ -53,24 +53,23 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output")):
     """Follow a branch of periodic orbits through folds; locate SN, PD, NS and grazing points."""
     from geardyn.analysis.branches import continuation, storable
-    from geardyn.analysis.simulate import write_dataset
     from geardyn.errors import GeardynInputError
+    from geardyn.io import check_output, write_dataset
 
+    # before any computation: never a user's file, never lost results (geardyn.io)
     if plot is not None:
-        from geardyn.plots._common import check_path
-
-        check_path(plot)
-    if output is not None and output.suffix not in (".nc", ".zarr"):
-        raise GeardynInputError("--output", str(output), "must end in .nc (NetCDF) or .zarr")
+        check_output(plot, "--plot", "figure", overwrite=True)
+    if output is not None:
+        check_output(output, "--output", "dataset", overwrite=True)
     if sweep < 0 or sweep == 1:
         raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
-    s = load_system(system, set_)
+    s = load_system(system, set_, also={"--param": parameter})
     if not quiet:
         console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
     ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
     summary(ds)
     if output is not None:
-        write_dataset(storable(ds), output)
+        write_dataset(storable(ds), output, overwrite=True, field="--output")   # geardyn's own file only
         console.print(f"wrote {output}")
     if plot is not None:
         from geardyn.plots.branches import branch_diagram
