@@ -119,7 +119,7 @@ CLI_CASES = [
     ("-o over a user's .nc", [*SIM, "-o", "keep.nc"], ["--output", "keep.nc", "not written by geardyn"]),
     ("-o over a user's .nc --overwrite", [*SIM, "-o", "keep.nc", "--overwrite"], ["keep.nc", "not written by geardyn"]),
     ("-o over geardyn's output without --overwrite", [*SIM, "-o", "old.nc"], ["--output", "old.nc", "--overwrite"]),
-    ("-o bad suffix", [*SIM, "-o", "out.csv"], ["--output", "out.csv", "must end in .nc or .zarr"]),
+    ("-o bad suffix", [*SIM, "-o", "out.csv"], ["--output", "out.csv", "file suffix must be .nc or .zarr"]),
     ("bifurcation -o under a file", [*BIF, "-o", "afile/x.zarr"], ["--output", "afile", "not a folder"]),
     ("--plot unwritable", [*SIM, "--plot", "/sys/geardyn.png"], ["--plot", "/sys/geardyn.png", "not writable"]),
     ("--plot a directory", [*SIM, "--plot", "adir.png"], ["--plot", "adir.png", "is a directory"]),

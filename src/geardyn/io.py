@@ -129,7 +129,7 @@ def check_output(path, field: str, kind: str = "dataset", *, overwrite: bool = F
     p = _as_path(path, field)
     allowed = SUFFIXES[kind]
     if allowed is not None and p.suffix.lower() not in allowed:
-        raise GeardynInputError(field, str(path), "must end in " + " or ".join(allowed))
+        raise GeardynInputError(field, str(path), "file suffix must be " + " or ".join(allowed))
     directory = _is_directory_output(p, kind)
     if os.path.lexists(p):
         if p.is_dir() and not directory:
