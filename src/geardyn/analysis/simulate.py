@@ -13,6 +13,9 @@ from geardyn.analysis.attractor import drive_flank_extremes, member_status, omeg
 from geardyn.analysis.classify import classify_mesh
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError, require_positive
+from geardyn.io import write_dataset  # noqa: F401  (moved to geardyn.io; kept importable here)
+from geardyn.model.files import as_system
+from geardyn.sizes import check_memory, simulate_bytes
 from geardyn.integrate import run_adaptive, run_fixed, steps_per_period as auto_steps
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -78,14 +81,17 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
     >>> run["motion"].values.tolist(), str(run["status"].values)
     (['1-0-0'], 'ok')
     """
+    system = as_system(system)
     # any other SolverOptions field may be given by keyword too (max_steps=..., resolution=...)
     extra = {k: overrides.pop(k) for k in list(overrides) if k in OPTION_FIELDS}
     if omega is not None:
+        if "omega" in overrides:
+            raise GeardynInputError("omega", overrides["omega"], "given twice (as omega and in the overrides)")
         overrides["omega"] = omega
     if overrides:
         system = system.with_params(**overrides)
     omega = require_positive("omega", system["omega"])
-    if form not in ("reduced", "full"):
+    if not isinstance(form, str) or form not in ("reduced", "full"):
         raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
     opts = resolve_options(options, transient=transient, periods=periods, method=method,
                            steps_per_period=steps_per_period, samples_per_period=samples_per_period, rtol=rtol,
@@ -94,6 +100,7 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
     opts.check("simulate", form)
     transient, periods = opts.value("transient", "simulate"), opts.value("periods", "simulate")
     samples_per_period = opts.value("samples_per_period")
+    check_memory(simulate_bytes(system, periods, samples_per_period), "periods", periods)
     steps_per_period = opts.steps_per_period
     compiled = system.compile(form)
     column = compiled.column[:, None]
@@ -214,21 +221,3 @@ def _dataset(system, compiled, rec, lyap, opts: SolverOptions, n_steps, transien
     )
     ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
     return ds
-
-
-def write_dataset(ds: xr.Dataset, path) -> None:
-    """NetCDF (.nc) or Zarr (.zarr); object (string) variables are stored as fixed strings."""
-    from pathlib import Path
-
-    p = Path(path)
-    out = ds.copy()
-    for name, var in out.variables.items():
-        if var.dtype == object:
-            out[name] = var.astype(str)
-    if p.suffix == ".nc":
-        out.to_netcdf(p, engine="netcdf4")
-    elif p.suffix == ".zarr":
-        # Zarr format 2 stores fixed-width strings natively (format 3 has no spec for them yet)
-        out.to_zarr(p, mode="w", zarr_format=2, consolidated=True)
-    else:
-        raise GeardynInputError("output", str(path), "must end in .nc (NetCDF) or .zarr")

@@ -30,9 +30,11 @@ CAPTIONS = {
 
 def save(fig, study, path: Path) -> Path:
     """The figure with engineering-unit axes (plots.engineering_axes), written to `path`."""
+    from geardyn.io import save_figure
+
     u = study.units
     plots.engineering_axes(fig, u["input_rpm_per_omega"], u["um_per_x"], u["newton_per_kv"])
-    fig.savefig(path, dpi=200 if path.suffix == ".png" else None)
+    save_figure(fig, path, dpi=200 if path.suffix == ".png" else None)    # atomic, marked as geardyn's
     return path
 
 

@@ -9,7 +9,9 @@ import xarray as xr
 
 from geardyn import schema
 from geardyn.analysis import hysteresis
-from geardyn.errors import GeardynInputError, require_finite
+from geardyn.errors import GeardynInputError, require_callable, require_finite, require_str
+from geardyn.model.files import as_system
+from geardyn.sizes import check_memory, sweep_bytes
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.options import SolverOptions, progress_adapter, resolve_options
@@ -21,11 +23,17 @@ from geardyn.sweeps.results import final_states, stack_points
 
 def check_values(parameter: str, values) -> np.ndarray:
     """The values of a swept parameter: finite, not repeated, sorted ascending."""
-    vals = np.asarray(values, dtype=float).ravel()
+    try:
+        vals = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise GeardynInputError(parameter, values, "values must be numbers") from None
+    if vals.ndim > 1:              # a 2-D grid flattened silently would be a different sweep
+        raise GeardynInputError(parameter, f"shape {vals.shape}", "values must be a 1-D sequence")
+    vals = vals.ravel()
     if vals.size == 0:
         raise GeardynInputError(parameter, "[]", "needs at least one value")
-    for v in vals:
-        require_finite(parameter, v)
+    if not np.isfinite(vals).all():
+        require_finite(parameter, vals[~np.isfinite(vals)][0])
     if np.unique(vals).size != vals.size:
         raise GeardynInputError(parameter, "values", "must not repeat")
     return np.sort(vals)
@@ -87,16 +95,21 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     >>> ds["motion"].sel(direction="up", pair="12").values.tolist()
     ['1-0-0', '1-0-0']
     """
+    system = as_system(system)
+    require_str("parameter", parameter)
+    require_callable("progress", progress)
     directions = check_direction(direction)
     opts = resolve_options(options, config)
     opts.check("sweep", form)
     if form not in ("reduced", "full"):
         raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
+    system.check_distinct([("parameter", parameter)] + [(name, name) for name in fixed])   # no silent override
     if fixed:
         system = system.with_params(**fixed)
     vals = check_values(parameter, values)
-    for value in vals:            # name and every value, before any work (and no IndexError on [])
+    for value in {vals[0], vals[-1]}:   # name and range before any work (sorted: the ends suffice)
         system.with_params(**{parameter: float(value)})
+    check_memory(sweep_bytes(system, opts, vals.size * len(directions)), "values", f"{vals.size} values")
     report = progress_adapter(progress)
     groups = [ChainGroup(system, parameter, vals if d == "up" else vals[::-1], config=opts, form=form, key=d)
               for d in directions]
