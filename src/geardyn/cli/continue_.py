@@ -50,7 +50,9 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
               plot: Path = typer.Option(None, "--plot", help="figure file (PNG/SVG/PDF by suffix)"),
               sweep: int = typer.Option(0, "--sweep", help="with --plot: also run a brute-force up/down sweep "
                                                             "of N points over the same range, drawn underneath"),
-              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output")):
+              quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
+              overwrite: bool = typer.Option(False, "--overwrite",
+                                             help="replace existing -o/--plot files written by geardyn")):
     """Follow a branch of periodic orbits through folds; locate SN, PD, NS and grazing points."""
     from geardyn.analysis.branches import continuation, storable
     from geardyn.errors import GeardynInputError
