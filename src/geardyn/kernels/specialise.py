@@ -32,8 +32,6 @@ from geardyn.model.codegen import GeneratedEquations
 
 #: the core's modules, in the order they are written into a specialised file
 CORE_MODULES = (step, events, observers, drive)
-#: compiled as functions of their own; the rest is inlined into them
-ENTRY_POINTS = ("integrate_members", "advance_member", "locate")
 _lock = threading.Lock()
 _loaded: dict[str, ModuleType] = {}
 
@@ -66,12 +64,11 @@ _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 
 
 def _decorate(match: re.Match) -> str:
-    # everything but the entry points is inlined into them (a call passes the structures
-    # by value); no reference counting (_nrt=False): the kernels allocate nothing and only
-    # borrow the caller's arrays, and counting every view costs more than the equations
-    inline = "never" if match.group(1) in ENTRY_POINTS else "always"
-    return (f'@numba.njit(cache=True, nogil=True, error_model="numpy", inline="{inline}", _nrt=False)\n'
-            f'{match.group(0)}')
+    # no reference counting (_nrt=False): the kernels allocate nothing and only borrow the
+    # caller's arrays, and counting every array view costs more than the equations. Calls
+    # are left to LLVM's inliner: numba-level inlining of the whole core into the member
+    # loop ran 15 % faster but tripled the compile time (45 s against 16 s, cold)
+    return f'@numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)\n{match.group(0)}'
 
 
 def kernel_module(equations: GeneratedEquations) -> ModuleType:
