@@ -124,3 +124,25 @@ def test_bad_input_names_the_field(single_pair, kwargs, field):
     with pytest.raises(geardyn.GeardynInputError) as info:
         continuation(single_pair, **args)
     assert info.value.field == field
+
+
+def test_neimark_sacker_test_function_and_detection(single_pair):
+    """A complex pair r e^{+-i theta} leaving the unit circle is an NS, a real pair is not."""
+    from geardyn.analysis.branches import BranchPoint, Continuer, ContinuationSettings
+
+    cont = Continuer(single_pair, "omega", 1, None, ContinuationSettings(events=("NS", "SN", "PD")))
+
+    def point(M):
+        p = BranchPoint(np.zeros(2), 1.0, np.zeros(2), np.asarray(M, float), np.zeros(2), 0.0)
+        p.summary = {"distance": np.full(2, np.nan)}
+        return p
+
+    def rotation(r, theta=0.7):
+        return r * np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+
+    inside, outside = point(rotation(0.95)), point(rotation(1.05))
+    assert cont.tests(inside)["NS"] == pytest.approx(-0.05) and cont.tests(outside)["NS"] == pytest.approx(0.05)
+    assert cont.detect(inside, outside) == [("NS", -1)]
+    # real multipliers through +1 and -1: SN and PD, no NS
+    assert cont.detect(point(np.diag([0.9, 0.5])), point(np.diag([1.1, 0.5]))) == [("SN", -1)]
+    assert cont.detect(point(np.diag([-0.9, 0.5])), point(np.diag([-1.1, 0.5]))) == [("PD", -1)]

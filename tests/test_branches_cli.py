@@ -55,3 +55,20 @@ def test_figure_changes_style_exactly_at_the_fold(single_pair, tmp_path):
     ax = fig.axes[0]
     styles = {line.get_linestyle() for line in ax.get_lines() if len(line.get_xdata()) > 1}
     assert "-" in styles and "--" in styles
+
+
+def test_boundary_curve_over_a_motion_map(single_pair, tmp_path):
+    from geardyn.analysis.branches import bifurcation_curve
+    from geardyn.plots.branches import motion_map_with_curves
+
+    system = single_pair.with_params(eps_n2=0.0)
+    opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    pm = geardyn.parameter_map(system, options=opts, omega=np.linspace(0.66, 0.74, 5), e_m2=[0.1, 0.11])
+    branch = continuation(system, "omega", 0.6, 0.72, events=("grazing",))
+    curve = bifurcation_curve(system, branch, 0, parameters=("omega", "e_m2"), values=[0.1, 0.11])
+    fig = motion_map_with_curves(pm, [curve], pair="12", path=tmp_path / "map.png")
+    ax = fig.axes[0]
+    drawn = [line for line in ax.get_lines() if np.allclose(line.get_xdata(), curve["omega"].values)]
+    assert len(drawn) == 2                           # white halo and the curve itself
+    np.testing.assert_allclose(drawn[1].get_ydata(), [0.1, 0.11])
+    assert (tmp_path / "map.png").stat().st_size > 10_000
