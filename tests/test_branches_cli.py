@@ -72,3 +72,19 @@ def test_boundary_curve_over_a_motion_map(single_pair, tmp_path):
     assert len(drawn) == 2                           # white halo and the curve itself
     np.testing.assert_allclose(drawn[1].get_ydata(), [0.1, 0.11])
     assert (tmp_path / "map.png").stat().st_size > 10_000
+
+
+def test_no_orbit_at_the_start(single_pair, capsys, monkeypatch):
+    """Newton from a wild guess fails: ShootingError from the API, one line and exit 1 from the CLI."""
+    from geardyn.analysis import branches
+    from geardyn.analysis.orbits import ShootingError
+
+    with pytest.raises(ShootingError, match="no periodic orbit"):
+        continuation(single_pair, "omega", 0.5, 0.6, guess=[40.0, -300.0], options={"max_iterations": 2})
+    def fail(*args, **kwargs):
+        raise ShootingError("no periodic orbit of period 1 found at omega = 0.5")
+    monkeypatch.setattr(branches, "continuation", fail)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["continue", "--system", "single-pair", "--start", "0.5", "--stop", "0.6"])
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 1 and "no periodic orbit" in err and "Traceback" not in err

@@ -272,7 +272,9 @@ class Continuer:
             best = point
             if not np.isfinite(fs):
                 return None
-            if fs == 0 or abs(pb - pa) <= tol:
+            # near a fold p(s) is flat: bracket the arclength too, so that p is known to tol
+            # there as well (p - p* ~ (s - s*)^2)
+            if fs == 0 or (abs(pb - pa) <= tol and abs(sb - sa) <= 0.1 * math.sqrt(tol)):
                 break
             if np.sign(fs) == np.sign(fb):
                 sb, fb, pb = s, fs, point.p

@@ -68,7 +68,14 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
     s = load_system(system, set_, also={"--param": parameter})
     if not quiet:
         console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
-    ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+    from geardyn.analysis.orbits import ShootingError
+    from geardyn.cli.common import err_console
+
+    try:
+        ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+    except ShootingError as exc:           # no orbit at the start: one line, exit code 1
+        err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1)
     summary(ds)
     if output is not None:
         write_dataset(storable(ds), output, overwrite=True, field="--output")   # geardyn's own file only
