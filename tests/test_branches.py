@@ -146,3 +146,25 @@ def test_neimark_sacker_test_function_and_detection(single_pair):
     # real multipliers through +1 and -1: SN and PD, no NS
     assert cont.detect(point(np.diag([0.9, 0.5])), point(np.diag([1.1, 0.5]))) == [("SN", -1)]
     assert cont.detect(point(np.diag([-0.9, 0.5])), point(np.diag([-1.1, 0.5]))) == [("PD", -1)]
+
+
+def test_period_doubling_cascade_matches_the_sweep(single_pair):
+    """e_m2 = 0.15: 1 -> 2 -> 4 -> 8 as omega falls; each PD lies where the sweep's period doubles."""
+    from geardyn.analysis.branches import cascade
+
+    system = single_pair.with_params(**{**ISSUE_PAIR, "e_m2": 0.15})
+    branches, table = cascade(system, "omega", 1.9, 1.6, levels=3, step=0.01, max_step=0.02)
+    pd = table["pd_value"].values
+    assert pd.size == 3 and [b.attrs["period"] for b in branches] == [1, 2, 4]
+    vals = np.round(np.arange(1.6, 1.9001, 0.02), 4)
+    sweep = geardyn.bifurcation(system, "omega", vals, "down")
+    period = sweep["period"].sel(direction="down", pair="12").values
+    for level, p in enumerate(pd):
+        n = 2 ** level
+        k = int(np.searchsorted(vals, p))            # vals[k - 1] < p < vals[k]
+        assert period[k] == n and period[k - 1] == 2 * n, (p, period[k - 1:k + 1])
+    for b, p in zip(branches, pd):                   # the PD of each branch has a multiplier -1
+        k = int(np.argmin(np.abs(b["event_value"].values - p)))
+        assert b["event_kind"].values[k] == "PD" and np.abs(b["event_multipliers"].values[k] + 1).min() < 1e-5
+    ratio = table["ratio"].values[1]
+    assert ratio == pytest.approx((pd[0] - pd[1]) / (pd[1] - pd[2]))
