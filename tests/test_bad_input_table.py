@@ -282,7 +282,14 @@ API_CASES = [
      "store", ["m.nc", ".zarr"]),
     ("parameter_map store over a user folder",
      lambda s, w: geardyn.parameter_map(s, omega=[0.5, 1.0], b=[0.1], store=w / "keep.zarr", overwrite=True),
-     "output", ["keep.zarr", "not a geardyn map store"]),
+     "store", ["keep.zarr", "not written by geardyn"]),
+    ("parameter_map store under a file",
+     lambda s, w: geardyn.parameter_map(s, omega=[0.5, 1.0], b=[0.1], store=w / "afile" / "m.zarr"), "store",
+     ["afile", "not a folder"]),
+    ("parameter_map store unwritable", lambda s, w: geardyn.parameter_map(s, omega=[0.5, 1.0], b=[0.1],
+                                                                          store="/sys/geardyn-m.zarr"),
+     "store", ["/sys", "not writable"]),
+    ("open_map of a damaged store", lambda s, w: _damaged_open(w), "store", ["is damaged", "--resume"]),
     ("parameter_map values non-numeric", lambda s, w: geardyn.parameter_map(s, omega=["x", "y"], b=[0.1]), "omega",
      ["numbers"]),
     ("parameter_map huge", lambda s, w: geardyn.parameter_map(s, omega=np.linspace(0.1, 3, 10**6), b=np.arange(1e3)),
@@ -297,6 +304,24 @@ API_CASES = [
     ("write_dataset over geardyn's file", lambda s, w: _write(w / "old.nc"), "output", ["overwrite=True"]),
     ("write_dataset into a directory", lambda s, w: _write(w / "adir.nc"), "output", ["is a directory"]),
 ]
+
+
+def _damaged_open(workdir):
+    """A tiny store made outside the working folder, one chunk replaced by garbage, then opened."""
+    import tempfile
+    from pathlib import Path
+
+    from geardyn.sweeps.store import MapStore, open_map
+    from geardyn.sweeps.parameter_map import map_layout, parse_axes
+
+    system = geardyn.load("single-pair")
+    s, x, xs, y, ys = parse_axes(system, dict(omega=np.array([0.5, 1.0]), b=np.array([0.1])))
+    layout, _ = map_layout(s, x, xs, y, ys, ("up",), "up", geardyn.SolverOptions(samples=4), "reduced")
+    path = Path(tempfile.mkdtemp()) / "m.zarr"
+    store = MapStore.create(path, layout)
+    store.write_row(0, 0, {name: store.group[name][0, 0] for name in store.row_variables()})
+    (path / "kv_max" / "0.0.0.0").write_bytes(b"garbage, not a compressed chunk")
+    open_map(path)
 
 
 def _write(path):

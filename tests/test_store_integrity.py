@@ -126,6 +126,8 @@ def test_group_attributes_damaged_is_refused_not_guessed(system, reference, tmp_
     (path / ".zattrs").write_bytes(b"")
     with pytest.raises(GeardynInputError, match="--overwrite"):
         parameter_map(system, config=CFG, store=path, resume=True, **AXES)
+    parameter_map(system, config=CFG, store=path, overwrite=True, **AXES)     # still known as geardyn's
+    assert tree(reference) == tree(path)
 
 
 # ------------------------------------------------------------------------ one writer

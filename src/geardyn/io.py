@@ -86,12 +86,16 @@ def is_geardyn_output(path) -> bool:
             if p.suffix.lower() == ".zarr":
                 for meta in (".zattrs", "zarr.json"):
                     f = p / meta
-                    if f.is_file():
-                        attrs = json.loads(f.read_text() or "{}")
-                        attrs = attrs.get("attributes", attrs) if meta == "zarr.json" else attrs
-                        if MARKER in attrs or attrs.get("store_kind") == "geardyn-parameter-map":
-                            return True
-                return False
+                    try:
+                        attrs = json.loads(f.read_text() or "{}") if f.is_file() else {}
+                    except ValueError:      # damaged group attributes: look at the bookkeeping below
+                        attrs = {}
+                    attrs = attrs.get("attributes", attrs) if meta == "zarr.json" else attrs
+                    if MARKER in attrs or attrs.get("store_kind") == "geardyn-parameter-map":
+                        return True
+                # a map store whose group attributes are damaged still has its row_done array
+                done = p / "row_done" / ".zattrs"
+                return done.is_file() and "row completely written" in done.read_text()
             claims = p / "claims.json"          # a `geardyn reproduce` folder
             if claims.is_file():
                 doc = json.loads(claims.read_text())

@@ -102,10 +102,11 @@ def write_report(out: Path, meta: dict, figures: dict[str, str], rows_default, r
     md += ["", "## Verdict rules", "", verdict_rules(), "", "## Engineering units", "",
            f"omega = 1 is {meta['hz_per_omega']:.1f} Hz mesh frequency and {meta['rpm_per_omega']:.0f} rpm of the input "
            f"shaft; x = 1 is {meta['um_per_x']:.1f} um; K_v = 1 is {meta['newton_per_kv']:.0f} N of mesh force.", ""]
-    md_path = out / "report.md"
-    md_path.write_text("\n".join(md))
-    html_path = out / "report.html"
-    html_path.write_text(_html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out))
+    from geardyn.io import write_text   # atomic: temporary name, then rename
+
+    md_path = write_text("\n".join(md), out / "report.md")
+    html_path = write_text(_html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out),
+                           out / "report.html")
     return md_path, html_path
 
 

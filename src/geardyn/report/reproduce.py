@@ -67,9 +67,10 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
             "newton_per_kv": units["newton_per_kv"]}
     md, html_path = write_report(out, meta, _relative_figures(figures, out), rows_default, rows_cal, sens,
                                  calibration, datasets)
-    (out / "claims.json").write_text(json.dumps({"default": rows_default, "calibrated": rows_cal,
-                                                 "sensitivity": sens, "calibration": calibration, "meta": meta},
-                                                indent=1, default=float))
+    from geardyn.io import write_text   # atomic: temporary name, then rename
+
+    write_text(json.dumps({"default": rows_default, "calibrated": rows_cal, "sensitivity": sens,
+                           "calibration": calibration, "meta": meta}, indent=1, default=float), out / "claims.json")
     return {"report_md": md, "report_html": html_path, "figures": figures, "datasets": datasets,
             "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"]}
 

@@ -299,7 +299,17 @@ class MapStore:
 
     # ---------------------------------------------------------------- reading
     def to_dataset(self):
-        return _dataset(self.group)
+        try:
+            return _dataset(self.group)
+        except GeardynInputError:
+            raise
+        except Exception as exc:      # a damaged chunk or array: say so, not a codec traceback
+            if self.path is None:
+                raise
+            report = self.verify()
+            first = report.lines()[1].strip() if len(report.lines()) > 1 else f"{type(exc).__name__}: {exc}"
+            raise GeardynInputError("store", str(self.path), f"is damaged ({first}); `geardyn map --verify` lists "
+                                    "the damage, the same map command with --resume repairs it") from None
 
 
 # ------------------------------------------------------------------------------ integrity
@@ -550,8 +560,10 @@ def holds_store_lock(fn):
             return fn(*args, **kwargs)
         if isinstance(store, bool) or not isinstance(store, (str, os.PathLike)):
             raise GeardynInputError("store", store, "must be a path of a .zarr folder (str or os.PathLike) or None")
-        if Path(store).suffix != ".zarr":
-            raise GeardynInputError("store", str(store), "must end in .zarr")
+        from geardyn.io import check_output
+
+        # a folder under a file, an unwritable place or someone else's folder: refused before locking
+        check_output(store, "store", "store", overwrite=True)
         with StoreLock(store) as lock:
             message = lock.stale_message()
             note = getattr(kwargs.get("progress"), "note", None)
