@@ -228,6 +228,8 @@ CLI_CASES = [
      ["--output", "not a folder"]),
     ("continue -o over a user's file", ["continue", *SINGLE, "--start", "0.5", "--stop", "0.6", "-o", "keep.nc"],
      ["--output", "keep.nc", "not written by geardyn"]),
+    ("continue -o over geardyn's file without --overwrite",
+     ["continue", *SINGLE, "--start", "0.5", "--stop", "0.6", "-o", "old.nc"], ["--output", "old.nc", "--overwrite"]),
     ("continue --set of the continued parameter", ["continue", *SINGLE, "--start", "0.5", "--stop", "0.6", "--set",
                                                    "omega=1"], ["--set omega", "conflicts with --param"]),
 ]

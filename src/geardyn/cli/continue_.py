@@ -60,9 +60,9 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
 
     # before any computation: never a user's file, never lost results (geardyn.io)
     if plot is not None:
-        check_output(plot, "--plot", "figure", overwrite=True)
+        check_output(plot, "--plot", "figure", overwrite=overwrite)
     if output is not None:
-        check_output(output, "--output", "dataset", overwrite=True)
+        check_output(output, "--output", "dataset", overwrite=overwrite)
     if sweep < 0 or sweep == 1:
         raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
     s = load_system(system, set_, also={"--param": parameter})
@@ -71,7 +71,7 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
     ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
     summary(ds)
     if output is not None:
-        write_dataset(storable(ds), output, overwrite=True, field="--output")   # geardyn's own file only
+        write_dataset(storable(ds), output, overwrite=overwrite, field="--output")   # geardyn's own file only
         console.print(f"wrote {output}")
     if plot is not None:
         from geardyn.plots.branches import branch_diagram
