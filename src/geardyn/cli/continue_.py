@@ -60,18 +60,25 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
 
     # before any computation: never a user's file, never lost results (geardyn.io)
     if plot is not None:
-        check_output(plot, "--plot", "figure", overwrite=True)
+        check_output(plot, "--plot", "figure", overwrite=overwrite)
     if output is not None:
-        check_output(output, "--output", "dataset", overwrite=True)
+        check_output(output, "--output", "dataset", overwrite=overwrite)
     if sweep < 0 or sweep == 1:
         raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
     s = load_system(system, set_, also={"--param": parameter})
     if not quiet:
         console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
-    ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+    from geardyn.analysis.orbits import ShootingError
+    from geardyn.cli.common import err_console
+
+    try:
+        ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+    except ShootingError as exc:           # no orbit at the start: one line, exit code 1
+        err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1)
     summary(ds)
     if output is not None:
-        write_dataset(storable(ds), output, overwrite=True, field="--output")   # geardyn's own file only
+        write_dataset(storable(ds), output, overwrite=overwrite, field="--output")   # geardyn's own file only
         console.print(f"wrote {output}")
     if plot is not None:
         from geardyn.plots.branches import branch_diagram
