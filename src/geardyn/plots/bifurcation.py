@@ -147,6 +147,39 @@ def bifurcation_diagram(bd: Any, pair: Any = None, direction: str = "up", path: 
     points coloured by impact state (I=0 red, I=1 black, I=2 blue; irregular grey when
     ``chaos_grey``), dashed lines at x = +-b, and under each panel a strip naming the
     contiguous ``motion`` regions (regions too narrow for their label are only coloured).
+
+    Parameters
+    ----------
+    bd : xarray.Dataset
+        A result of ``geardyn.bifurcation`` (or a map slice with ``parameter``).
+    pair : str, list of str or None
+        Meshes to draw (None: all).
+    direction : str
+        ``"up"`` or ``"down"``.
+    path : path, optional
+        Where to save the figure.
+    chaos_grey, strip, width, panel_height, marker_size
+        Irregular motion grey; the motion strip; figure size; marker size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> bd = geardyn.bifurcation(geardyn.load("single-pair"), "omega", [0.6, 0.7, 0.8], "both", options=opts)
+    >>> from geardyn.plots import bifurcation_diagram
+    >>> len(bifurcation_diagram(bd, pair="12").axes)        # panel and motion strip
+    2
     """
     target = check_path(path)
     require_vars(bd, ["poincare_x", "impact_state"], "bd")
@@ -209,7 +242,37 @@ def bifurcation_diagram(bd: Any, pair: Any = None, direction: str = "up", path: 
 def kv_max_diagram(bd: Any, path: Any = None, *, direction: str = "up",
                    pair: Any = None, width: float = FULL_WIDTH, height: float = 2.8) -> Figure:
     """Maximum dynamic load coefficient K_vmax of the meshes vs the swept parameter
-    (paper Fig. 2d). One line per mesh; failed runs (NaN) leave gaps."""
+    (paper Fig. 2d). One line per mesh; failed runs (NaN) leave gaps.
+
+    Parameters
+    ----------
+    bd : xarray.Dataset
+        A result of ``geardyn.bifurcation``.
+    path : path, optional
+        Where to save the figure.
+    direction, pair, width, height
+        Sweep direction, meshes (None: all) and figure size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> bd = geardyn.bifurcation(geardyn.load("single-pair"), "omega", [0.6, 0.7, 0.8], "both", options=opts)
+    >>> from geardyn.plots import kv_max_diagram
+    >>> len(kv_max_diagram(bd).axes)
+    1
+    """
     target = check_path(path)
     require_vars(bd, ["kv_max"], "bd")
     param = sweep_parameter(bd)
@@ -279,7 +342,39 @@ def hysteresis_diagram(bd: Any, pair: Any = "12", path: Any = None, *,
                        width: float = FULL_WIDTH, height: float = 3.0,
                        marker_size: float | None = None) -> Figure:
     """Up and down sweeps superposed, with each coexistence (hysteresis) interval of the
-    mesh shaded and annotated with the motion found on each sweep (paper Fig. 3)."""
+    mesh shaded and annotated with the motion found on each sweep (paper Fig. 3).
+
+    Parameters
+    ----------
+    bd : xarray.Dataset
+        A result of ``geardyn.bifurcation`` swept both ways.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    width, height, marker_size
+        Figure and marker size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> bd = geardyn.bifurcation(geardyn.load("single-pair"), "omega", [0.6, 0.7, 0.8], "both", options=opts)
+    >>> from geardyn.plots import hysteresis_diagram
+    >>> len(hysteresis_diagram(bd, pair="12").axes)
+    1
+    """
     target = check_path(path)
     require_vars(bd, ["poincare_x"], "bd")
     param = sweep_parameter(bd)

@@ -258,6 +258,37 @@ def motion_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
     irregular, period 0) light grey, failed runs (status other than "ok") pale yellow.
     Thin black lines mark where the label changes between neighbouring cells; large
     regions carry their label; the legend lists every label present.
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A result of ``geardyn.parameter_map``.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    direction, annotate, width, height, legend_cols
+        Sweep direction; region labels; figure size; legend columns.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.6, 0.8], b=[0.5, 1.0])
+    >>> from geardyn.plots import motion_map
+    >>> len(motion_map(pm, pair="12").axes)
+    1
     """
     target = check_path(path)
     require_vars(pm, ["motion_nti"], "pm")
@@ -302,7 +333,39 @@ def kv_max_map(pm: Any, pair: Any = "12", path: Any = None, *, direction: str | 
                height: float = 3.2) -> Figure:
     """Heat map of the maximum dynamic load coefficient K_vmax over the parameter plane,
     with a colour bar (paper Fig. 6, plan view). ``boundaries`` overlays the motion-domain
-    boundaries of ``motion_nti`` (when present) as thin white lines."""
+    boundaries of ``motion_nti`` (when present) as thin white lines.
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A result of ``geardyn.parameter_map``.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    direction, boundaries, cmap, width, height
+        Sweep direction; motion-domain boundaries; colour map; figure size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.6, 0.8], b=[0.5, 1.0])
+    >>> from geardyn.plots import kv_max_map
+    >>> len(kv_max_map(pm, pair="12").axes)        # map and colour bar
+    2
+    """
     target = check_path(path)
     require_vars(pm, ["kv_max"], "pm")
     xp, yp = map_axes(pm, "kv_max")
@@ -353,7 +416,39 @@ def kv_max_surface(pm: Any, pair: Any = "12", path: Any = None, *,
                    direction: str | None = "up", cmap: str = "viridis",
                    elev: float = 28.0, azim: float = -58.0, width: float = 5.6,
                    height: float = 4.4) -> Figure:
-    """3-D surface of K_vmax over the parameter plane (paper Fig. 6)."""
+    """3-D surface of K_vmax over the parameter plane (paper Fig. 6).
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A result of ``geardyn.parameter_map``.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    direction, cmap, elev, azim, width, height
+        Sweep direction; colour map; view angles; figure size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.6, 0.8], b=[0.5, 1.0])
+    >>> from geardyn.plots import kv_max_surface
+    >>> len(kv_max_surface(pm, pair="12").axes)        # surface and colour bar
+    2
+    """
     target = check_path(path)
     require_vars(pm, ["kv_max"], "pm")
     xp, yp = map_axes(pm, "kv_max")
@@ -386,7 +481,39 @@ def bifurcation_stack(pm: Any, pair: Any = "12", path: Any = None, *,
                       elev: float = 24.0, azim: float = -62.0, width: float = 6.0,
                       height: float = 4.6, marker_size: float | None = None) -> Figure:
     """Stack of sigma_n bifurcation diagrams, one per value of the second parameter,
-    in 3-D (paper Fig. 5a); points coloured by impact state (irregular grey)."""
+    in 3-D (paper Fig. 5a); points coloured by impact state (irregular grey).
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A result of ``geardyn.parameter_map``.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    direction, chaos_grey, elev, azim, width, height, marker_size
+        Sweep direction; irregular motion grey; view angles; figure and marker size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.6, 0.8], b=[0.5, 1.0])
+    >>> from geardyn.plots import bifurcation_stack
+    >>> len(bifurcation_stack(pm, pair="12").axes)
+    1
+    """
     target = check_path(path)
     require_vars(pm, ["poincare_x", "impact_state"], "pm")
     xp, yp = map_axes(pm, "poincare_x")

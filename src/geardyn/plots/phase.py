@@ -139,6 +139,38 @@ def phase_diagram(ds: Any, pair: Any = "12", ax: Any = None, path: Any = None, *
 
     ``ax`` draws into an existing axes (its figure is returned); ``periods`` keeps only
     the last so many forcing periods 2*pi/omega of the trajectory.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of ``geardyn.simulate``.
+    pair : str
+        The mesh.
+    ax : matplotlib Axes, optional
+        Draw into it (its figure is returned).
+    path : path, optional
+        Where to save the figure.
+    title, legend, periods
+        Title (default: omega and motion), legend, last periods kept.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> run = geardyn.simulate(geardyn.load("single-pair"), 0.75, transient=20, periods=4)
+    >>> from geardyn.plots import phase_diagram
+    >>> len(phase_diagram(run, pair="12").axes)
+    1
     """
     target = check_path(path)
     require_vars(ds, ["x", "v"], "ds")
@@ -164,7 +196,40 @@ def phase_grid(list_of_ds: Sequence[Any], pair: Any = "12", ncols: int = 3, path
                *, panel_size: tuple[float, float] = (2.4, 2.2),
                periods: float | None = None) -> Figure:
     """Grid of phase diagrams with Poincare sections, panels lettered (a), (b), ...
-    (paper Fig. 4, nine panels). One shared legend below the grid."""
+    (paper Fig. 4, nine panels). One shared legend below the grid.
+
+    Parameters
+    ----------
+    list_of_ds : sequence of xarray.Dataset
+        Results of ``geardyn.simulate``, one per panel.
+    pair : str
+        The mesh.
+    ncols : int
+        Panels per row.
+    path : path, optional
+        Where to save the figure.
+    panel_size, periods
+        Size of a panel; last periods kept.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> run = geardyn.simulate(geardyn.load("single-pair"), 0.75, transient=20, periods=4)
+    >>> from geardyn.plots import phase_grid
+    >>> len(phase_grid([run, run], ncols=2).axes)
+    2
+    """
     target = check_path(path)
     items = list(list_of_ds)
     if not items:
@@ -192,7 +257,38 @@ def time_response(ds: Any, pair: Any = "12", path: Any = None, *,
                   height: float = 3.6) -> Figure:
     """Response of one mesh (paper Fig. 8): (a) phase diagram with Poincare sections,
     (b) x(tau) with the +-b lines and the flank crossings, (c) K_v(tau) with the zero
-    line. ``periods`` keeps the last so many forcing periods for all three panels."""
+    line. ``periods`` keeps the last so many forcing periods for all three panels.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of ``geardyn.simulate``.
+    pair : str
+        The mesh.
+    path : path, optional
+        Where to save the figure.
+    periods, width, height
+        Last periods kept; figure size.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (saved to `path` when given: PNG at 200 dpi, SVG or PDF).
+
+    Raises
+    ------
+    GeardynInputError
+        A variable the figure needs is missing, an unknown mesh or direction, or a
+        path whose suffix is not .png, .svg or .pdf.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> run = geardyn.simulate(geardyn.load("single-pair"), 0.75, transient=20, periods=4)
+    >>> from geardyn.plots import time_response
+    >>> len(time_response(run, pair="12").axes)        # phase, x(tau), K_v(tau)
+    3
+    """
     target = check_path(path)
     require_vars(ds, ["x", "v", "kv"], "ds")
     label = as_label(pair)
