@@ -1,4 +1,6 @@
-"""Figures of geardyn.plots on small synthetic datasets that follow the producers' schemas."""
+"""Figures of geardyn.plots: single runs from simulate itself; sweeps and maps on small synthetic
+datasets with controlled regimes (every figure also renders from real producer outputs in
+test_plots_producers.py)."""
 
 from __future__ import annotations
 
@@ -111,62 +113,6 @@ def make_bifurcation(n_param: int = 40, n_sample: int = 8, seed: int = 0) -> xr.
     )
 
 
-def make_simulation(omega: float = 1.05, b: float = 0.35, motion: str = "1-1-1",
-                    n_periods: int = 6, per_period: int = 120) -> xr.Dataset:
-    period = 2 * math.pi / omega
-    tau = np.linspace(0.0, n_periods * period, n_periods * per_period + 1)
-    npair = len(PAIRS)
-    x = np.empty((npair, tau.size))
-    v = np.empty_like(x)
-    for k in range(npair):
-        sign = 1.0 if k == 0 else -1.0
-        x[k] = sign * 0.1 + 0.6 * np.cos(omega * tau) + 0.1 * np.cos(2 * omega * tau + k)
-        v[k] = -0.6 * omega * np.sin(omega * tau) - 0.2 * omega * np.sin(2 * omega * tau + k)
-    backlash = np.full(npair, b)
-    kv = np.where(np.abs(x) > b, x - np.sign(x) * b, 0.0) + 0.2 * v
-    strobe = np.arange(0, tau.size, per_period)
-    n_sample = strobe.size
-    # crossings of x = +-b
-    n_cross = 4 * n_periods + 4
-    c_tau = np.full((npair, n_cross), np.nan)
-    c_v = np.full_like(c_tau, np.nan)
-    c_surf = np.full_like(c_tau, np.nan)
-    c_flank = np.full_like(c_tau, np.nan)
-    for k in range(npair):
-        sign = 1.0 if k == 0 else -1.0
-        found = 0
-        for s in (+1.0, -1.0):
-            g = x[k] - s * b
-            idx = np.flatnonzero(np.sign(g[1:]) != np.sign(g[:-1]))
-            for i in idx:
-                if found >= n_cross:
-                    break
-                a = g[i] / (g[i] - g[i + 1])
-                c_tau[k, found] = tau[i] + a * (tau[i + 1] - tau[i])
-                c_v[k, found] = v[k, i] + a * (v[k, i + 1] - v[k, i])
-                c_surf[k, found] = s
-                c_flank[k, found] = 1.0 if s == sign else -1.0
-                found += 1
-    return xr.Dataset(
-        {
-            "x": (("pair", "tau"), x),
-            "v": (("pair", "tau"), v),
-            "kv": (("pair", "tau"), kv),
-            "poincare_x": (("pair", "sample"), x[:, strobe]),
-            "poincare_v": (("pair", "sample"), v[:, strobe]),
-            "crossing_tau": (("pair", "crossing"), c_tau),
-            "crossing_v": (("pair", "crossing"), c_v),
-            "crossing_surface": (("pair", "crossing"), c_surf),
-            "crossing_flank": (("pair", "crossing"), c_flank),
-            "backlash": (("pair",), backlash),
-            "kv_max": (("pair",), np.nanmax(kv, axis=1)),
-            "motion": (("pair",), np.array([motion] * npair)),
-        },
-        coords={"pair": PAIRS, "tau": tau, "sample": np.arange(n_sample)},
-        attrs={"omega": float(omega), "system": "synthetic"},
-    )
-
-
 def _map_label(w: float, b: float) -> tuple[str, int, int]:
     """(nT-I, period, impact state) of a made-up (omega, b) plane."""
     if w < 0.8:
@@ -224,8 +170,13 @@ def bd() -> xr.Dataset:
 
 
 @pytest.fixture(scope="module")
-def ds() -> xr.Dataset:
-    return make_simulation()
+def ds(locomotive) -> xr.Dataset:
+    """A real simulate output: the paper's Fig. 8 point (mesh 12 in 1-1-1)."""
+    import geardyn
+
+    run = geardyn.simulate(locomotive, 1.05, b=0.35, periods=8)
+    assert run["motion"].values.tolist()[0] == "1-1-1"
+    return run
 
 
 @pytest.fixture(scope="module")
