@@ -36,6 +36,7 @@ import numpy as np
 import xarray as xr
 
 from geardyn.analysis.attractor import SolverConfig, omega_max, settle_points
+from geardyn.schema import Status
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 
 #: start states per task (fixed: a task's numbers never depend on how tasks are spread)
@@ -238,7 +239,7 @@ def group_members(records: dict, tolerance: float = DEFAULT_TOLERANCE,
     found: list[Attractor] = []
     label = np.full(N, -1, dtype=np.int64)
     for m in range(N):
-        if records["status"][m] != "ok":
+        if Status.from_name(records["status"][m]).failed:     # not_settled members are classified
             continue
         motions = [str(s) for s in records["motion"][m]]
         periods = records["period"][m]
