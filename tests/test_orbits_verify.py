@@ -37,3 +37,16 @@ def test_an_unstable_orbit_is_not_taken(locomotive):
     orbit1 = geardyn.periodic_orbit(system, period=1)
     v = verify_point(system, orbit1["state"].values, [1])
     assert not v["verified"]
+
+
+def test_parameter_map_labels_verified_afterwards(single_pair):
+    system = single_pair.with_params(**ISSUE_PAIR)
+    opts = geardyn.SolverOptions(transient_max=64, max_period=8, record_min=8, samples=8)
+    pm = geardyn.parameter_map(system, options=opts, omega=[1.5, 1.55], e_m2=[0.1])
+    from geardyn.analysis.orbits import verify_sweep
+
+    out = verify_sweep(pm, system)
+    point = out.sel(direction="up", e_m2=0.1, omega=1.55)
+    assert bool(point["verified"]) and point["motion"].values.tolist() == ["1-1-0"]
+    assert float(point["multiplier_max"]) == pytest.approx(0.9247, abs=5e-4)
+    assert out["motion"].dims == pm["motion"].dims

@@ -664,36 +664,68 @@ def verify_point(system: DimensionlessSystem, state: np.ndarray, settled_periods
     return out
 
 
-def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points: np.ndarray, parameter: str) -> xr.Dataset:
-    """Add `verified`, `verified_period`, `multiplier_max` to a bifurcation Dataset; take the label
-    of every verified point from its orbit (the settled labels stay in `motion_settled`).
+def _point_failed(status) -> bool:
+    try:
+        from geardyn.schema import Status
 
-    points: the PointResult objects, shape (direction, value), whose final states start Newton.
+        return Status.from_name(str(status)).failed
+    except (ImportError, ValueError, KeyError, AttributeError):
+        return str(status) != "ok"
+
+
+def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points=None, parameter: str | None = None) -> xr.Dataset:
+    """Verified labels for a `bifurcation` or `parameter_map` Dataset.
+
+    Every point that did not fail is refined by `verify_point` from its `final_state`; the
+    Dataset gains `verified`, `verified_period` and `multiplier_max`, and `motion` /
+    `motion_nti` of every verified point come from its orbit (the settled labels stay in
+    `motion_settled`). `points` (the sweep's PointResults) is used for the final states
+    when the Dataset has none.
     """
-    vals = ds[parameter].values
-    shape = points.shape
+    if parameter is not None:
+        names = [parameter]
+    elif ds.attrs.get("kind") == "parameter_map" or "x_parameter" in ds.attrs:
+        names = [ds.attrs["x_parameter"], ds.attrs["y_parameter"]]
+    else:
+        names = [ds.attrs["parameter"]]
+    lead = tuple(d for d in ds["motion"].dims if d != "pair")
+    shape = tuple(ds.sizes[d] for d in lead)
     verified = np.zeros(shape, dtype=bool)
     period = np.zeros(shape, dtype=int)
     mu_max = np.full(shape, np.nan)
-    motion = ds["motion"].values.copy()
-    motion_nti = ds["motion_nti"].values.copy()
-    for i in range(shape[0]):
-        for k in range(shape[1]):
-            r = points[i, k]
-            if r is None or (r.failed if hasattr(r, "failed") else r.status != "ok"):
+    motion = ds["motion"].transpose(*lead, "pair").values.copy()
+    motion_nti = ds["motion_nti"].transpose(*lead, "pair").values.copy()
+    has_states = "final_state" in ds
+    for index in np.ndindex(*shape):
+        sel = dict(zip(lead, index))
+        point = ds.isel(sel)
+        if "status" in ds and _point_failed(point["status"].values):
+            continue
+        if has_states:
+            state = point["final_state"].values
+        elif points is not None:
+            r = points[index]
+            if r is None:
                 continue
-            v = verify_point(set_parameter(system, parameter, float(vals[k])), r.final_state, r.period)
-            verified[i, k], period[i, k], mu_max[i, k] = v["verified"], v["period"], v["multiplier_max"]
-            if v["verified"]:
-                motion[i, k] = v["motion"]
-                motion_nti[i, k] = v["motion_nti"]
-    dims = ds["motion"].dims[:2]
+            state = r.final_state
+        else:
+            raise GeardynInputError("ds", "no final_state", "verification needs the points' final states")
+        values = {name: float(point[name].values) for name in names}
+        target = system
+        for name, value in values.items():
+            target = set_parameter(target, name, value)
+        v = verify_point(target, state, point["period"].values)
+        verified[index], period[index], mu_max[index] = v["verified"], v["period"], v["multiplier_max"]
+        if v["verified"]:
+            motion[index] = v["motion"]
+            motion_nti[index] = v["motion_nti"]
+    dims_m = lead + ("pair",)
     out = ds.copy()
     out["motion_settled"] = (ds["motion"].dims, ds["motion"].values, {"long_name": "label from the settled simulation"})
-    out["motion"] = (ds["motion"].dims, motion, ds["motion"].attrs)
-    out["motion_nti"] = (ds["motion_nti"].dims, motion_nti, ds["motion_nti"].attrs)
-    out["verified"] = (dims, verified, {"long_name": "label taken from a converged, stable periodic orbit (Newton)"})
-    out["verified_period"] = (dims, period, {"long_name": "least period of the verified orbit (0: not verified)"})
-    out["multiplier_max"] = (dims, mu_max, {"long_name": "largest Floquet multiplier modulus of the verified orbit",
+    out["motion"] = (dims_m, motion, ds["motion"].attrs)
+    out["motion_nti"] = (dims_m, motion_nti, ds["motion_nti"].attrs)
+    out["verified"] = (lead, verified, {"long_name": "label taken from a converged, stable periodic orbit (Newton)"})
+    out["verified_period"] = (lead, period, {"long_name": "least period of the verified orbit (0: not verified)"})
+    out["multiplier_max"] = (lead, mu_max, {"long_name": "largest Floquet multiplier modulus of the verified orbit",
                                             "units": "1"})
     return out
