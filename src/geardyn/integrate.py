@@ -100,15 +100,27 @@ _equations_lock = threading.Lock()
 _equations: dict[str, GeneratedEquations] = {}
 
 
+_keys: dict[int, tuple[CompiledSystem, str]] = {}
+
+
 def structure_key(system: CompiledSystem) -> str:
-    """Hash of everything that shapes the generated equations (not the parameter column)."""
+    """Hash of everything that shapes the generated equations (not the parameter column).
+
+    Remembered per system object (sweeps call the kernel thousands of times with one)."""
+    known = _keys.get(id(system))
+    if known is not None and known[0] is system:
+        return known[1]
     digest = hashlib.sha256(system.form.encode())
     for array in (system.bearing_coord, system.bearing_idx, system.bearing_val, system.G_idx, system.G_val,
                   system.B_idx, system.B_val, system.te_accel_coord):
         digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(str(np.shape(array)).encode())
     digest.update(repr(float(system.te_in_deformation)).encode())
-    return digest.hexdigest()
+    key = digest.hexdigest()
+    if len(_keys) > 256:
+        _keys.clear()
+    _keys[id(system)] = (system, key)     # the reference keeps the id from being reused
+    return key
 
 
 def equations(system: CompiledSystem) -> GeneratedEquations:
@@ -120,19 +132,32 @@ def equations(system: CompiledSystem) -> GeneratedEquations:
         return _equations[key]
 
 
+_kernels: dict[str, object] = {}
+
+
 def kernel(system: CompiledSystem):
-    """The compiled core specialised for this system's structure."""
-    return kernel_module(equations(system))
+    """The compiled core specialised for this system's structure (looked up once per structure)."""
+    key = structure_key(system)
+    module = _kernels.get(key)
+    if module is None:
+        module = _kernels.setdefault(key, kernel_module(equations(system)))
+    return module
 
 
 # ------------------------------------------------------------------ drivers
+@lru_cache(maxsize=8)
+def _method_arrays(name: str) -> dict:
+    tableau = {**FIXED_METHODS, **ADAPTIVE_METHODS}[name]
+    stages = tableau.stages
+    return dict(a=tableau.a, b=tableau.b, c=tableau.c,
+                b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
+                dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
+                tangent_needed=tableau.tangent_stages(), fsal=tableau.fsal, error_exponent=tableau.error_exponent)
+
+
 def _controls(tableau: ButcherTableau, **kw) -> Controls:
     stages = tableau.stages
-    values = dict(a=tableau.a, b=tableau.b, c=tableau.c,
-                  b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
-                  dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
-                  tangent_needed=tableau.tangent_stages(), fsal=tableau.fsal, error_exponent=tableau.error_exponent,
-                  adaptive=False, n_periods=0, n_steps=1, table_cos=np.ones((1, stages)),
+    values = dict(**_method_arrays(tableau.name), adaptive=False, n_periods=0, n_steps=1, table_cos=np.ones((1, stages)),
                   table_sin=np.zeros((1, stages)), rtol=1e-9, atol=1e-11, h0=0.0, fixed_steps=0,
                   locate_events=False, max_steps=0, series_stride=0, samples_per_period=0, renormalise=False,
                   track_extremes=False)
@@ -174,7 +199,24 @@ def thread_count() -> int:
     return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)
 
 
+_local = threading.local()
+
+
 def _workspace(system: CompiledSystem, problem: Problem, controls: Controls) -> Workspace:
+    """Scratch arrays for one task, kept per thread and shape (nothing in them outlives a member)."""
+    shape = (system.n_coord, system.n_mesh, len(system.bearing_coord), problem.par.shape[0],
+             problem.tangent.shape[0], len(controls.b))
+    cache = getattr(_local, "workspaces", None)
+    if cache is None:
+        cache = _local.workspaces = {}
+    if shape not in cache:
+        if len(cache) > 32:
+            cache.clear()
+        cache[shape] = _new_workspace(system, problem, controls)
+    return cache[shape]
+
+
+def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls) -> Workspace:
     n, stages = 2 * system.n_coord, len(controls.b)
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_tan, n_obs, n_sw = problem.tangent.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
@@ -204,7 +246,7 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
             _pool = ThreadPoolExecutor(max_workers=thread_count(), thread_name_prefix="geardyn-kernel")
     bounds = np.linspace(0, M, n_tasks + 1).astype(int)
     futures = [_pool.submit(module.integrate_members, problem, controls, outputs,
-                            _workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
+                            _new_workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
                for lo, hi in zip(bounds[:-1], bounds[1:])]
     for future in futures:
         future.result()
@@ -309,9 +351,13 @@ def _phase_tables(method: str, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
 
 def default_tangent(n_state: int, n_members: int) -> np.ndarray:
     """A fixed, generic unit tangent vector (deterministic on every executor)."""
+    return np.repeat(_unit_tangent(n_state)[:, None], n_members, axis=1)
+
+
+@lru_cache(maxsize=16)
+def _unit_tangent(n_state: int) -> np.ndarray:
     v = np.cos(np.arange(1, n_state + 1) * 1.2345)
-    v /= np.linalg.norm(v)
-    return np.repeat(v[:, None], n_members, axis=1)
+    return v / np.linalg.norm(v)
 
 
 def run_adaptive(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray, n_periods: int, *,
