@@ -164,7 +164,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                     value, rate = surface(e, obs1, surfaces)  # noqa: F821
                     if side_of(value, rate, tol, side[e]) != side[e]:  # noqa: F821
                         theta, n_eval = locate(e, side[e], value, tol, omega, s, step, y, f, y1, f1, K,  # noqa: F821
-                                               ct.dense, p, cf, surfaces, z_tmp, obs_tmp)
+                                               ct.dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
                         n_rhs += n_eval
                         if 0.0 <= theta < theta_event:
                             theta_event = theta
@@ -226,8 +226,8 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                 record_series(out, k * ct.samples_per_period + next_sample, m, obs_tmp)  # noqa: F821
                 record_kv(out, k, m, obs_tmp)  # noqa: F821
                 next_sample += 1
-        n_rhs += record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs1, omega, s, step, y, f, y1,  # noqa: F821
-                                  f1, K, ct.dense, p, cf, surfaces, z_tmp, obs_tmp)
+        n_rhs += record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, omega, s, step, y, f,  # noqa: F821
+                                  y1, f1, K, ct.dense, p, cf, surfaces, z_tmp, obs_tmp)
         if ct.track_extremes:
             update_extremes(out, m, tau_step, omega, s, step, obs0, obs1, y, f, y1, f1, K, ct.dense, p, cf,  # noqa: F821
                             z_tmp, obs_tmp)

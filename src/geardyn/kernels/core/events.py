@@ -62,8 +62,18 @@ def side_of(value, rate, tol, previous):
     return previous
 
 
-def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp):
-    """Switching function e on the step's continuous extension; obs_tmp holds that point."""
+def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp,
+                         obs_tmp):
+    """Switching function e on the step's continuous extension; obs_tmp holds that point.
+
+    Without an extension of the tableau's own (fixed-step methods): the cubic Hermite
+    interpolant of the function's values and rates at the step ends (obs0, obs1), as
+    accurate as the step and far cheaper than rebuilding the state.
+    """
+    if dense.shape[0] == 0:
+        g0, r0 = surface(e, obs0, surfaces)
+        g1, r1 = surface(e, obs1, surfaces)
+        return hermite(theta, g0, h * r0, g1, h * r1)  # noqa: F821 (step.py)
     dense_state(theta, h, y, f, y1, f1, K, dense, z_tmp)  # noqa: F821 (step.py)
     phase = omega * (s0 + theta * h)
     observe(z_tmp, math.cos(phase), math.sin(phase), p, cf, obs_tmp)  # noqa: F821
@@ -71,7 +81,8 @@ def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, 
     return value
 
 
-def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp):
+def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp,
+           obs_tmp):
     """(theta, evaluations): where function e first leaves `side_from` within the step (Illinois).
 
     theta = -1 when no bracket is found (a graze: the function touches the surface and
@@ -81,13 +92,13 @@ def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf
         return 1.0, 0
     evaluations = 1
     lo = 0.0
-    g_lo = surface_on_extension(e, 0.0, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp)
+    g_lo = surface_on_extension(e, 0.0, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
     if g_lo * side_from <= tol:
         # the step starts on the surface: move in until the function is clearly on side_from
         lo = -1.0
         theta = 0.5
         for _ in range(40):
-            value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp)
+            value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
             evaluations += 1
             if value * side_from > tol:
                 lo = theta
@@ -102,7 +113,7 @@ def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf
     last = 0
     for _ in range(60):
         theta = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp)
+        value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
         evaluations += 1
         if abs(value) <= tol or hi - lo < 1e-15:
             break

@@ -75,8 +75,8 @@ def refine_kv(out, m, tau, obs, kink_mesh, period, recent_tau, recent_kv, recent
     return min(n_recent + 1, 2)
 
 
-def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs1, omega, s0, h, y, f, y1, f1, K, dense,
-                     p, cf, surfaces, z_tmp, obs_tmp):
+def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, omega, s0, h, y, f, y1, f1, K,
+                     dense, p, cf, surfaces, z_tmp, obs_tmp):
     """Crossings of the mesh clearance surfaces in the step: impacts per flank and the buffer.
 
     side: the surfaces' sides at the step start, updated to the step end (all surfaces,
@@ -96,10 +96,13 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs1, omega,
             velocity = obs1[N_MESH + j]  # noqa: F821
             if abs(value) > tol:
                 theta, n_eval = locate(e, side[e], value, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf,  # noqa: F821
-                                       surfaces, z_tmp, obs_tmp)
+                                       surfaces, obs0, obs1, z_tmp, obs_tmp)
                 evaluations += n_eval
                 if theta < 0.0:
                     theta = 1.0
+                elif dense.shape[0] == 0:
+                    velocity = hermite_slope(theta, obs0[j], h * obs0[N_MESH + j], obs1[j],  # noqa: F821
+                                             h * obs1[N_MESH + j]) / h  # noqa: F821
                 else:
                     velocity = obs_tmp[N_MESH + j]  # noqa: F821
             if p[O_MESH_GAP + j] > 0.0 and new_side == level_sign:  # noqa: F821

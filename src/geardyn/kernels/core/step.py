@@ -117,6 +117,12 @@ def hermite(theta, y0, d0, y1, d1):
     return (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + theta) * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * d1
 
 
+def hermite_slope(theta, y0, d0, y1, d1):
+    """d/dtheta of the cubic Hermite interpolant."""
+    t2 = theta * theta
+    return (6 * t2 - 6 * theta) * y0 + (3 * t2 - 4 * theta + 1) * d0 + (-6 * t2 + 6 * theta) * y1 + (3 * t2 - 2 * theta) * d1
+
+
 def hermite_stationary_point(y0, d0, y1, d1):
     """theta in (0, 1) where the Hermite interpolant's slope vanishes (d0, d1 of opposite signs)."""
     qa = 6 * y0 + 3 * d0 - 6 * y1 + 3 * d1
