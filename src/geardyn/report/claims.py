@@ -13,6 +13,7 @@ of conditions. Each states its rule (:meth:`Judge.rule`), which the report print
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass, field, replace
 from typing import Callable
@@ -66,7 +67,7 @@ class Outcome:
 
 # ------------------------------------------------------------------------------ judges
 @dataclass(frozen=True)
-class Judge:
+class Judge(abc.ABC):
     """Base: `required` conditions must hold (else *not reproduced*); when `partial`
     conditions fail the verdict is at best *partly reproduced*."""
 
@@ -82,8 +83,9 @@ class Judge:
                 return PARTLY
         return verdict
 
-    def decide(self, m: Measurement) -> str:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def decide(self, m: Measurement) -> str:
+        """The verdict from the measurement, once the conditions hold."""
 
     def conditions_text(self) -> str:
         parts = []
