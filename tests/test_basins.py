@@ -227,7 +227,8 @@ def test_store_resumes_to_the_same_census(pair, tmp_path):
 def test_grouping_merges_phases_and_separates_distinct_sets():
     # a period-2 orbit recorded from either phase is one attractor; a shifted one is not
     a = np.array([[1.0, 2.0, 1.0, 2.0]])
-    rec = {"status": np.array(["ok"] * 3, dtype=object), "motion": np.array([["2-1-0"]] * 3, dtype=object),
+    rec = {"status": np.array(["ok"] * 3, dtype=object), "failed": np.zeros(3, bool), "irregular": np.zeros(3, bool),
+           "motion": np.array([["2-1-0"]] * 3, dtype=object),
            "period": np.array([[2], [2], [2]]),
            "poincare_x": np.array([a, a[:, ::-1], a + 0.5]), "poincare_v": np.zeros((3, 1, 4))}
     label, found = B.group_members(rec)
@@ -302,3 +303,14 @@ def test_cli_bad_input_one_line(args, words, capsys):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     for w in words:
         assert w in err
+
+
+def test_chaotic_members_form_one_irregular_attractor(locomotive):
+    # omega = 1.6: the locomotive is chaotic (docs/analysis.md, lambda = 0.0736 by two methods)
+    ds = B.attractors(locomotive, 1.6, samples=32, seed=0, confirm=0)
+    assert ds.sizes["attractor"] == 1 and bool(ds["irregular"][0])
+    assert list(ds["motion"].values[0]) == ["chaos"] * 3 and float(ds["fraction"][0]) == 1.0
+    assert 0.05 < float(ds["lyapunov"][0]) < 0.1
+    # the members' clouds are different samples of the attractor, not the same points
+    members = ds["basin"].values == 0
+    assert members.sum() == 32

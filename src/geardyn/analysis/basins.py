@@ -61,9 +61,50 @@ IRREGULAR_WORDS = ("chaos", "QP", "long-period", "aperiodic")
 STORE_KIND = "basin-census"
 
 
-def census_config() -> SolverConfig:
-    """The SolverConfig of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
-    return SolverConfig(samples=CENSUS_SAMPLES)
+def census_config():
+    """The solver settings of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
+    try:
+        from geardyn.options import SolverOptions
+    except ImportError:
+        return SolverConfig(samples=CENSUS_SAMPLES)
+    return SolverOptions(samples=CENSUS_SAMPLES)
+
+
+def option(config, name: str):
+    """A solver setting by name, whether `config` is a SolverOptions (values resolved
+    through `.value`, None meaning the default) or the older SolverConfig."""
+    if hasattr(config, "value"):
+        return config.value(name)
+    return getattr(config, name)
+
+
+def with_options(config, **changes):
+    """A copy of the solver settings with some fields changed."""
+    if hasattr(config, "replace"):
+        return config.replace(**changes)
+    from dataclasses import replace
+
+    return replace(config, **changes)
+
+
+def census_steps(system, config) -> int:
+    """RK steps per forcing period of every member of a census (as settle_points chooses them)."""
+    from geardyn.integrate import steps_per_period
+
+    fixed = getattr(config, "steps_per_period", None)
+    if fixed:
+        return int(fixed)
+    return steps_per_period(float(system["omega"]), omega_max(system), option(config, "resolution"),
+                            option(config, "min_steps"))
+
+
+def _failed_status(label: str) -> bool:
+    """The member did not complete (diverged, ...); "not_settled" members are classified."""
+    try:
+        from geardyn.schema import Status
+    except ImportError:
+        return str(label) != "ok"
+    return Status.from_name(label).failed
 
 
 # ------------------------------------------------------------------------ state names
@@ -148,13 +189,22 @@ def run_task(task: CensusTask) -> dict:
     compiled = task.system.compile(task.form)
     B = task.starts.shape[1]
     columns = np.repeat(compiled.column[:, None], B, axis=1)
-    results = settle_points(compiled, columns, task.starts, omega_max(task.system), task.config)
-    return _records(results, task.config.samples)
+    results = _settle(compiled, columns, task.starts, omega_max(task.system), task.config, task.form)
+    return _records(results, option(task.config, "samples"))
+
+
+def _member_irregular(r) -> bool:
+    motions = getattr(r, "motions", None)
+    if motions is not None and all(hasattr(m, "is_irregular") for m in motions):
+        return any(m.is_irregular for m in motions)
+    return is_irregular(r.motion, r.period)
 
 
 def _records(results, S: int) -> dict:
     return {
         "status": np.array([r.status for r in results], dtype=object),
+        "failed": np.array([_failed_status(r.status) for r in results], dtype=bool),
+        "irregular": np.array([not _failed_status(r.status) and _member_irregular(r) for r in results], dtype=bool),
         "motion": np.array([r.motion for r in results], dtype=object),
         "motion_nti": np.array([r.motion_nti for r in results], dtype=object),
         "period": np.array([r.period for r in results], dtype=np.int64),
@@ -178,22 +228,21 @@ def confirm_attractors(system, form: str, config: SolverConfig, found: list, rec
 
     Returns (group -> confirmed attractor index, confirmed attractors, confirmed records).
     """
-    from dataclasses import replace
-
     if not found:
         return np.zeros(0, dtype=np.int64), [], None
     compiled = system.compile(form)
     reps = [a.members[0] for a in found]
     starts = np.asarray(records["final_state"])[reps].T
-    long = replace(config, transient_min=periods, transient_max=max(2 * periods, config.transient_max))
+    long = with_options(config, transient_min=periods,
+                        transient_max=max(2 * periods, option(config, "transient_max")))
     columns = np.repeat(compiled.column[:, None], len(reps), axis=1)
-    results = settle_points(compiled, columns, starts, omega_max(system), long)
-    confirmed = _records(results, config.samples)
+    results = _settle(compiled, columns, starts, omega_max(system), long, form)
+    confirmed = _records(results, option(config, "samples"))
     label, atts = group_members(confirmed, tolerance, irregular_tolerance)
     return label, atts, confirmed
 
 
-MEMBER_FIELDS = ("status", "motion", "motion_nti", "period", "impacts_drive", "impacts_back", "impact_state",
+MEMBER_FIELDS = ("status", "failed", "irregular", "motion", "motion_nti", "period", "impacts_drive", "impacts_back", "impact_state",
                  "kv_max", "lyapunov", "poincare_x", "poincare_v", "transient_periods", "final_state")
 
 
@@ -238,11 +287,10 @@ def group_members(records: dict, tolerance: float = DEFAULT_TOLERANCE,
     found: list[Attractor] = []
     label = np.full(N, -1, dtype=np.int64)
     for m in range(N):
-        if records["status"][m] != "ok":
+        if records["failed"][m]:
             continue
-        motions = [str(s) for s in records["motion"][m]]
         periods = records["period"][m]
-        irregular = is_irregular(motions, periods)
+        irregular = bool(records["irregular"][m])
         n = 0 if irregular else int(np.lcm.reduce(np.asarray(periods, dtype=np.int64)))
         pts = member_points(records["poincare_x"][m], records["poincare_v"][m], n or None)
         if pts.shape[0] == 0:
@@ -330,11 +378,23 @@ def _check_seed(seed):
     return int(seed)
 
 
-def _check_config(config) -> SolverConfig:
+def _check_config(config):
     config = census_config() if config is None else config
-    if not isinstance(config, SolverConfig):
-        raise GeardynInputError("config", type(config).__name__, "must be a SolverConfig")
+    kinds = (SolverConfig, type(census_config()))
+    if not isinstance(config, kinds):
+        raise GeardynInputError("config", type(config).__name__, "must be solver options (SolverOptions)")
+    if getattr(config, "adaptive", False):
+        raise GeardynInputError("method", option(config, "method"), "a census uses a fixed-step method (rk4, rk38)")
     return config
+
+
+def _settle(compiled, columns, starts, fastest, config, form: str):
+    """settle_points, telling it the form where it takes one (it decides the Lyapunov default)."""
+    import inspect
+
+    if "form" in inspect.signature(settle_points).parameters:
+        return settle_points(compiled, columns, starts, fastest, config, form=form)
+    return settle_points(compiled, columns, starts, fastest, config)
 
 
 def _check_form(form: str) -> str:
@@ -391,7 +451,7 @@ def _hex(values) -> list[str]:
 def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batches: int, config, settings: dict):
     from geardyn.sweeps.store import STRING_DTYPE, Layout, Variable
 
-    nm, S = compiled.n_mesh, config.samples
+    nm, S = compiled.n_mesh, option(config, "samples")
     coords = {
         parameter: ((parameter,), values, {"long_name": parameter, "units": "1"}),
         "batch": (("batch",), np.arange(n_batches), {"long_name": "task of start states"}),
@@ -400,7 +460,7 @@ def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batche
         "sample": (("sample",), np.arange(S), {"long_name": "sigma_n point index"}),
         "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.form} form"}),
     }
-    per = {"status": ((), STRING_DTYPE), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
+    per = {"status": ((), STRING_DTYPE), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
            "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
            "impact_state": (("pair",), "int64"), "kv_max": (("pair",), "float64"), "lyapunov": ((), "float64"),
            "poincare_x": (("pair", "sample"), "float64"), "poincare_v": (("pair", "sample"), "float64"),
@@ -529,7 +589,7 @@ def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple
     compiled = system.compile(form)
     nm = compiled.n_mesh
     omega = float(system["omega"])
-    n_steps = steps_per_period(omega, omega_max(system), config.resolution, config.min_steps)
+    n_steps = census_steps(system, config)
     spp = ORBIT_SAMPLES_PER_PERIOD
     n_steps = int(spp * math.ceil(n_steps / spp))
     lengths = [IRREGULAR_ORBIT_PERIODS if a.irregular else a.period for a in attractors]
@@ -539,7 +599,7 @@ def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple
     v = np.full((len(attractors), nm, width), np.nan)
     for a, (att, P) in enumerate(zip(attractors, lengths)):
         start = records["final_state"][att.members[0]][:, None]
-        run = run_fixed(compiled, compiled.column[:, None], start, P, n_steps, method=config.method,
+        run = run_fixed(compiled, compiled.column[:, None], start, P, n_steps, method=option(config, "method"),
                         series_stride=n_steps // spp)
         k = run.series_x.shape[0]
         tau[a, :k] = run.series_tau[:, 0]
@@ -562,9 +622,9 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
 
     compiled = system.compile(form)
     pairs = list(compiled.mesh_labels)
-    nm, S = len(pairs), config.samples
+    nm, S = len(pairs), option(config, "samples")
     N = starts.shape[1]
-    n_steps = steps_per_period(float(system["omega"]), omega_max(system), config.resolution, config.min_steps)
+    n_steps = census_steps(system, config)
     basin, groups = group_members(records, tolerance, irregular_tolerance)
     if confirm and groups:
         to_final, finals, described = confirm_attractors(system, form, config, groups, records, confirm, tolerance,

@@ -104,8 +104,6 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     start states, a basin image over two state coordinates (--grid), or basin fractions
     along a parameter (--param/--start/--stop/--num) with the up/down sweep's coexistence.
     """
-    from dataclasses import replace
-
     from geardyn.analysis import basins as B
     from geardyn.errors import GeardynInputError
 
@@ -129,8 +127,8 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     config = B.census_config()
     changes = {k: v for k, v in (("transient_max", transient_max), ("max_period", max_period)) if v is not None}
     if "transient_max" in changes:
-        changes["transient_min"] = min(config.transient_min, changes["transient_max"])
-    config = replace(config, **changes)
+        changes["transient_min"] = min(B.option(config, "transient_min"), changes["transient_max"])
+    config = B.with_options(config, **changes)
     regions = dict(_bounds(item, "--region", 2) for item in region or [])
     s = load_system(system, set_)
     if omega is not None:
