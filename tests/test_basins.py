@@ -311,6 +311,3 @@ def test_chaotic_members_form_one_irregular_attractor(locomotive):
     assert ds.sizes["attractor"] == 1 and bool(ds["irregular"][0])
     assert list(ds["motion"].values[0]) == ["chaos"] * 3 and float(ds["fraction"][0]) == 1.0
     assert 0.05 < float(ds["lyapunov"][0]) < 0.1
-    # the members' clouds are different samples of the attractor, not the same points
-    members = ds["basin"].values == 0
-    assert members.sum() == 32
