@@ -13,13 +13,18 @@ __version__ = "0.1.0"
 
 from geardyn.errors import GeardynInputError
 from geardyn.model import Bearing, DimensionlessSystem, Gear, GearTrain, Mesh, load
-from geardyn.analysis.attractor import SolverConfig
+from geardyn.options import GeardynOptionWarning, SolverConfig, SolverOptions
+from geardyn.schema import Motion, MotionKind, RunFailed, Status
 from geardyn.analysis.simulate import simulate
 from geardyn.sweeps.bifurcation import bifurcation
 from geardyn.sweeps.parameter_map import parameter_map
 from geardyn.analysis.orbits import periodic_orbit
+from geardyn.analysis.branches import bifurcation_curve, cascade, continuation, period_doubling_branch
 from geardyn.analysis.basins import attractors, basin_fractions, basins
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
-           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "attractors", "basins",
+           "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "continuation",
+           "period_doubling_branch", "cascade", "bifurcation_curve", "attractors", "basins",
            "basin_fractions", "__version__"]
+# the one front end (geardyn.options, geardyn.schema)
+__all__ += ["GeardynOptionWarning", "Motion", "MotionKind", "RunFailed", "SolverOptions", "Status"]
