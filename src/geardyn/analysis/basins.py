@@ -30,17 +30,19 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import SolverConfig, omega_max, settle_points
+from geardyn.analysis.attractor import omega_max, settle_points
 from geardyn.errors import GeardynInputError, require_finite, require_positive
+from geardyn.options import SolverOptions, resolve_options
+from geardyn.schema import Status, state_labels
 
 #: start states per task (fixed: a task's numbers never depend on how tasks are spread)
 BATCH = 64
-#: sigma_n points kept per member (the census default; SolverConfig.samples sets it)
+#: sigma_n points kept per member (the census default; SolverOptions.samples sets it)
 CENSUS_SAMPLES = 64
 #: periodic attractors: sigma_n sets closer than this times the attractor's size are one
 DEFAULT_TOLERANCE = 1e-2
@@ -56,35 +58,23 @@ CONFIDENCE = 0.95
 #: periods of each representative orbit stored for irregular attractors
 IRREGULAR_ORBIT_PERIODS = 8
 ORBIT_SAMPLES_PER_PERIOD = 64
-IRREGULAR_WORDS = ("chaos", "QP", "long-period", "aperiodic")
 
 STORE_KIND = "basin-census"
 
 
-def census_config():
-    """The solver settings of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
-    try:
-        from geardyn.options import SolverOptions
-    except ImportError:
-        return SolverConfig(samples=CENSUS_SAMPLES)
+def census_config() -> SolverOptions:
+    """The solver options of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
     return SolverOptions(samples=CENSUS_SAMPLES)
 
 
-def option(config, name: str):
-    """A solver setting by name, whether `config` is a SolverOptions (values resolved
-    through `.value`, None meaning the default) or the older SolverConfig."""
-    if hasattr(config, "value"):
-        return config.value(name)
-    return getattr(config, name)
+def option(config: SolverOptions, name: str):
+    """A solver setting by name, resolved (None fields take the sweep default)."""
+    return config.value(name)
 
 
-def with_options(config, **changes):
-    """A copy of the solver settings with some fields changed."""
-    if hasattr(config, "replace"):
-        return config.replace(**changes)
-    from dataclasses import replace
-
-    return replace(config, **changes)
+def with_options(config: SolverOptions, **changes) -> SolverOptions:
+    """A copy of the solver options with some fields changed."""
+    return config.replace(**changes)
 
 
 def census_steps(system, config) -> int:
@@ -100,18 +90,13 @@ def census_steps(system, config) -> int:
 
 def _failed_status(label: str) -> bool:
     """The member did not complete (diverged, ...); "not_settled" members are classified."""
-    try:
-        from geardyn.schema import Status
-    except ImportError:
-        return str(label) != "ok"
     return Status.from_name(label).failed
 
 
 # ------------------------------------------------------------------------ state names
 def state_names(compiled) -> list[str]:
-    """Names of the state vector: the coordinates, then d<coordinate>/dtau."""
-    labels = list(compiled.coordinate_labels)
-    return labels + [f"d{c}/dtau" for c in labels]
+    """Names of the state vector: the coordinates, then d<coordinate>/dtau (schema.state_labels)."""
+    return state_labels(compiled.coordinate_labels)
 
 
 def state_index(compiled, name: str) -> int:
@@ -180,7 +165,7 @@ class CensusTask:
     system: object
     form: str
     starts: np.ndarray
-    config: SolverConfig
+    config: SolverOptions
     index: tuple = (0, 0)
 
 
@@ -194,10 +179,8 @@ def run_task(task: CensusTask) -> dict:
 
 
 def _member_irregular(r) -> bool:
-    motions = getattr(r, "motions", None)
-    if motions is not None and all(hasattr(m, "is_irregular") for m in motions):
-        return any(m.is_irregular for m in motions)
-    return is_irregular(r.motion, r.period)
+    """Any mesh irregular (schema.Motion.is_irregular: chaotic, QP, long-period, or a period above the limit)."""
+    return any(m.is_irregular for m in r.motions)
 
 
 def _records(results, S: int) -> dict:
@@ -207,6 +190,7 @@ def _records(results, S: int) -> dict:
         "irregular": np.array([not _failed_status(r.status) and _member_irregular(r) for r in results], dtype=bool),
         "motion": np.array([r.motion for r in results], dtype=object),
         "motion_nti": np.array([r.motion_nti for r in results], dtype=object),
+        "motion_kind": np.array([r.motion_kind for r in results], dtype=object),
         "period": np.array([r.period for r in results], dtype=np.int64),
         "impacts_drive": np.array([r.impacts_drive for r in results], dtype=np.int64),
         "impacts_back": np.array([r.impacts_back for r in results], dtype=np.int64),
@@ -220,7 +204,7 @@ def _records(results, S: int) -> dict:
     }
 
 
-def confirm_attractors(system, form: str, config: SolverConfig, found: list, records: dict, periods: int,
+def confirm_attractors(system, form: str, config: SolverOptions, found: list, records: dict, periods: int,
                        tolerance: float, irregular_tolerance: float):
     """Follow every group's representative for `periods` more forcing periods, settle it again
     and regroup: groups made of members still converging slowly (near a bifurcation, where a
@@ -242,7 +226,7 @@ def confirm_attractors(system, form: str, config: SolverConfig, found: list, rec
     return label, atts, confirmed
 
 
-MEMBER_FIELDS = ("status", "failed", "irregular", "motion", "motion_nti", "period", "impacts_drive", "impacts_back", "impact_state",
+MEMBER_FIELDS = ("status", "failed", "irregular", "motion", "motion_nti", "motion_kind", "period", "impacts_drive", "impacts_back", "impact_state",
                  "kv_max", "lyapunov", "poincare_x", "poincare_v", "transient_periods", "final_state")
 
 
@@ -251,11 +235,6 @@ def _concat(records: list[dict], n: int) -> dict:
 
 
 # ------------------------------------------------------------------------ grouping
-def is_irregular(motions: Sequence[str], periods: Sequence[int]) -> bool:
-    """A member is irregular when any mesh has no period (chaos, QP, long-period, aperiodic)."""
-    return any(int(p) <= 0 for p in periods) or any(str(m) in IRREGULAR_WORDS for m in motions)
-
-
 def member_points(px: np.ndarray, pv: np.ndarray, period: int | None) -> np.ndarray:
     """sigma_n points (K, 2 nm) of a member: x then x' of every mesh; the last `period` if periodic."""
     pts = np.concatenate([px, pv], axis=0).T
@@ -324,7 +303,7 @@ def group_members(records: dict, tolerance: float = DEFAULT_TOLERANCE,
 
 # ------------------------------------------------------------------------ start states
 def reference_state(system, form: str, state=None) -> np.ndarray:
-    from geardyn.analysis.simulate import initial_state
+    from geardyn.model.states import initial_state
 
     return initial_state(system, form, state)
 
@@ -378,23 +357,19 @@ def _check_seed(seed):
     return int(seed)
 
 
-def _check_config(config):
-    config = census_config() if config is None else config
-    kinds = (SolverConfig, type(census_config()))
-    if not isinstance(config, kinds):
-        raise GeardynInputError("config", type(config).__name__, "must be solver options (SolverOptions)")
-    if getattr(config, "adaptive", False):
+def _check_config(options, config=None) -> SolverOptions:
+    """The census options: `options` (or the deprecated `config`), default census_config()."""
+    if options is None and config is None:
+        return census_config()
+    config = resolve_options(options, config)
+    if config.adaptive:
         raise GeardynInputError("method", option(config, "method"), "a census uses a fixed-step method (rk4, rk38)")
     return config
 
 
 def _settle(compiled, columns, starts, fastest, config, form: str):
-    """settle_points, telling it the form where it takes one (it decides the Lyapunov default)."""
-    import inspect
-
-    if "form" in inspect.signature(settle_points).parameters:
-        return settle_points(compiled, columns, starts, fastest, config, form=form)
-    return settle_points(compiled, columns, starts, fastest, config)
+    """settle_points with the form (it decides whether a Lyapunov exponent is computed)."""
+    return settle_points(compiled, columns, starts, fastest, config, form=form)
 
 
 def _check_form(form: str) -> str:
@@ -420,6 +395,9 @@ def _run(tasks: list[CensusTask], executor, progress, store_writer=None, done_re
     pending = [i for i, r in enumerate(records) if r is None]
     if not pending:
         return records  # type: ignore[return-value]
+    from geardyn.options import progress_adapter
+
+    report = progress_adapter(progress)
     runner = make_executor(executor)
     try:
         def on_done(k, rec):
@@ -427,8 +405,7 @@ def _run(tasks: list[CensusTask], executor, progress, store_writer=None, done_re
             records[i] = rec
             if store_writer is not None:
                 store_writer(tasks[i].index, rec)
-            if progress is not None:
-                progress(tasks[i].starts.shape[1])
+            report(tasks[i].starts.shape[1], 1)          # start states finished, tasks done
 
         runner.run(run_task, [tasks[i] for i in pending], on_done)
     finally:
@@ -451,7 +428,7 @@ def _hex(values) -> list[str]:
 def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batches: int, config, settings: dict):
     from geardyn.sweeps.store import STRING_DTYPE, Layout, Variable
 
-    nm, S = compiled.n_mesh, option(config, "samples")
+    S = option(config, "samples")
     coords = {
         parameter: ((parameter,), values, {"long_name": parameter, "units": "1"}),
         "batch": (("batch",), np.arange(n_batches), {"long_name": "task of start states"}),
@@ -461,7 +438,7 @@ def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batche
         "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.form} form"}),
     }
     per = {"status": ((), STRING_DTYPE), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
-           "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
+           "motion_kind": (("pair",), STRING_DTYPE), "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
            "impact_state": (("pair",), "int64"), "kv_max": (("pair",), "float64"), "lyapunov": ((), "float64"),
            "poincare_x": (("pair", "sample"), "float64"), "poincare_v": (("pair", "sample"), "float64"),
            "transient_periods": ((), "int64"), "final_state": (("state",), "float64")}
@@ -584,11 +561,10 @@ def _compute_records(system, form, parameter, values, starts_per_value: list[np.
 def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Representative orbit of every attractor: x, x' of every mesh over its response period
     (IRREGULAR_ORBIT_PERIODS for irregular ones), from its first member's final state."""
-    from geardyn.integrate import run_fixed, steps_per_period
+    from geardyn.integrate import run_fixed
 
     compiled = system.compile(form)
     nm = compiled.n_mesh
-    omega = float(system["omega"])
     n_steps = census_steps(system, config)
     spp = ORBIT_SAMPLES_PER_PERIOD
     n_steps = int(spp * math.ceil(n_steps / spp))
@@ -608,7 +584,7 @@ def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple
     return tau, x, v
 
 
-def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, records: dict,
+def census_dataset(system, form: str, config: SolverOptions, starts: np.ndarray, records: dict,
                    tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                    attrs: dict | None = None, confirm: int = 0) -> xr.Dataset:
     """Group the members of one census and assemble its Dataset (dims attractor, start, pair, sample, state).
@@ -617,7 +593,6 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
     groups that end on the same attractor (see `confirm_attractors`); the attractor is then
     described by its confirmed representative.
     """
-    from geardyn.integrate import steps_per_period
     from geardyn.model.describe import dataset_attrs
 
     compiled = system.compile(form)
@@ -666,6 +641,8 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
         {
             "motion": (("attractor", "pair"), motion, {"long_name": "motion n-p-q of the attractor"}),
             "motion_nti": (("attractor", "pair"), motion_nti, {"long_name": "motion nT-I of the attractor"}),
+            "motion_kind": (("attractor", "pair"), per("motion_kind").astype(object).reshape(A, nm),
+                            {"long_name": "kind of motion (schema.MotionKind)"}),
             "period": (("attractor", "pair"), per("period").reshape(A, nm),
                        {"long_name": "response period n (forcing periods; 0: none within limit)"}),
             "impact_state": (("attractor", "pair"), per("impact_state").reshape(A, nm),
@@ -724,7 +701,8 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
 
 # ------------------------------------------------------------------------ public API
 def attractors(system, omega: float | None = None, *, samples: int = 256, region: dict | None = None,
-               spread: float = DEFAULT_SPREAD, seed: int = 0, state=None, config: SolverConfig | None = None,
+               spread: float = DEFAULT_SPREAD, seed: int = 0, state=None, options: SolverOptions | None = None,
+               config: SolverOptions | None = None,
                tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                confirm: int = DEFAULT_CONFIRM, executor=None, store=None, resume: bool = False, overwrite: bool = False,
                progress: Callable[[int], None] | None = None, form: str = "reduced", **overrides) -> xr.Dataset:
@@ -745,8 +723,9 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         Seed of the start states; the first N of a larger census are the census of N.
     state : array, optional
         Reference state (full or reduced form); default the static equilibrium.
-    config : SolverConfig, optional
-        Settling and classification of every member (default ``census_config()``).
+    options : SolverOptions, optional
+        Settling and classification of every member (default ``census_config()``: the
+        sweeps' defaults with 64 sigma_n points kept); ``config`` is its deprecated name.
     tolerance, irregular_tolerance : float
         Grouping tolerances, relative to the attractor's size (see the module docstring).
     confirm : int
@@ -757,7 +736,8 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
     store, resume, overwrite :
         Zarr store written task by task; ``resume=True`` continues it.
     progress : callable, optional
-        ``progress(n)`` with the start states finished.
+        ``progress(points, tasks)`` with increments of start states finished and tasks
+        done (a callable of one argument gets the start states only).
     overrides :
         Dimensionless parameters by name.
 
@@ -769,7 +749,7 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         representative orbit ``orbit_x/v``, ``fraction`` with ``fraction_low/high``; per
         start state (dim ``start``): ``start_state``, ``basin`` (attractor index, -1 diverged).
     """
-    system, form, config, N, seed = _prepare(system, omega, overrides, form, config, samples, seed)
+    system, form, config, N, seed = _prepare(system, omega, overrides, form, options, config, samples, seed)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
     ref = reference_state(system, form, state)
     low, high = make_box(system, form, ref, region, spread)
@@ -786,13 +766,13 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
     return ds
 
 
-def _prepare(system, omega, overrides, form, config, samples, seed):
+def _prepare(system, omega, overrides, form, options, config, samples, seed):
     if omega is not None:
         overrides["omega"] = omega
     if overrides:
         system = system.with_params(**overrides)
     require_positive("omega", system["omega"])
-    return system, _check_form(form), _check_config(config), _check_count("samples", samples), _check_seed(seed)
+    return system, _check_form(form), _check_config(options, config), _check_count("samples", samples), _check_seed(seed)
 
 
 def _axis(spec, name: str):
@@ -807,7 +787,8 @@ def _axis(spec, name: str):
     return str(coord), np.linspace(lo, hi, n)
 
 
-def basins(system, omega: float | None = None, *, x, y, state=None, config: SolverConfig | None = None,
+def basins(system, omega: float | None = None, *, x, y, state=None, options: SolverOptions | None = None,
+           config: SolverOptions | None = None,
            tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
            confirm: int = DEFAULT_CONFIRM, executor=None, store=None, resume: bool = False, overwrite: bool = False,
            progress: Callable[[int], None] | None = None, form: str = "reduced", **overrides) -> xr.Dataset:
@@ -827,7 +808,7 @@ def basins(system, omega: float | None = None, *, x, y, state=None, config: Solv
         The census of the grid (as :func:`attractors`, start states in row-major order
         over (y, x)) plus ``basin_image`` (y, x): the attractor index of every grid point.
     """
-    system, form, config, _, _ = _prepare(system, omega, overrides, form, config, 1, 0)
+    system, form, config, _, _ = _prepare(system, omega, overrides, form, options, config, 1, 0)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
     cs = system.compile(form)
     xname, xs = _axis(x, "x")
@@ -885,7 +866,8 @@ def match_attractors(previous: list[tuple[int, np.ndarray]], current: list[np.nd
 
 def basin_fractions(system, parameter: str = "omega", values=None, *, samples: int = 256,
                     region: dict | None = None, spread: float = DEFAULT_SPREAD, seed: int = 0, state=None,
-                    config: SolverConfig | None = None, sweep: bool = True, sweep_config: SolverConfig | None = None,
+                    options: SolverOptions | None = None, config: SolverOptions | None = None, sweep: bool = True,
+                    sweep_options: SolverOptions | None = None,
                     tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                     match_tolerance: float = DEFAULT_MATCH_TOLERANCE, confirm: int = DEFAULT_CONFIRM, executor=None, store=None,
                     resume: bool = False, overwrite: bool = False, progress: Callable[[int], None] | None = None,
@@ -915,7 +897,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     systems = [system.with_params(**{parameter: float(v)}) for v in vals]
     for s in systems:
         require_positive("omega", s["omega"])
-    form, config = _check_form(form), _check_config(config)
+    form, config = _check_form(form), _check_config(options, config)
     N, seed = _check_count("samples", samples), _check_seed(seed)
     _tolerances(tolerance, irregular_tolerance, match_tolerance, confirm)
     refs = [reference_state(s, form, state) for s in systems]
@@ -933,7 +915,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     ds = _fractions_dataset(system, parameter, vals, censuses, match_tolerance, config, form)
     ds.attrs.update(seed=seed, spread=spread)
     if sweep:
-        bif = bifurcation(system, parameter, vals, "both", config=sweep_config or SolverConfig(), executor=executor,
+        bif = bifurcation(system, parameter, vals, "both", options=sweep_options or SolverOptions(), executor=executor,
                           form=form)
         for name in ("coexistence_start", "coexistence_end", "coexistence_pair", "coexistence_up", "coexistence_down"):
             ds[name] = (("interval",), bif[name].values, bif[name].attrs)

@@ -135,7 +135,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
         s = s.with_params(omega=omega)
     executor, ex_label = cli_executor(scheduler, workers, threads)
     store = output if output is not None and output.suffix == ".zarr" else None
-    common = dict(config=config, confirm=confirm, executor=executor, store=store, resume=resume, overwrite=overwrite)
+    common = dict(options=config, confirm=confirm, executor=executor, store=store, resume=resume, overwrite=overwrite)
     t0 = time.perf_counter()
     try:
         if grid:
