@@ -96,8 +96,10 @@ def basin_image(ds, path=None, *, pair=None, ax=None, show_points: bool = True):
             for a in range(A):
                 px, pv = ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j]
                 pts = (px, pv) if xname.startswith("x") else (pv, px)
-                ax.plot(*pts, ls="", marker="o", ms=4, mfc=colors[a], mec="white", mew=0.8, zorder=3)
+                ax.plot(*pts, ls="", marker="*", ms=11, mfc=colors[a], mec="white", mew=0.8, zorder=3)
         handles = [Patch(color=c, label=_label(ds, a, j)) for a, c in enumerate(colors)]
+        if show_points and {xname, yname} == {f"x{pair_name}", f"dx{pair_name}/dtau"}:
+            handles.append(_star("$\\sigma_n$ points of the attractors"))
         if int(ds["failed_count"].values):
             handles.append(Patch(color=FAILED_COLOR, label=f"diverged ({100 * float(ds['failed_fraction']):.1f} %)"))
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="attractor")
@@ -242,9 +244,10 @@ def census_plot(ds, path=None, *, pair=None, ax=None):
         size = float(np.clip(4000.0 / max(len(xs), 1), 0.5, 12.0))
         ax.scatter(xs, vs, c=list(palette[basin + 1]), s=size, linewidths=0, rasterized=True)
         for a, c in enumerate(colors):
-            ax.plot(ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j], ls="", marker="o", ms=4.5, mfc=c,
-                    mec="white", mew=0.8, zorder=3)
+            ax.plot(ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j], ls="", marker="*", ms=11, mfc=c,
+                    mec="0.2", mew=0.7, zorder=3)
         handles = [Patch(color=c, label=_label(ds, a, j)) for a, c in enumerate(colors)]
+        handles.append(_star("$\\sigma_n$ points of the attractors"))
         if int(ds["failed_count"].values):
             handles.append(Patch(color=FAILED_COLOR, label=f"diverged ({100 * float(ds['failed_fraction']):.1f} %)"))
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="attractor")
@@ -254,3 +257,9 @@ def census_plot(ds, path=None, *, pair=None, ax=None):
         if fig is None:
             return ax.figure
         return finish(fig, target)
+
+
+def _star(label: str):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], ls="", marker="*", ms=9, mfc="0.6", mec="0.2", mew=0.7, label=label)
