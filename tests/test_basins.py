@@ -257,7 +257,10 @@ def test_plots_write_files(pair, inside, tmp_path):
     P.basin_image(img, tmp_path / "img.png")
     P.census_plot(inside, tmp_path / "census.svg")
     frac = B.basin_fractions(pair, "omega", [0.7, 0.75, 0.8], samples=32, sweep=True)
-    P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], grazings=[0.72])
+    events = xr.Dataset({"event_kind": ("event", np.array(["SN", "grazing", "PD"], dtype=object)),
+                         "event_value": ("event", [0.708, 0.7821, 0.79])})
+    assert P.branch_events(events) == ([0.708], [0.7821])
+    P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], branches=[events])
     for name in ("img.png", "census.svg", "frac.pdf"):
         assert (tmp_path / name).stat().st_size > 1000
     colors = P.attractor_colors(inside)
@@ -292,6 +295,7 @@ def test_cli_census_image_and_fractions(tmp_path):
     (["--param", "omega", "--start", "0.7"], ["give all four"]),
     (["-o", "out.txt"], ["--output", ".nc or .zarr"]),
     (["--resume", "-o", "x.nc"], ["--resume", ".zarr"]),
+    (["--branches", "missing.nc"], ["--branches", "does not exist"]),
 ])
 def test_cli_bad_input_one_line(args, words, capsys):
     from geardyn.cli import main
@@ -311,3 +315,26 @@ def test_chaotic_members_form_one_irregular_attractor(locomotive):
     assert ds.sizes["attractor"] == 1 and bool(ds["irregular"][0])
     assert list(ds["motion"].values[0]) == ["chaos"] * 3 and float(ds["fraction"][0]) == 1.0
     assert 0.05 < float(ds["lyapunov"][0]) < 0.1
+
+
+def _stable_orbits_at(branch, omega: float) -> int:
+    """Stable period-1 orbits of a continuation branch at one omega (crossings of the curve)."""
+    w, stable = branch["omega"].values, branch["stable"].values
+    return int(sum(1 for k in range(len(w) - 1)
+                   if min(w[k], w[k + 1]) <= omega < max(w[k], w[k + 1]) and stable[k] and stable[k + 1]))
+
+
+def test_attractor_count_equals_stable_orbits_of_the_continuation(pair):
+    # independent truth: periodic-orbit continuation through the folds (Newton shooting,
+    # Floquet multipliers), not settling from start states
+    branch = geardyn.continuation(pair, "omega", 0.70, 0.84)
+    folds = sorted(float(v) for k, v in zip(branch["event_kind"].values, branch["event_value"].values) if k == "SN")
+    assert len(folds) == 2 and 0.70 < folds[0] < 0.75 and 0.8 < folds[1] < 0.84
+    values = [0.70, 0.72, 0.80, 0.835]
+    expected = [_stable_orbits_at(branch, w) for w in values]
+    assert expected == [1, 2, 2, 1]
+    ds = B.basin_fractions(pair, "omega", values, samples=64, seed=1, sweep=False)
+    assert list(ds["present"].values.sum(axis=1)) == expected
+    from geardyn.plots.basins import branch_events
+
+    assert branch_events(branch)[0] == folds

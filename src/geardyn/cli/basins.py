@@ -63,6 +63,23 @@ def fractions_table(ds):
     return table
 
 
+def _open_branches(path: Path):
+    import xarray as xr
+
+    from geardyn.errors import GeardynInputError
+
+    if not path.exists():
+        raise GeardynInputError("--branches", str(path), "does not exist")
+    try:
+        ds = xr.open_zarr(str(path)).load() if path.suffix == ".zarr" else xr.load_dataset(path)
+    except Exception as exc:  # not a dataset file at all
+        raise GeardynInputError("--branches", str(path), f"cannot be read as a dataset ({type(exc).__name__})") \
+            from None
+    if "event_kind" not in ds or "event_value" not in ds:
+        raise GeardynInputError("--branches", str(path), "is not a continuation result (geardyn continue -o)")
+    return ds
+
+
 def _write(ds, output: Path):
     from geardyn.analysis.simulate import write_dataset
 
@@ -94,6 +111,9 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
                    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing .zarr store"),
                    plot: Path = typer.Option(None, "--plot", help="figure (PNG, SVG or PDF)"),
                    pair: str = typer.Option(None, "--pair", help="mesh whose impact state colours the plot"),
+                   branches: list[Path] = typer.Option(None, "--branches", help="continuation result (.nc or .zarr "
+                                                       "from geardyn continue, repeatable): its folds and grazings "
+                                                       "are marked on the fractions plot"),
                    transient_max: int = typer.Option(None, "--transient-max", help="transient forcing periods at most"),
                    max_period: int = typer.Option(None, "--max-period", help="longest response period detected"),
                    scheduler: str = typer.Option(None, "--scheduler", help="run on an existing Dask cluster (address)"),
@@ -130,6 +150,9 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
         changes["transient_min"] = min(B.option(config, "transient_min"), changes["transient_max"])
     config = B.with_options(config, **changes)
     regions = dict(_bounds(item, "--region", 2) for item in region or [])
+    branch_data = [_open_branches(p) for p in branches or []]
+    if branch_data and not parameter:
+        raise GeardynInputError("--branches", str(branches[0]), "marks folds on a fractions plot: give --param too")
     s = load_system(system, set_)
     if omega is not None:
         s = s.with_params(omega=omega)
@@ -190,7 +213,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
         if grid:
             P.basin_image(ds, plot, pair=pair)
         elif parameter:
-            P.basin_fraction_plot(ds, plot, pair=pair)
+            P.basin_fraction_plot(ds, plot, pair=pair, branches=branch_data)
         else:
             P.census_plot(ds, plot, pair=pair)
         if not quiet:

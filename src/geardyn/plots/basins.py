@@ -145,17 +145,39 @@ def branch_colors(ds, pair=None) -> list[str]:
     return colors
 
 
+def branch_events(branches) -> tuple[list[float], list[float]]:
+    """(fold values, grazing values) of one or several continuation datasets
+    (`geardyn.continuation`: events `SN` are folds, `grazing` grazings)."""
+    if branches is None:
+        return [], []
+    if hasattr(branches, "data_vars"):
+        branches = [branches]
+    folds, grazings = [], []
+    for b in branches:
+        if "event_kind" not in b or "event_value" not in b:
+            raise GeardynInputError("branches", sorted(b.data_vars)[:8], "must be continuation results "
+                                    "(event_kind, event_value)")
+        for kind, value in zip(b["event_kind"].values, b["event_value"].values):
+            if str(kind) == "SN":
+                folds.append(float(value))
+            elif str(kind) == "grazing":
+                grazings.append(float(value))
+    return sorted(folds), sorted(grazings)
+
+
 def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = (), grazings: Sequence[float] = (),
-                        ax=None):
+                        branches=None, ax=None):
     """Stacked basin fractions along the parameter of a :func:`basin_fractions` dataset.
 
     Bands are branches (attractors matched from one value to the next), labelled with
     their motions on `pair`; the confidence interval of each band's fraction is drawn as
     an error bar at the band's top. The up/down sweep's coexistence interval(s) of that
-    mesh are shaded, and fold / grazing points (e.g. from the periodic-orbit continuation)
-    are marked when given.
+    mesh are hatched, and fold / grazing points are marked when given: as values, or as
+    the SN and grazing events of continuation datasets (`branches`, from
+    :func:`geardyn.continuation`) inside the plotted range.
     """
     target = check_path(path)
+    extra_folds, extra_grazings = branch_events(branches)
     if ds.attrs.get("kind") != "basin_fractions":
         raise GeardynInputError("dataset", ds.attrs.get("kind"), "must come from basin_fractions")
     parameter = ds.attrs["parameter"]
@@ -164,6 +186,9 @@ def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = ()
     vals = ds[parameter].values
     frac = ds["fraction"].values
     colors = branch_colors(ds, pair)
+    lo, hi = float(vals.min()), float(vals.max())
+    folds = [v for v in list(folds) + extra_folds if lo <= v <= hi]
+    grazings = [v for v in list(grazings) + extra_grazings if lo <= v <= hi]
     with style():
         fig = None
         if ax is None:
