@@ -39,6 +39,7 @@ from geardyn.analysis.attractor import omega_max, settle_points
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.options import SolverOptions, resolve_options
 from geardyn.schema import Status, state_labels
+from geardyn.sweeps.store import holds_store_lock
 
 #: start states per task (fixed: a task's numbers never depend on how tasks are spread)
 BATCH = 64
@@ -473,13 +474,8 @@ class _Store:
         if path is not None and Path(path).exists() and not resume and not overwrite:
             raise GeardynInputError("store", str(path), "exists; pass resume=True (--resume) to continue it or "
                                     "overwrite=True (--overwrite) to start again")
-        if path is not None and resume and Path(path).exists():
-            self.ms = MapStore.open(path)
-            if self.ms.group.attrs.get("kind") != STORE_KIND:
-                raise GeardynInputError("store", str(path), "is not a geardyn basin-census store")
-            self.ms.check_settings(layout.settings)
-        else:
-            self.ms = MapStore.create(path, layout, overwrite=overwrite)
+        # resume: settings compared (a map store or another census is refused), damaged rows repaired
+        self.ms = MapStore.create_or_resume(path, layout, resume=resume, overwrite=overwrite)
         self.path = path
 
     def done(self) -> np.ndarray:
@@ -700,6 +696,7 @@ def census_dataset(system, form: str, config: SolverOptions, starts: np.ndarray,
 
 
 # ------------------------------------------------------------------------ public API
+@holds_store_lock          # one writer per store for the whole run
 def attractors(system, omega: float | None = None, *, samples: int = 256, region: dict | None = None,
                spread: float = DEFAULT_SPREAD, seed: int = 0, state=None, options: SolverOptions | None = None,
                config: SolverOptions | None = None,
@@ -787,6 +784,7 @@ def _axis(spec, name: str):
     return str(coord), np.linspace(lo, hi, n)
 
 
+@holds_store_lock          # one writer per store for the whole run
 def basins(system, omega: float | None = None, *, x, y, state=None, options: SolverOptions | None = None,
            config: SolverOptions | None = None,
            tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
@@ -864,6 +862,7 @@ def match_attractors(previous: list[tuple[int, np.ndarray]], current: list[np.nd
     return out
 
 
+@holds_store_lock          # one writer per store for the whole run
 def basin_fractions(system, parameter: str = "omega", values=None, *, samples: int = 256,
                     region: dict | None = None, spread: float = DEFAULT_SPREAD, seed: int = 0, state=None,
                     options: SolverOptions | None = None, config: SolverOptions | None = None, sweep: bool = True,
