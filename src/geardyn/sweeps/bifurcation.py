@@ -42,7 +42,7 @@ def check_values(parameter: str, values) -> np.ndarray:
 def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: str = DEFAULT_DIRECTION, *,
                 options: SolverOptions | None = None, config: SolverOptions | None = None, executor=None,
                 progress: Callable | None = None, form: str = "reduced", throw: bool = False,
-                **fixed) -> xr.Dataset:
+                verify: bool = False, **fixed) -> xr.Dataset:
     """Sweep `parameter` through `values` by continuation and classify every point.
 
     Parameters
@@ -67,6 +67,10 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
         Coordinates.
     throw : bool
         Raise :class:`~geardyn.schema.RunFailed` if any point failed (after the sweep).
+    verify : bool
+        Refine every settled periodic point by a few Newton steps (``orbits.verify_sweep``):
+        adds ``verified``, ``verified_period``, ``multiplier_max``; the label comes from the
+        stable orbit found (the settled one stays in ``motion_settled``). See docs/orbits.md.
     **fixed
         Other dimensionless parameters to set first.
 
@@ -125,6 +129,10 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
         for k, r in enumerate(chain):
             points[i, k] = r
     ds = assemble(system, parameter, vals, directions, points, opts, form)
+    if verify:
+        from geardyn.analysis.orbits import verify_sweep
+
+        ds = verify_sweep(ds, system, points, parameter)
     if throw:
         raise_on_failure(ds)
     return ds
