@@ -30,18 +30,20 @@ import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.attractor import SolverConfig, omega_max, settle_points
-from geardyn.schema import Status
+from geardyn.analysis.attractor import omega_max, settle_points
 from geardyn.errors import GeardynInputError, require_finite, require_positive
+from geardyn.options import SolverOptions, resolve_options
+from geardyn.schema import Status, state_labels
+from geardyn.sweeps.store import holds_store_lock
 
 #: start states per task (fixed: a task's numbers never depend on how tasks are spread)
 BATCH = 64
-#: sigma_n points kept per member (the census default; SolverConfig.samples sets it)
+#: sigma_n points kept per member (the census default; SolverOptions.samples sets it)
 CENSUS_SAMPLES = 64
 #: periodic attractors: sigma_n sets closer than this times the attractor's size are one
 DEFAULT_TOLERANCE = 1e-2
@@ -57,21 +59,45 @@ CONFIDENCE = 0.95
 #: periods of each representative orbit stored for irregular attractors
 IRREGULAR_ORBIT_PERIODS = 8
 ORBIT_SAMPLES_PER_PERIOD = 64
-IRREGULAR_WORDS = ("chaos", "QP", "long-period", "aperiodic")
 
 STORE_KIND = "basin-census"
 
 
-def census_config() -> SolverConfig:
-    """The SolverConfig of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
-    return SolverConfig(samples=CENSUS_SAMPLES)
+def census_config() -> SolverOptions:
+    """The solver options of a census: the sweeps' settling, CENSUS_SAMPLES sigma_n points kept."""
+    return SolverOptions(samples=CENSUS_SAMPLES)
+
+
+def option(config: SolverOptions, name: str):
+    """A solver setting by name, resolved (None fields take the sweep default)."""
+    return config.value(name)
+
+
+def with_options(config: SolverOptions, **changes) -> SolverOptions:
+    """A copy of the solver options with some fields changed."""
+    return config.replace(**changes)
+
+
+def census_steps(system, config) -> int:
+    """RK steps per forcing period of every member of a census (as settle_points chooses them)."""
+    from geardyn.integrate import steps_per_period
+
+    fixed = getattr(config, "steps_per_period", None)
+    if fixed:
+        return int(fixed)
+    return steps_per_period(float(system["omega"]), omega_max(system), option(config, "resolution"),
+                            option(config, "min_steps"))
+
+
+def _failed_status(label: str) -> bool:
+    """The member did not complete (diverged, ...); "not_settled" members are classified."""
+    return Status.from_name(label).failed
 
 
 # ------------------------------------------------------------------------ state names
 def state_names(compiled) -> list[str]:
-    """Names of the state vector: the coordinates, then d<coordinate>/dtau."""
-    labels = list(compiled.coordinate_labels)
-    return labels + [f"d{c}/dtau" for c in labels]
+    """Names of the state vector: the coordinates, then d<coordinate>/dtau (schema.state_labels)."""
+    return state_labels(compiled.coordinate_labels)
 
 
 def state_index(compiled, name: str) -> int:
@@ -140,7 +166,7 @@ class CensusTask:
     system: object
     form: str
     starts: np.ndarray
-    config: SolverConfig
+    config: SolverOptions
     index: tuple = (0, 0)
 
 
@@ -149,15 +175,23 @@ def run_task(task: CensusTask) -> dict:
     compiled = task.system.compile(task.form)
     B = task.starts.shape[1]
     columns = np.repeat(compiled.column[:, None], B, axis=1)
-    results = settle_points(compiled, columns, task.starts, omega_max(task.system), task.config)
-    return _records(results, task.config.samples)
+    results = _settle(compiled, columns, task.starts, omega_max(task.system), task.config, task.form)
+    return _records(results, option(task.config, "samples"))
+
+
+def _member_irregular(r) -> bool:
+    """Any mesh irregular (schema.Motion.is_irregular: chaotic, QP, long-period, or a period above the limit)."""
+    return any(m.is_irregular for m in r.motions)
 
 
 def _records(results, S: int) -> dict:
     return {
         "status": np.array([r.status for r in results], dtype=object),
+        "failed": np.array([_failed_status(r.status) for r in results], dtype=bool),
+        "irregular": np.array([not _failed_status(r.status) and _member_irregular(r) for r in results], dtype=bool),
         "motion": np.array([r.motion for r in results], dtype=object),
         "motion_nti": np.array([r.motion_nti for r in results], dtype=object),
+        "motion_kind": np.array([r.motion_kind for r in results], dtype=object),
         "period": np.array([r.period for r in results], dtype=np.int64),
         "impacts_drive": np.array([r.impacts_drive for r in results], dtype=np.int64),
         "impacts_back": np.array([r.impacts_back for r in results], dtype=np.int64),
@@ -171,7 +205,7 @@ def _records(results, S: int) -> dict:
     }
 
 
-def confirm_attractors(system, form: str, config: SolverConfig, found: list, records: dict, periods: int,
+def confirm_attractors(system, form: str, config: SolverOptions, found: list, records: dict, periods: int,
                        tolerance: float, irregular_tolerance: float):
     """Follow every group's representative for `periods` more forcing periods, settle it again
     and regroup: groups made of members still converging slowly (near a bifurcation, where a
@@ -179,22 +213,21 @@ def confirm_attractors(system, form: str, config: SolverConfig, found: list, rec
 
     Returns (group -> confirmed attractor index, confirmed attractors, confirmed records).
     """
-    from dataclasses import replace
-
     if not found:
         return np.zeros(0, dtype=np.int64), [], None
     compiled = system.compile(form)
     reps = [a.members[0] for a in found]
     starts = np.asarray(records["final_state"])[reps].T
-    long = replace(config, transient_min=periods, transient_max=max(2 * periods, config.transient_max))
+    long = with_options(config, transient_min=periods,
+                        transient_max=max(2 * periods, option(config, "transient_max")))
     columns = np.repeat(compiled.column[:, None], len(reps), axis=1)
-    results = settle_points(compiled, columns, starts, omega_max(system), long)
-    confirmed = _records(results, config.samples)
+    results = _settle(compiled, columns, starts, omega_max(system), long, form)
+    confirmed = _records(results, option(config, "samples"))
     label, atts = group_members(confirmed, tolerance, irregular_tolerance)
     return label, atts, confirmed
 
 
-MEMBER_FIELDS = ("status", "motion", "motion_nti", "period", "impacts_drive", "impacts_back", "impact_state",
+MEMBER_FIELDS = ("status", "failed", "irregular", "motion", "motion_nti", "motion_kind", "period", "impacts_drive", "impacts_back", "impact_state",
                  "kv_max", "lyapunov", "poincare_x", "poincare_v", "transient_periods", "final_state")
 
 
@@ -203,11 +236,6 @@ def _concat(records: list[dict], n: int) -> dict:
 
 
 # ------------------------------------------------------------------------ grouping
-def is_irregular(motions: Sequence[str], periods: Sequence[int]) -> bool:
-    """A member is irregular when any mesh has no period (chaos, QP, long-period, aperiodic)."""
-    return any(int(p) <= 0 for p in periods) or any(str(m) in IRREGULAR_WORDS for m in motions)
-
-
 def member_points(px: np.ndarray, pv: np.ndarray, period: int | None) -> np.ndarray:
     """sigma_n points (K, 2 nm) of a member: x then x' of every mesh; the last `period` if periodic."""
     pts = np.concatenate([px, pv], axis=0).T
@@ -239,11 +267,10 @@ def group_members(records: dict, tolerance: float = DEFAULT_TOLERANCE,
     found: list[Attractor] = []
     label = np.full(N, -1, dtype=np.int64)
     for m in range(N):
-        if Status.from_name(records["status"][m]).failed:     # not_settled members are classified
+        if records["failed"][m]:
             continue
-        motions = [str(s) for s in records["motion"][m]]
         periods = records["period"][m]
-        irregular = is_irregular(motions, periods)
+        irregular = bool(records["irregular"][m])
         n = 0 if irregular else int(np.lcm.reduce(np.asarray(periods, dtype=np.int64)))
         pts = member_points(records["poincare_x"][m], records["poincare_v"][m], n or None)
         if pts.shape[0] == 0:
@@ -277,7 +304,7 @@ def group_members(records: dict, tolerance: float = DEFAULT_TOLERANCE,
 
 # ------------------------------------------------------------------------ start states
 def reference_state(system, form: str, state=None) -> np.ndarray:
-    from geardyn.analysis.simulate import initial_state
+    from geardyn.model.states import initial_state
 
     return initial_state(system, form, state)
 
@@ -331,11 +358,19 @@ def _check_seed(seed):
     return int(seed)
 
 
-def _check_config(config) -> SolverConfig:
-    config = census_config() if config is None else config
-    if not isinstance(config, SolverConfig):
-        raise GeardynInputError("config", type(config).__name__, "must be a SolverConfig")
+def _check_config(options, config=None) -> SolverOptions:
+    """The census options: `options` (or the deprecated `config`), default census_config()."""
+    if options is None and config is None:
+        return census_config()
+    config = resolve_options(options, config)
+    if config.adaptive:
+        raise GeardynInputError("method", option(config, "method"), "a census uses a fixed-step method (rk4, rk38)")
     return config
+
+
+def _settle(compiled, columns, starts, fastest, config, form: str):
+    """settle_points with the form (it decides whether a Lyapunov exponent is computed)."""
+    return settle_points(compiled, columns, starts, fastest, config, form=form)
 
 
 def _check_form(form: str) -> str:
@@ -361,6 +396,9 @@ def _run(tasks: list[CensusTask], executor, progress, store_writer=None, done_re
     pending = [i for i, r in enumerate(records) if r is None]
     if not pending:
         return records  # type: ignore[return-value]
+    from geardyn.options import progress_adapter
+
+    report = progress_adapter(progress)
     runner = make_executor(executor)
     try:
         def on_done(k, rec):
@@ -368,8 +406,7 @@ def _run(tasks: list[CensusTask], executor, progress, store_writer=None, done_re
             records[i] = rec
             if store_writer is not None:
                 store_writer(tasks[i].index, rec)
-            if progress is not None:
-                progress(tasks[i].starts.shape[1])
+            report(tasks[i].starts.shape[1], 1)          # start states finished, tasks done
 
         runner.run(run_task, [tasks[i] for i in pending], on_done)
     finally:
@@ -392,7 +429,7 @@ def _hex(values) -> list[str]:
 def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batches: int, config, settings: dict):
     from geardyn.sweeps.store import STRING_DTYPE, Layout, Variable
 
-    nm, S = compiled.n_mesh, config.samples
+    S = option(config, "samples")
     coords = {
         parameter: ((parameter,), values, {"long_name": parameter, "units": "1"}),
         "batch": (("batch",), np.arange(n_batches), {"long_name": "task of start states"}),
@@ -401,8 +438,8 @@ def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batche
         "sample": (("sample",), np.arange(S), {"long_name": "sigma_n point index"}),
         "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.form} form"}),
     }
-    per = {"status": ((), STRING_DTYPE), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
-           "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
+    per = {"status": ((), STRING_DTYPE), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
+           "motion_kind": (("pair",), STRING_DTYPE), "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
            "impact_state": (("pair",), "int64"), "kv_max": (("pair",), "float64"), "lyapunov": ((), "float64"),
            "poincare_x": (("pair", "sample"), "float64"), "poincare_v": (("pair", "sample"), "float64"),
            "transient_periods": ((), "int64"), "final_state": (("state",), "float64")}
@@ -437,13 +474,8 @@ class _Store:
         if path is not None and Path(path).exists() and not resume and not overwrite:
             raise GeardynInputError("store", str(path), "exists; pass resume=True (--resume) to continue it or "
                                     "overwrite=True (--overwrite) to start again")
-        if path is not None and resume and Path(path).exists():
-            self.ms = MapStore.open(path)
-            if self.ms.group.attrs.get("kind") != STORE_KIND:
-                raise GeardynInputError("store", str(path), "is not a geardyn basin-census store")
-            self.ms.check_settings(layout.settings)
-        else:
-            self.ms = MapStore.create(path, layout, overwrite=overwrite)
+        # resume: settings compared (a map store or another census is refused), damaged rows repaired
+        self.ms = MapStore.create_or_resume(path, layout, resume=resume, overwrite=overwrite)
         self.path = path
 
     def done(self) -> np.ndarray:
@@ -525,12 +557,11 @@ def _compute_records(system, form, parameter, values, starts_per_value: list[np.
 def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Representative orbit of every attractor: x, x' of every mesh over its response period
     (IRREGULAR_ORBIT_PERIODS for irregular ones), from its first member's final state."""
-    from geardyn.integrate import run_fixed, steps_per_period
+    from geardyn.integrate import run_fixed
 
     compiled = system.compile(form)
     nm = compiled.n_mesh
-    omega = float(system["omega"])
-    n_steps = steps_per_period(omega, omega_max(system), config.resolution, config.min_steps)
+    n_steps = census_steps(system, config)
     spp = ORBIT_SAMPLES_PER_PERIOD
     n_steps = int(spp * math.ceil(n_steps / spp))
     lengths = [IRREGULAR_ORBIT_PERIODS if a.irregular else a.period for a in attractors]
@@ -540,7 +571,7 @@ def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple
     v = np.full((len(attractors), nm, width), np.nan)
     for a, (att, P) in enumerate(zip(attractors, lengths)):
         start = records["final_state"][att.members[0]][:, None]
-        run = run_fixed(compiled, compiled.column[:, None], start, P, n_steps, method=config.method,
+        run = run_fixed(compiled, compiled.column[:, None], start, P, n_steps, method=option(config, "method"),
                         series_stride=n_steps // spp)
         k = run.series_x.shape[0]
         tau[a, :k] = run.series_tau[:, 0]
@@ -549,7 +580,7 @@ def _orbits(system, form, config, attractors: list[Attractor], records) -> tuple
     return tau, x, v
 
 
-def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, records: dict,
+def census_dataset(system, form: str, config: SolverOptions, starts: np.ndarray, records: dict,
                    tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                    attrs: dict | None = None, confirm: int = 0) -> xr.Dataset:
     """Group the members of one census and assemble its Dataset (dims attractor, start, pair, sample, state).
@@ -558,14 +589,13 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
     groups that end on the same attractor (see `confirm_attractors`); the attractor is then
     described by its confirmed representative.
     """
-    from geardyn.integrate import steps_per_period
     from geardyn.model.describe import dataset_attrs
 
     compiled = system.compile(form)
     pairs = list(compiled.mesh_labels)
-    nm, S = len(pairs), config.samples
+    nm, S = len(pairs), option(config, "samples")
     N = starts.shape[1]
-    n_steps = steps_per_period(float(system["omega"]), omega_max(system), config.resolution, config.min_steps)
+    n_steps = census_steps(system, config)
     basin, groups = group_members(records, tolerance, irregular_tolerance)
     if confirm and groups:
         to_final, finals, described = confirm_attractors(system, form, config, groups, records, confirm, tolerance,
@@ -607,6 +637,8 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
         {
             "motion": (("attractor", "pair"), motion, {"long_name": "motion n-p-q of the attractor"}),
             "motion_nti": (("attractor", "pair"), motion_nti, {"long_name": "motion nT-I of the attractor"}),
+            "motion_kind": (("attractor", "pair"), per("motion_kind").astype(object).reshape(A, nm),
+                            {"long_name": "kind of motion (schema.MotionKind)"}),
             "period": (("attractor", "pair"), per("period").reshape(A, nm),
                        {"long_name": "response period n (forcing periods; 0: none within limit)"}),
             "impact_state": (("attractor", "pair"), per("impact_state").reshape(A, nm),
@@ -664,8 +696,10 @@ def census_dataset(system, form: str, config: SolverConfig, starts: np.ndarray, 
 
 
 # ------------------------------------------------------------------------ public API
+@holds_store_lock          # one writer per store for the whole run
 def attractors(system, omega: float | None = None, *, samples: int = 256, region: dict | None = None,
-               spread: float = DEFAULT_SPREAD, seed: int = 0, state=None, config: SolverConfig | None = None,
+               spread: float = DEFAULT_SPREAD, seed: int = 0, state=None, options: SolverOptions | None = None,
+               config: SolverOptions | None = None,
                tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                confirm: int = DEFAULT_CONFIRM, executor=None, store=None, resume: bool = False, overwrite: bool = False,
                progress: Callable[[int], None] | None = None, form: str = "reduced", **overrides) -> xr.Dataset:
@@ -686,8 +720,9 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         Seed of the start states; the first N of a larger census are the census of N.
     state : array, optional
         Reference state (full or reduced form); default the static equilibrium.
-    config : SolverConfig, optional
-        Settling and classification of every member (default ``census_config()``).
+    options : SolverOptions, optional
+        Settling and classification of every member (default ``census_config()``: the
+        sweeps' defaults with 64 sigma_n points kept); ``config`` is its deprecated name.
     tolerance, irregular_tolerance : float
         Grouping tolerances, relative to the attractor's size (see the module docstring).
     confirm : int
@@ -698,7 +733,8 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
     store, resume, overwrite :
         Zarr store written task by task; ``resume=True`` continues it.
     progress : callable, optional
-        ``progress(n)`` with the start states finished.
+        ``progress(points, tasks)`` with increments of start states finished and tasks
+        done (a callable of one argument gets the start states only).
     overrides :
         Dimensionless parameters by name.
 
@@ -710,7 +746,7 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         representative orbit ``orbit_x/v``, ``fraction`` with ``fraction_low/high``; per
         start state (dim ``start``): ``start_state``, ``basin`` (attractor index, -1 diverged).
     """
-    system, form, config, N, seed = _prepare(system, omega, overrides, form, config, samples, seed)
+    system, form, config, N, seed = _prepare(system, omega, overrides, form, options, config, samples, seed)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
     ref = reference_state(system, form, state)
     low, high = make_box(system, form, ref, region, spread)
@@ -727,13 +763,13 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
     return ds
 
 
-def _prepare(system, omega, overrides, form, config, samples, seed):
+def _prepare(system, omega, overrides, form, options, config, samples, seed):
     if omega is not None:
         overrides["omega"] = omega
     if overrides:
         system = system.with_params(**overrides)
     require_positive("omega", system["omega"])
-    return system, _check_form(form), _check_config(config), _check_count("samples", samples), _check_seed(seed)
+    return system, _check_form(form), _check_config(options, config), _check_count("samples", samples), _check_seed(seed)
 
 
 def _axis(spec, name: str):
@@ -748,7 +784,9 @@ def _axis(spec, name: str):
     return str(coord), np.linspace(lo, hi, n)
 
 
-def basins(system, omega: float | None = None, *, x, y, state=None, config: SolverConfig | None = None,
+@holds_store_lock          # one writer per store for the whole run
+def basins(system, omega: float | None = None, *, x, y, state=None, options: SolverOptions | None = None,
+           config: SolverOptions | None = None,
            tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
            confirm: int = DEFAULT_CONFIRM, executor=None, store=None, resume: bool = False, overwrite: bool = False,
            progress: Callable[[int], None] | None = None, form: str = "reduced", **overrides) -> xr.Dataset:
@@ -768,7 +806,7 @@ def basins(system, omega: float | None = None, *, x, y, state=None, config: Solv
         The census of the grid (as :func:`attractors`, start states in row-major order
         over (y, x)) plus ``basin_image`` (y, x): the attractor index of every grid point.
     """
-    system, form, config, _, _ = _prepare(system, omega, overrides, form, config, 1, 0)
+    system, form, config, _, _ = _prepare(system, omega, overrides, form, options, config, 1, 0)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
     cs = system.compile(form)
     xname, xs = _axis(x, "x")
@@ -824,9 +862,11 @@ def match_attractors(previous: list[tuple[int, np.ndarray]], current: list[np.nd
     return out
 
 
+@holds_store_lock          # one writer per store for the whole run
 def basin_fractions(system, parameter: str = "omega", values=None, *, samples: int = 256,
                     region: dict | None = None, spread: float = DEFAULT_SPREAD, seed: int = 0, state=None,
-                    config: SolverConfig | None = None, sweep: bool = True, sweep_config: SolverConfig | None = None,
+                    options: SolverOptions | None = None, config: SolverOptions | None = None, sweep: bool = True,
+                    sweep_options: SolverOptions | None = None,
                     tolerance: float = DEFAULT_TOLERANCE, irregular_tolerance: float = DEFAULT_IRREGULAR_TOLERANCE,
                     match_tolerance: float = DEFAULT_MATCH_TOLERANCE, confirm: int = DEFAULT_CONFIRM, executor=None, store=None,
                     resume: bool = False, overwrite: bool = False, progress: Callable[[int], None] | None = None,
@@ -856,7 +896,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     systems = [system.with_params(**{parameter: float(v)}) for v in vals]
     for s in systems:
         require_positive("omega", s["omega"])
-    form, config = _check_form(form), _check_config(config)
+    form, config = _check_form(form), _check_config(options, config)
     N, seed = _check_count("samples", samples), _check_seed(seed)
     _tolerances(tolerance, irregular_tolerance, match_tolerance, confirm)
     refs = [reference_state(s, form, state) for s in systems]
@@ -874,7 +914,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     ds = _fractions_dataset(system, parameter, vals, censuses, match_tolerance, config, form)
     ds.attrs.update(seed=seed, spread=spread)
     if sweep:
-        bif = bifurcation(system, parameter, vals, "both", config=sweep_config or SolverConfig(), executor=executor,
+        bif = bifurcation(system, parameter, vals, "both", options=sweep_options or SolverOptions(), executor=executor,
                           form=form)
         for name in ("coexistence_start", "coexistence_end", "coexistence_pair", "coexistence_up", "coexistence_down"):
             ds[name] = (("interval",), bif[name].values, bif[name].attrs)
