@@ -23,24 +23,12 @@ from geardyn.model.compiled import CompiledSystem
 from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
 from geardyn.schema import Motion, MotionKind, Status
 
-#: integrate.run_adaptive's stats["status"] codes -> Status
-_ADAPTIVE_STATUS = {0: Status.OK, 1: Status.MAX_STEPS, 2: Status.STEP_UNDERFLOW, 3: Status.DIVERGED}
-
-
 def member_status(run) -> np.ndarray:
     """Status code (schema.Status) of every member of an integrator run, shape (M,).
 
-    The integrator's own per-member status when it reports one; otherwise read from the
-    adaptive step statistics and the divergence test of the final state.
+    The integrator reports it per member (integrate.STATUS_*, the same codes as Status).
     """
-    codes = getattr(run, "status", None)
-    if codes is None:
-        stats = getattr(run, "stats", None)
-        raw = stats["status"] if stats else np.zeros(run.state.shape[1], dtype=int)
-        codes = np.array([_ADAPTIVE_STATUS.get(int(c), Status.DIVERGED) for c in raw], dtype=int)
-    codes = np.array(codes, dtype=int)
-    codes[(codes == Status.OK) & run.diverged] = Status.DIVERGED
-    return codes
+    return np.asarray(run.status, dtype=int).copy()
 
 
 @dataclass
