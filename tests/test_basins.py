@@ -227,7 +227,8 @@ def test_store_resumes_to_the_same_census(pair, tmp_path):
 def test_grouping_merges_phases_and_separates_distinct_sets():
     # a period-2 orbit recorded from either phase is one attractor; a shifted one is not
     a = np.array([[1.0, 2.0, 1.0, 2.0]])
-    rec = {"status": np.array(["ok"] * 3, dtype=object), "motion": np.array([["2-1-0"]] * 3, dtype=object),
+    rec = {"status": np.array(["ok"] * 3, dtype=object), "failed": np.zeros(3, bool), "irregular": np.zeros(3, bool),
+           "motion": np.array([["2-1-0"]] * 3, dtype=object),
            "period": np.array([[2], [2], [2]]),
            "poincare_x": np.array([a, a[:, ::-1], a + 0.5]), "poincare_v": np.zeros((3, 1, 4))}
     label, found = B.group_members(rec)
@@ -256,7 +257,10 @@ def test_plots_write_files(pair, inside, tmp_path):
     P.basin_image(img, tmp_path / "img.png")
     P.census_plot(inside, tmp_path / "census.svg")
     frac = B.basin_fractions(pair, "omega", [0.7, 0.75, 0.8], samples=32, sweep=True)
-    P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], grazings=[0.72])
+    events = xr.Dataset({"event_kind": ("event", np.array(["SN", "grazing", "PD"], dtype=object)),
+                         "event_value": ("event", [0.708, 0.7821, 0.79])})
+    assert P.branch_events(events) == ([0.708], [0.7821])
+    P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], branches=[events])
     for name in ("img.png", "census.svg", "frac.pdf"):
         assert (tmp_path / name).stat().st_size > 1000
     colors = P.attractor_colors(inside)
@@ -291,6 +295,7 @@ def test_cli_census_image_and_fractions(tmp_path):
     (["--param", "omega", "--start", "0.7"], ["give all four"]),
     (["-o", "out.txt"], ["--output", ".nc or .zarr"]),
     (["--resume", "-o", "x.nc"], ["--resume", ".zarr"]),
+    (["--branches", "missing.nc"], ["--branches", "does not exist"]),
 ])
 def test_cli_bad_input_one_line(args, words, capsys):
     from geardyn.cli import main
@@ -302,3 +307,34 @@ def test_cli_bad_input_one_line(args, words, capsys):
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     for w in words:
         assert w in err
+
+
+def test_chaotic_members_form_one_irregular_attractor(locomotive):
+    # omega = 1.6: the locomotive is chaotic (docs/analysis.md, lambda = 0.0736 by two methods)
+    ds = B.attractors(locomotive, 1.6, samples=32, seed=0, confirm=0)
+    assert ds.sizes["attractor"] == 1 and bool(ds["irregular"][0])
+    assert list(ds["motion"].values[0]) == ["chaos"] * 3 and float(ds["fraction"][0]) == 1.0
+    assert 0.05 < float(ds["lyapunov"][0]) < 0.1
+
+
+def _stable_orbits_at(branch, omega: float) -> int:
+    """Stable period-1 orbits of a continuation branch at one omega (crossings of the curve)."""
+    w, stable = branch["omega"].values, branch["stable"].values
+    return int(sum(1 for k in range(len(w) - 1)
+                   if min(w[k], w[k + 1]) <= omega < max(w[k], w[k + 1]) and stable[k] and stable[k + 1]))
+
+
+def test_attractor_count_equals_stable_orbits_of_the_continuation(pair):
+    # independent truth: periodic-orbit continuation through the folds (Newton shooting,
+    # Floquet multipliers), not settling from start states
+    branch = geardyn.continuation(pair, "omega", 0.70, 0.84)
+    folds = sorted(float(v) for k, v in zip(branch["event_kind"].values, branch["event_value"].values) if k == "SN")
+    assert len(folds) == 2 and 0.70 < folds[0] < 0.75 and 0.8 < folds[1] < 0.84
+    values = [0.70, 0.72, 0.80, 0.835]
+    expected = [_stable_orbits_at(branch, w) for w in values]
+    assert expected == [1, 2, 2, 1]
+    ds = B.basin_fractions(pair, "omega", values, samples=64, seed=1, sweep=False)
+    assert list(ds["present"].values.sum(axis=1)) == expected
+    from geardyn.plots.basins import branch_events
+
+    assert branch_events(branch)[0] == folds

@@ -96,8 +96,10 @@ def basin_image(ds, path=None, *, pair=None, ax=None, show_points: bool = True):
             for a in range(A):
                 px, pv = ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j]
                 pts = (px, pv) if xname.startswith("x") else (pv, px)
-                ax.plot(*pts, ls="", marker="o", ms=4, mfc=colors[a], mec="white", mew=0.8, zorder=3)
+                ax.plot(*pts, ls="", marker="*", ms=11, mfc=colors[a], mec="white", mew=0.8, zorder=3)
         handles = [Patch(color=c, label=_label(ds, a, j)) for a, c in enumerate(colors)]
+        if show_points and {xname, yname} == {f"x{pair_name}", f"dx{pair_name}/dtau"}:
+            handles.append(_star("$\\sigma_n$ points of the attractors"))
         if int(ds["failed_count"].values):
             handles.append(Patch(color=FAILED_COLOR, label=f"diverged ({100 * float(ds['failed_fraction']):.1f} %)"))
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="attractor")
@@ -143,17 +145,39 @@ def branch_colors(ds, pair=None) -> list[str]:
     return colors
 
 
+def branch_events(branches) -> tuple[list[float], list[float]]:
+    """(fold values, grazing values) of one or several continuation datasets
+    (`geardyn.continuation`: events `SN` are folds, `grazing` grazings)."""
+    if branches is None:
+        return [], []
+    if hasattr(branches, "data_vars"):
+        branches = [branches]
+    folds, grazings = [], []
+    for b in branches:
+        if "event_kind" not in b or "event_value" not in b:
+            raise GeardynInputError("branches", sorted(b.data_vars)[:8], "must be continuation results "
+                                    "(event_kind, event_value)")
+        for kind, value in zip(b["event_kind"].values, b["event_value"].values):
+            if str(kind) == "SN":
+                folds.append(float(value))
+            elif str(kind) == "grazing":
+                grazings.append(float(value))
+    return sorted(folds), sorted(grazings)
+
+
 def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = (), grazings: Sequence[float] = (),
-                        ax=None):
+                        branches=None, ax=None):
     """Stacked basin fractions along the parameter of a :func:`basin_fractions` dataset.
 
     Bands are branches (attractors matched from one value to the next), labelled with
     their motions on `pair`; the confidence interval of each band's fraction is drawn as
     an error bar at the band's top. The up/down sweep's coexistence interval(s) of that
-    mesh are shaded, and fold / grazing points (e.g. from the periodic-orbit continuation)
-    are marked when given.
+    mesh are hatched, and fold / grazing points are marked when given: as values, or as
+    the SN and grazing events of continuation datasets (`branches`, from
+    :func:`geardyn.continuation`) inside the plotted range.
     """
     target = check_path(path)
+    extra_folds, extra_grazings = branch_events(branches)
     if ds.attrs.get("kind") != "basin_fractions":
         raise GeardynInputError("dataset", ds.attrs.get("kind"), "must come from basin_fractions")
     parameter = ds.attrs["parameter"]
@@ -162,6 +186,9 @@ def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = ()
     vals = ds[parameter].values
     frac = ds["fraction"].values
     colors = branch_colors(ds, pair)
+    lo, hi = float(vals.min()), float(vals.max())
+    folds = [v for v in list(folds) + extra_folds if lo <= v <= hi]
+    grazings = [v for v in list(grazings) + extra_grazings if lo <= v <= hi]
     with style():
         fig = None
         if ax is None:
@@ -242,9 +269,10 @@ def census_plot(ds, path=None, *, pair=None, ax=None):
         size = float(np.clip(4000.0 / max(len(xs), 1), 0.5, 12.0))
         ax.scatter(xs, vs, c=list(palette[basin + 1]), s=size, linewidths=0, rasterized=True)
         for a, c in enumerate(colors):
-            ax.plot(ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j], ls="", marker="o", ms=4.5, mfc=c,
-                    mec="white", mew=0.8, zorder=3)
+            ax.plot(ds["poincare_x"].values[a, j], ds["poincare_v"].values[a, j], ls="", marker="*", ms=11, mfc=c,
+                    mec="0.2", mew=0.7, zorder=3)
         handles = [Patch(color=c, label=_label(ds, a, j)) for a, c in enumerate(colors)]
+        handles.append(_star("$\\sigma_n$ points of the attractors"))
         if int(ds["failed_count"].values):
             handles.append(Patch(color=FAILED_COLOR, label=f"diverged ({100 * float(ds['failed_fraction']):.1f} %)"))
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="attractor")
@@ -254,3 +282,9 @@ def census_plot(ds, path=None, *, pair=None, ax=None):
         if fig is None:
             return ax.figure
         return finish(fig, target)
+
+
+def _star(label: str):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], ls="", marker="*", ms=9, mfc="0.6", mec="0.2", mew=0.7, label=label)
