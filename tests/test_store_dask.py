@@ -69,7 +69,8 @@ def _rows_done(path) -> int:
 
 @pytest.fixture
 def cluster(tmp_path):
-    """A scheduler and one worker as separate processes (so either can be killed)."""
+    """A scheduler and one worker as separate processes (so either can be killed; no nanny, which
+    would leave the worker process running when killed itself)."""
     file = tmp_path / "scheduler.json"
     py = sys.executable
     scheduler = subprocess.Popen([py, "-m", "distributed.cli.dask_scheduler", "--scheduler-file", str(file), "--port",
@@ -79,7 +80,7 @@ def cluster(tmp_path):
         time.sleep(0.05)
     time.sleep(0.3)
     address = json.loads(file.read_text())["address"]
-    worker = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "1",
+    worker = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny",
                                "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         yield address, scheduler, worker

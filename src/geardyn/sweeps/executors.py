@@ -165,9 +165,16 @@ class DaskExecutor:
                     finished = set()
                 except Exception as exc:
                     raise self._lost(exc) from None
+                progressed = False
                 for future in sorted(finished, key=lambda f: index[f.key]):
                     i = index[future.key]
-                    if future.status in ("error", "cancelled", "lost"):
+                    if future.status not in ("finished", "error", "cancelled"):
+                        # "lost": its worker died; the scheduler recomputes it once a worker is there
+                        # (its result() would block for ever without one): wait for it again
+                        waiting.add(future)
+                        continue
+                    progressed = True
+                    if future.status in ("error", "cancelled"):
                         self._check_alive()
                     try:
                         results[i] = future.result()
@@ -177,8 +184,10 @@ class DaskExecutor:
                         raise
                     if on_done is not None:
                         on_done(i, results[i])
-                if waiting and not finished:
+                if waiting and not progressed:
                     # a lost scheduler or a cluster with no worker left never finishes a task: say so
+                    if finished:
+                        time.sleep(0.5)     # only lost futures came back: do not spin
                     self._check_alive()
                     if self._n_workers() == 0:
                         no_workers_since = no_workers_since or time.monotonic()
