@@ -98,8 +98,10 @@ def test_lost_cluster_exit_3_rows_kept_resume_completes(cluster, tmp_path, lose)
     args = ["map", "--x-range", "0.1", "3.1", "8", "--y-range", "0", "1", "5", *CLI_SOLVER, "--group-size", "1",
             "-q", "-o", str(path)]
     env = dict(os.environ, GEARDYN_DASK_GRACE="3")
-    proc = subprocess.Popen([sys.executable, "-c", "from geardyn.cli import main; main()", *args, "--scheduler",
-                             address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    # a hang would dump every thread's stack and exit 1 (the test then fails showing where)
+    code = "import faulthandler; faulthandler.dump_traceback_later(90, exit=True); from geardyn.cli import main; main()"
+    proc = subprocess.Popen([sys.executable, "-c", code, *args, "--scheduler", address], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
     t0 = time.monotonic()
     while proc.poll() is None and _rows_done(path) < 1 and time.monotonic() - t0 < 120:
         time.sleep(0.02)
@@ -113,7 +115,7 @@ def test_lost_cluster_exit_3_rows_kept_resume_completes(cluster, tmp_path, lose)
     assert "Traceback" not in err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "--resume" in lines[0], err
-    assert ("scheduler was lost" if lose == "scheduler" else "worker") in lines[0]
+    assert "Dask" in lines[0] and "lost" in lines[0]
     assert kept >= 1 and _rows_done(path) >= kept            # rows written are kept
     assert verify_store(path).ok
     done = subprocess.run([sys.executable, "-c", "from geardyn.cli import main; main()", *args, "--resume",

@@ -19,6 +19,8 @@ from geardyn.errors import ClusterLostError, GeardynInputError
 #: how long a run waits with no worker at all, or for a client reconnecting to its scheduler,
 #: before calling the cluster lost (seconds; GEARDYN_DASK_GRACE replaces it)
 NO_WORKER_GRACE = NO_SCHEDULER_GRACE = float(os.environ.get("GEARDYN_DASK_GRACE", "20"))
+#: longest wait for one finished task's result to arrive before the cluster is checked again (seconds)
+RESULT_TIMEOUT = 10.0
 _HOST = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
 _LOST_ERRORS = {"KilledWorker", "CommClosedError", "CancelledError", "FutureCancelledError", "FutureLostError"}
 _PROTOCOLS = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
@@ -37,6 +39,8 @@ def quiet_distributed_logs() -> None:
     for name in list(logging.root.manager.loggerDict):
         if name == "distributed" or name.startswith("distributed."):
             logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    # "Task exception was never retrieved" of distributed's internal tasks, at exit after a loss
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL + 1)
 
 
 def check_address(address, field: str = "scheduler") -> str:
@@ -173,15 +177,20 @@ class DaskExecutor:
                         # (its result() would block for ever without one): wait for it again
                         waiting.add(future)
                         continue
-                    progressed = True
                     if future.status in ("error", "cancelled"):
                         self._check_alive()
                     try:
-                        results[i] = future.result()
+                        # bounded: the worker holding a finished result may have just died, and the
+                        # gather would then wait for a recomputation that no worker will do
+                        results[i] = future.result(timeout=RESULT_TIMEOUT)
+                    except TimeoutError:
+                        waiting.add(future)
+                        continue
                     except Exception as exc:
                         if type(exc).__name__ in _LOST_ERRORS:
                             raise self._lost(exc) from None
                         raise
+                    progressed = True
                     if on_done is not None:
                         on_done(i, results[i])
                 if waiting and not progressed:
@@ -227,6 +236,8 @@ class DaskExecutor:
             return exc
         if self.client.status != "running":
             return ClusterLostError(f"the Dask scheduler was lost (client {self.client.status})")
+        if type(exc).__name__ == "CommClosedError":
+            return ClusterLostError("the connection to the Dask scheduler was lost (CommClosedError)")
         if type(exc).__name__ == "KilledWorker":
             return ClusterLostError("the Dask workers running a task died (KilledWorker)")
         return ClusterLostError(f"the Dask cluster was lost ({type(exc).__name__}: "
