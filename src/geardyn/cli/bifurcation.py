@@ -11,6 +11,7 @@ from rich.table import Table
 from geardyn.cli.common import (SET_HELP, SYSTEM_HELP, app, cli_executor, console, load_system, progress_bar,
                                 solver_config)
 from geardyn.sizes import check_memory, sweep_bytes
+from geardyn.schema import status_failed
 
 
 def summary(ds, console_=console):
@@ -43,7 +44,7 @@ def summary(ds, console_=console):
     where = {dim: ds[dim].values[i] for dim, i in zip(kv.dims, idx)}
     console_.print(f"largest K_vmax = {float(kv.values[idx]):.4g} at {parameter} = {where[parameter]:.5g} "
                    f"(mesh {where['pair']}, sweep {where['direction']})")
-    failed = int((ds["status"] != "ok").sum())
+    failed = int(status_failed(ds["status"].values).sum())
     if failed:
         console_.print(f"[yellow]{failed} point(s) failed (see the status variable)[/yellow]")
 

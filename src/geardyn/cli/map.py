@@ -12,6 +12,7 @@ from rich.table import Table
 
 from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system, solver_config
 from geardyn.errors import ClusterLostError
+from geardyn.schema import status_failed
 
 
 class MapProgress:
@@ -99,7 +100,8 @@ def summary(ds, console_=console):
     done = ds["row_done"].values
     for pair in ds["pair"].values:
         sub = ds.sel(pair=pair)
-        labels, counts = np.unique(sub["motion_nti"].values[sub["status"].values == "ok"], return_counts=True)
+        classified = ~status_failed(sub["status"].values) & (sub["status"].values != "pending")
+        labels, counts = np.unique(sub["motion_nti"].values[classified], return_counts=True)
         order = np.argsort(-counts)
         table = Table(title=f"Motions of mesh {pair}", title_justify="left")
         table.add_column("motion nT-I")
@@ -116,7 +118,7 @@ def summary(ds, console_=console):
         extra = f", sweep {where['direction']}" if "direction" in where else ""
         console_.print(f"largest K_vmax = {float(kv.values[idx]):.4g} at {xp} = {where[xp]:.5g}, "
                        f"{yp} = {where[yp]:.5g} (mesh {where['pair']}{extra})")
-    failed = int(((ds["status"] != "ok") & (ds["status"] != "pending")).sum())
+    failed = int(status_failed(ds["status"].values).sum())
     if failed:
         console_.print(f"[yellow]{failed} point(s) failed (see the status variable)[/yellow]")
     if not done.all():
