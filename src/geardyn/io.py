@@ -6,7 +6,7 @@ Rules (docs/cli.md, "Output files"):
   fits, the target is not a directory (or, for a Zarr folder, not a file), the first
   existing folder above it is a folder and writable;
 * an existing target is replaced only when asked (``overwrite``) and only if geardyn
-  wrote it: datasets carry the attribute ``geardyn_output``, map stores their
+  wrote it: datasets carry the attribute ``geardyn_output`` (MAT-files a variable of that name), map stores their
   ``store_kind``, figures geardyn as the creator in their metadata, JSON files the key
   ``geardyn_output``. A file geardyn did not write is never replaced or deleted;
 * writes are atomic: the data goes to a temporary name in the target's folder, which
@@ -35,6 +35,7 @@ SUFFIXES = {
     "store": (".zarr",),
     "figure": (".png", ".svg", ".pdf"),
     "json": (".json",),
+    "matlab": (".mat",),
     "folder": None,
 }
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -112,6 +113,10 @@ def is_geardyn_output(path) -> bool:
         if suffix in FIGURE_FORMATS:
             data = p.read_bytes()
             return any(tag in data for tag in FIGURE_TAGS)
+        if suffix == ".mat":
+            from geardyn.matlab import is_geardyn_mat
+
+            return is_geardyn_mat(p)
         if suffix == ".json":
             doc = json.loads(p.read_text())
             return isinstance(doc, dict) and MARKER in doc

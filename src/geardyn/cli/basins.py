@@ -9,7 +9,8 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, cli_executor, console, err_console, load_system, progress_bar
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, cli_executor,
+                                console, engineering_axis, err_console, load_point, progress_bar)
 
 
 def _bounds(item: str, option: str, parts: int):
@@ -90,6 +91,10 @@ def _write(ds, output: Path):
 def basins_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
                    omega: float = typer.Option(None, "--omega", help="mesh frequency (default: the system's)"),
                    set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
+                   rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
+                   gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
+                   torque: float = typer.Option(None, "--torque", help=TORQUE_HELP),
+                   backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
                    samples: int = typer.Option(256, "--samples", help="random start states per census"),
                    seed: int = typer.Option(0, "--seed", help="seed of the random start states"),
                    region: list[str] = typer.Option(None, "--region", help="sampled box of one coordinate, "
@@ -98,7 +103,8 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
                                                 "for velocities) around the static state"),
                    grid: list[str] = typer.Option(None, "--grid", help="basin image axis NAME=LOW:HIGH:N, given twice "
                                                   "(x then y), e.g. --grid x12=-1:3:256 --grid v12=-2:2:256"),
-                   parameter: str = typer.Option(None, "--param", help="basin fractions along this parameter"),
+                   parameter: str = typer.Option(None, "--param", help="basin fractions along this parameter "
+                                                 "(or rpm of --gear, or backlash_um: --start/--stop in those units)"),
                    start: float = typer.Option(None, "--start", help="first value of --param"),
                    stop: float = typer.Option(None, "--stop", help="last value of --param"),
                    num: int = typer.Option(None, "--num", help="number of values of --param"),
@@ -159,7 +165,13 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     branch_data = [_open_branches(p) for p in branches or []]
     if branch_data and not parameter:
         raise GeardynInputError("--branches", str(branches[0]), "marks folds on a fractions plot: give --param too")
-    s = load_system(system, set_)
+    from geardyn.units import ENGINEERING_ALIASES, ENGINEERING_PARAMETERS
+
+    given = parameter
+    if parameter in ENGINEERING_ALIASES:
+        parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
+    s = load_point(system, set_, also={"--param": parameter} if parameter else None, omega=omega, rpm=rpm, gear=gear,
+                   torque=torque, backlash_um=backlash_um)
     if omega is not None:
         s = s.with_params(omega=omega)
     executor, ex_label = cli_executor(scheduler, workers, threads)
@@ -174,7 +186,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
             run = lambda progress: B.basins(s, x=(xn, xlo, xhi, xnum), y=(yn, ylo, yhi, ynum), progress=progress,
                                             **common)
         elif parameter:
-            values = np.linspace(start, stop, num)
+            _, values = engineering_axis(s, given, np.linspace(start, stop, num), gear, "--start/--stop")
             total = samples * num
             what = f"basin fractions along {parameter} ({num} values x {samples} start states)"
             run = lambda progress: B.basin_fractions(s, parameter, values, samples=samples, seed=seed, region=regions,

@@ -8,8 +8,9 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (SET_HELP, SYSTEM_HELP, app, cli_executor, console, load_system, progress_bar,
-                                solver_config)
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+                                app, cli_executor, console, engineering_axis, load_point, progress_bar,
+                                save_engineering, solver_config)
 from geardyn.sizes import check_memory, sweep_bytes
 from geardyn.schema import status_failed
 
@@ -51,14 +52,22 @@ def summary(ds, console_=console):
 
 @app.command()
 def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
-                parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to sweep"),
+                parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to sweep, or rpm "
+                                              "(speed of --gear) or backlash_um (half backlash, um): --start/--stop "
+                                              "are then in those units"),
                 start: float = typer.Option(0.1, help="first value"),
                 stop: float = typer.Option(3.1, help="last value"),
                 num: int = typer.Option(301, help="number of values"),
                 direction: str = typer.Option("both", help="up, down or both"),
                 set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
+                rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
+                gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
+                torque: float = typer.Option(None, "--torque", help=TORQUE_HELP),
+                backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
                 output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc or .zarr)"),
+                mat: Path = typer.Option(None, "--mat", help="also write the dataset as a MATLAB .mat file"),
                 plot: Path = typer.Option(None, "--plot", help="figure file prefix (PNG/SVG/PDF by suffix)"),
+                engineering_axes: bool = typer.Option(False, "--engineering-axes", help=UNITS_HELP),
                 transient_max: int = typer.Option(None, "--transient-max", help="transient forcing periods at most (default 256)"),
                 max_period: int = typer.Option(None, "--max-period", help="longest response period detected (default 128)"),
                 samples: int = typer.Option(None, "--samples", help="sigma_n points kept per point (default 256)"),
@@ -83,6 +92,8 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     require_finite("--stop", stop)
     if output is not None:
         check_output(output, "--output", "dataset", overwrite=overwrite)
+    if mat is not None:
+        check_output(mat, "--mat", "matlab", overwrite=overwrite)
     if plot is not None:
         if plot.suffix and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
             raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
@@ -92,26 +103,45 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
             check_output(f"{plot.with_suffix('')}_{kind}{suffix}", "--plot", "figure", overwrite=overwrite)
     config = solver_config(transient_max=transient_max, max_period=max_period, samples=samples,
                            resolution=resolution, early_stop=False if no_early_stop else None)
-    s = load_system(system, set_, also={"--param": parameter})
+    from geardyn.units import ENGINEERING_ALIASES, ENGINEERING_PARAMETERS
+
+    given = parameter
+    if parameter in ENGINEERING_ALIASES:
+        parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
+    s = load_point(system, set_, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
+                   backlash_um=backlash_um)
     check_memory(sweep_bytes(s, config, num * len(DIRECTIONS[direction])), "--num", num)
-    values = np.linspace(start, stop, num)
+    _, values = engineering_axis(s, given, np.linspace(start, stop, num), gear, "--start/--stop")
     executor, _ = cli_executor(scheduler, workers, threads)
     try:
         with progress_bar(num * len(DIRECTIONS[direction]), f"bifurcation {parameter}", quiet) as advance:
             ds = sweep(s, parameter, values, direction, config=config, executor=executor, progress=advance)
     finally:
         executor.close()
+    from geardyn.units import unit_attrs
+
+    ds.attrs.update(unit_attrs(s, gear))
     summary(ds)
     if output is not None:
         write_dataset(ds, output, overwrite=overwrite, field="--output")
         console.print(f"wrote {output}")
+    if mat is not None:
+        from geardyn.matlab import write_mat
+
+        write_mat(ds, mat, overwrite=overwrite)
+        console.print(f"wrote {mat}")
     if plot is not None:
         from geardyn import plots
 
         suffix = plot.suffix or ".png"
         stem = plot.with_suffix("")
-        plots.bifurcation_diagram(ds, direction=str(ds["direction"].values[0]), path=f"{stem}_diagram{suffix}")
-        plots.kv_max_diagram(ds, path=f"{stem}_kvmax{suffix}")
+        figures = [(plots.bifurcation_diagram, dict(direction=str(ds["direction"].values[0])), "diagram"),
+                   (plots.kv_max_diagram, {}, "kvmax")]
         if ds.sizes["direction"] == 2:
-            plots.hysteresis_diagram(ds, pair=str(ds["pair"].values[0]), path=f"{stem}_hysteresis{suffix}")
+            figures.append((plots.hysteresis_diagram, dict(pair=str(ds["pair"].values[0])), "hysteresis"))
+        for fn, kwargs, kind in figures:
+            if engineering_axes:
+                save_engineering(fn(ds, **kwargs), f"{stem}_{kind}{suffix}", s, gear)
+            else:
+                fn(ds, path=f"{stem}_{kind}{suffix}", **kwargs)
         console.print(f"wrote {stem}_*{suffix}")

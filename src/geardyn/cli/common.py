@@ -54,6 +54,93 @@ def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None
     return s.with_params(**values) if values else s
 
 
+RPM_HELP = "operating speed in rpm of --gear (default: the input gear); sets omega through the system's scaling"
+GEAR_HELP = "gear whose shaft speed --rpm (or an rpm axis) gives (default: the input gear)"
+TORQUE_HELP = "torque of the input gear in N m; every gear's torque is scaled alike (sets every f_m)"
+BACKLASH_HELP = "half backlash of every mesh in micrometres (sets b = B / b_c)"
+UNITS_HELP = "figures get secondary axes in engineering units (rpm of --gear, micrometres, kN)"
+
+
+def load_point(system: str, sets: list[str] | None, also: dict[str, str] | None = None, *,
+               omega: float | None = None, rpm: float | None = None, gear: str | None = None,
+               torque: float | None = None, backlash_um: float | None = None):
+    """The system with --set and an operating point in engineering units applied.
+
+    --rpm (of --gear) sets omega, --torque (N m, input gear) scales every f_m, --backlash-um
+    sets b (geardyn.units). A quantity given twice (--rpm and --omega, --backlash-um and
+    --set b, --torque and --set f_m1, an rpm axis and --rpm, ...) is refused, as is an unknown
+    --gear. --omega itself is only checked here, not applied (the commands pass it on).
+    """
+    import geardyn
+    from geardyn.units import operating_point
+
+    if rpm is not None and omega is not None:
+        raise GeardynInputError("--rpm", rpm, f"conflicts with --omega ({omega}): give the speed once, "
+                                "in rpm or as omega")
+    values = parse_sets(sets)
+    s = geardyn.load(system)
+    given = [(label, name) for label, name in (also or {}).items()]
+    if omega is not None:
+        given.append(("--omega", "omega"))
+    if rpm is not None:
+        given.append(("--rpm", "omega"))
+    if backlash_um is not None:
+        given.append(("--backlash-um", "b"))
+    if torque is not None:
+        given += [("--torque", f"f_m{g.name}") for g in s.train.gears]
+    given += [(f"--set {name}", name) for name in values]
+    s.check_distinct(given)
+    if values:
+        s = s.with_params(**values)
+    try:
+        return operating_point(s, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
+    except GeardynInputError as exc:        # blame the option the user typed
+        field = {"rpm": "--rpm", "gear": "--gear", "torque": "--torque", "backlash_um": "--backlash-um"}.get(
+            exc.field, exc.field)
+        raise GeardynInputError(field, exc.value, exc.rule) from None
+
+
+def engineering_axis(s, name: str, values, gear: str | None, option: str):
+    """(parameter, values): an axis given as rpm or backlash_um converted to omega or b."""
+    from geardyn.units import engineering_axis as convert
+
+    return convert(s, name, values, gear, field=option)
+
+
+def check_gear(s, gear: str | None) -> None:
+    """--gear must name a gear of the system (checked even when no rpm is given)."""
+    if gear is not None:
+        names = [g.name for g in s.train.gears]
+        if gear not in names:
+            raise GeardynInputError("--gear", gear, f"no such gear in {s.name} (gears are {', '.join(names)})")
+
+
+def save_engineering(fig, path, s, gear: str | None = None) -> None:
+    """Add engineering-unit axes to a geardyn figure and save it (PNG/SVG/PDF by suffix)."""
+    from geardyn.plots._common import check_path, engineering_axes, finish, style
+
+    u = unit_factors(s, gear)
+    with style():
+        engineering_axes(fig, u["rpm_per_omega"], u["um_per_x"], u["newton_per_kv"],
+                         speed_label=u["speed_label"])
+        finish(fig, check_path(path))
+
+
+def unit_factors(s, gear: str | None = None) -> dict:
+    """rpm per omega of --gear (NaN without teeth), um per x, N per K_v, the speed axis label."""
+    import math
+
+    from geardyn.model.describe import engineering_units
+    from geardyn.units import _gear, omega_per_rpm, tooth_numbers
+
+    g = _gear(s, gear, "--gear")
+    u = engineering_units(s)
+    rpm = 1.0 / omega_per_rpm(s, g.name) if math.isfinite(tooth_numbers(s)[g.name]) else float("nan")
+    role = "input" if g.role == "input" else "gear"
+    return {"rpm_per_omega": rpm, "um_per_x": u["um_per_x"], "newton_per_kv": u["newton_per_kv"],
+            "speed_label": f"{role} {g.name} speed (rpm)" if role == "gear" else f"input speed, gear {g.name} (rpm)"}
+
+
 @contextmanager
 def progress_bar(total: int, description: str, quiet: bool = False, unit: str = "points"):
     """A rich progress bar (rows/points done, rate, time left); yields advance(n)."""

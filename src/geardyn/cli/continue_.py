@@ -8,7 +8,8 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, console,
+                                engineering_axis, load_point)
 
 
 def summary(ds, console_=console):
@@ -38,15 +39,22 @@ def summary(ds, console_=console):
 
 @app.command("continue")
 def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
-              parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to continue in"),
+              parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to continue in, or "
+                                            "rpm (speed of --gear) or backlash_um: --start/--stop are then in "
+                                            "those units"),
               start: float = typer.Option(..., help="first value (a periodic orbit is found there)"),
               stop: float = typer.Option(..., help="the branch ends when the parameter passes this"),
               period: int = typer.Option(1, help="n of the n-fold stroboscopic map"),
               set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
+              rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
+              gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
+              torque: float = typer.Option(None, "--torque", help=TORQUE_HELP),
+              backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
               step: float = typer.Option(None, help="first arclength step (default 0.01)"),
               max_step: float = typer.Option(None, "--max-step", help="largest arclength step (default 0.1)"),
               max_points: int = typer.Option(None, "--max-points", help="points at most (default 400)"),
               output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc or .zarr)"),
+              mat: Path = typer.Option(None, "--mat", help="also write the branch as a MATLAB .mat file"),
               plot: Path = typer.Option(None, "--plot", help="figure file (PNG/SVG/PDF by suffix)"),
               sweep: int = typer.Option(0, "--sweep", help="with --plot: also run a brute-force up/down sweep "
                                                             "of N points over the same range, drawn underneath"),
@@ -63,9 +71,22 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
         check_output(plot, "--plot", "figure", overwrite=overwrite)
     if output is not None:
         check_output(output, "--output", "dataset", overwrite=overwrite)
+    if mat is not None:
+        check_output(mat, "--mat", "matlab", overwrite=overwrite)
     if sweep < 0 or sweep == 1:
         raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
-    s = load_system(system, set_, also={"--param": parameter})
+    from geardyn.units import ENGINEERING_ALIASES, ENGINEERING_PARAMETERS
+
+    given = parameter
+    if parameter in ENGINEERING_ALIASES:
+        parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
+    s = load_point(system, set_, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
+                   backlash_um=backlash_um)
+    if given != parameter:
+        start_, stop_ = (float(v) for v in engineering_axis(s, given, [start, stop], gear, "--start/--stop")[1])
+        if not quiet:
+            console.print(f"{given} {start:g} .. {stop:g} is {parameter} {start_:.6g} .. {stop_:.6g}")
+        start, stop = start_, stop_
     if not quiet:
         console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
     from geardyn.analysis.orbits import ShootingError
@@ -76,10 +97,18 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
     except ShootingError as exc:           # no orbit at the start: one line, exit code 1
         err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
+    from geardyn.units import unit_attrs
+
+    ds.attrs.update(unit_attrs(s, gear))
     summary(ds)
     if output is not None:
         write_dataset(storable(ds), output, overwrite=overwrite, field="--output")   # geardyn's own file only
         console.print(f"wrote {output}")
+    if mat is not None:
+        from geardyn.matlab import write_mat
+
+        write_mat(ds, mat, overwrite=overwrite)   # MAT-files hold complex multipliers as they are
+        console.print(f"wrote {mat}")
     if plot is not None:
         from geardyn.plots.branches import branch_diagram
 

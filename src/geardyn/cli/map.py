@@ -10,7 +10,9 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system, solver_config
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+                                app, console, engineering_axis, err_console, load_point, save_engineering,
+                                solver_config)
 from geardyn.errors import ClusterLostError
 from geardyn.schema import status_failed
 
@@ -133,7 +135,8 @@ def _plot_paths(pairs, directions, plot: Path) -> list[str]:
             for kind in ("motion", "kvmax", "kvsurface", "stack")]
 
 
-def _plots(ds, plot: Path) -> list[str]:
+def _plots(ds, plot: Path, units=None) -> list[str]:
+    """Every map figure; units = (system, gear) adds engineering-unit axes."""
     from geardyn.plots import maps
 
     suffix = plot.suffix or ".png"
@@ -149,7 +152,10 @@ def _plots(ds, plot: Path) -> list[str]:
                 if fn is None:
                     continue
                 path = f"{stem}_{kind}_{pair}{tag}{suffix}"
-                fn(ds, str(pair), path, direction=d)
+                if units is not None:
+                    save_engineering(fn(ds, str(pair), None, direction=d), path, *units)
+                else:
+                    fn(ds, str(pair), path, direction=d)
                 written.append(path)
     return written
 
@@ -157,10 +163,16 @@ def _plots(ds, plot: Path) -> list[str]:
 @app.command("map")
 def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
                 set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
-                x: str = typer.Option("omega", "--x", help="parameter swept by continuation along each row"),
+                rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
+                gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
+                torque: float = typer.Option(None, "--torque", help=TORQUE_HELP),
+                backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
+                x: str = typer.Option("omega", "--x", help="parameter swept by continuation along each row "
+                                      "(or rpm of --gear, or backlash_um: --x-range is then in those units)"),
                 x_range: tuple[float, float, int] = typer.Option(None, "--x-range", metavar="START STOP NUM",
                                                                  help="x values (default omega: 0.1 3.1 301)"),
-                y: str = typer.Option("b", "--y", help="parameter fixed per row (one row per value)"),
+                y: str = typer.Option("b", "--y", help="parameter fixed per row (one row per value; or rpm, "
+                                      "backlash_um)"),
                 y_range: tuple[float, float, int] = typer.Option(None, "--y-range", metavar="START STOP NUM",
                                                                  help="y values (default b: 0 1 31)"),
                 direction: str = typer.Option("up", help="continuation direction of every row: up, down or both"),
@@ -168,6 +180,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                 resume: bool = typer.Option(False, "--resume", help="continue an interrupted store (same settings only)"),
                 overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing store"),
                 netcdf: Path = typer.Option(None, "--netcdf", help="also export the finished map to this .nc file"),
+                mat: Path = typer.Option(None, "--mat", help="also export the finished map as a MATLAB .mat file"),
                 scheduler: str = typer.Option(None, "--scheduler", help="run rows on an existing Dask cluster (address)"),
                 workers: int = typer.Option(None, "--workers", help="start a local Dask cluster of N worker processes"),
                 threads: int = typer.Option(None, "--threads", help="local threads (default: all cores)"),
@@ -181,6 +194,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                 resolution: float = typer.Option(None, "--resolution", help="h * omega_max of the RK4 step"),
                 form: str = typer.Option("reduced", help="reduced (Eq. 11 coordinates) or full (12 coordinates)"),
                 plot: Path = typer.Option(None, "--plot", help="figure file prefix (PNG/SVG/PDF by suffix)"),
+                engineering_axes: bool = typer.Option(False, "--engineering-axes", help=UNITS_HELP),
                 quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar and no summary"),
                 verify: Path = typer.Option(None, "--verify", metavar="STORE",
                                             help="check a store (every row marked done: chunks present, decodable, "
@@ -206,8 +220,13 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     for name, value in (("--workers", workers), ("--threads", threads), ("--group-size", group_size)):
         if value is not None and value < 1:
             raise GeardynInputError(name, value, "must be >= 1")
+    from geardyn.units import ENGINEERING_ALIASES, ENGINEERING_PARAMETERS
+
+    x_given, y_given = x, y
+    x = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[x]] if x in ENGINEERING_ALIASES else x
+    y = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[y]] if y in ENGINEERING_ALIASES else y
     if x == y:
-        raise GeardynInputError("--y", y, "must differ from --x")
+        raise GeardynInputError("--y", y_given, f"must differ from --x ({x_given}; both set {x})")
     if scheduler is not None:
         from geardyn.sweeps.executors import check_address
 
@@ -217,17 +236,22 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                  replace_hint="pass --resume to continue it or --overwrite to start again")
     if netcdf is not None:
         check_output(netcdf, "--netcdf", "netcdf", overwrite=overwrite or resume)
+    if mat is not None:
+        check_output(mat, "--mat", "matlab", overwrite=overwrite or resume)
     if plot is not None and plot.suffix and plot.suffix.lower() not in (".png", ".svg", ".pdf"):
         raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
     config = solver_config(transient_min=transient_min, transient_max=transient_max, chunk=chunk,
                            record_min=record_min, max_period=max_period, samples=samples, resolution=resolution)
-    s = load_system(system, set_, also={"--x": x, "--y": y})
-    nx, ny = (_axis_size(name, given, which) for name, given, which in ((x, x_range, "x"), (y, y_range, "y")))
+    s = load_point(system, set_, also={"--x": x, "--y": y}, rpm=rpm, gear=gear, torque=torque,
+                   backlash_um=backlash_um)
+    nx, ny = (_axis_size(name, given, which) for name, given, which in ((x_given, x_range, "x"),
+                                                                      (y_given, y_range, "y")))
     check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx), "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
         for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction] if direction == "both" else (None,), plot):
             check_output(path, "--plot", "figure", overwrite=overwrite or resume)
-    axes = {x: _axis(x, x_range, "x"), y: _axis(y, y_range, "y")}
+    axes = {x: engineering_axis(s, x_given, _axis(x_given, x_range, "x"), gear, "--x-range")[1],
+            y: engineering_axis(s, y_given, _axis(y_given, y_range, "y"), gear, "--y-range")[1]}
     if scheduler:
         executor, ex_label = None, f"Dask cluster {scheduler}"
     elif workers:
@@ -271,7 +295,16 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
         export_netcdf(ds, netcdf)
         if not quiet:
             console.print(f"wrote {netcdf}")
+    if mat is not None:
+        from geardyn.matlab import write_mat
+        from geardyn.units import unit_attrs
+
+        full = ds.load()
+        full.attrs.update(unit_attrs(s, gear))
+        write_mat(full, mat, overwrite=True)     # checked before the run (own file, --overwrite/--resume)
+        if not quiet:
+            console.print(f"wrote {mat}")
     if plot is not None:
-        written = _plots(ds, plot)
+        written = _plots(ds, plot, (s, gear) if engineering_axes else None)
         if not quiet:
             console.print(f"wrote {len(written)} figure(s) {plot.with_suffix('')}_*{plot.suffix or '.png'}")

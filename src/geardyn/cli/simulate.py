@@ -7,13 +7,18 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+                                app, console, load_point, save_engineering)
 from geardyn.sizes import check_memory, simulate_bytes
 
 
 @app.command()
 def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
              omega: float = typer.Option(None, "--omega", help="dimensionless mesh frequency (default: the system's)"),
+             rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
+             gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
+             torque: float = typer.Option(None, "--torque", help=TORQUE_HELP),
+             backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
              set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
              transient: int = typer.Option(200, help="forcing periods discarded as transient"),
              periods: int = typer.Option(32, help="forcing periods recorded"),
@@ -26,6 +31,8 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
              output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc NetCDF or .zarr)"),
              plot: Path = typer.Option(None, "--plot", help="phase diagram and time responses (PNG, SVG or PDF)"),
              pair: str = typer.Option(None, help="mesh to plot (default: the first)"),
+             engineering_axes: bool = typer.Option(False, "--engineering-axes", help=UNITS_HELP),
+             mat: Path = typer.Option(None, "--mat", help="also write the dataset as a MATLAB .mat file"),
              overwrite: bool = typer.Option(False, "--overwrite",
                                             help="replace existing -o/--plot files written by geardyn")):
     """Simulate one operating point and report the motion of every mesh."""
@@ -37,11 +44,21 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
         check_output(output, "--output", "dataset", overwrite=overwrite)
     if plot is not None:
         check_output(plot, "--plot", "figure", overwrite=overwrite)
-    s = load_system(system, set_, also={"--omega": "omega"} if omega is not None else None)
+    if mat is not None:
+        from geardyn.matlab import check_mat_path
+
+        check_mat_path(mat, overwrite=overwrite)
+    s = load_point(system, set_, omega=omega, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
     check_memory(simulate_bytes(s, periods, samples_per_period), "--periods", periods)
     ds = run(s, omega, transient=transient, periods=periods, method=method, steps_per_period=steps_per_period,
              samples_per_period=samples_per_period, form=form, rtol=rtol, atol=atol)
-    table = Table(title=f"{s.name} at omega = {ds.attrs['omega']:.6g} ({method})", title_justify="left")
+    from geardyn.units import unit_attrs
+
+    ds.attrs.update(unit_attrs(s, gear))
+    where = f"omega = {ds.attrs['omega']:.6g}"
+    if ds.attrs["units_rpm_per_omega"] == ds.attrs["units_rpm_per_omega"]:
+        where += f", {ds.attrs['omega'] * ds.attrs['units_rpm_per_omega']:.6g} rpm of gear {ds.attrs['units_rpm_gear']}"
+    table = Table(title=f"{s.name} at {where} ({method})", title_justify="left")
     for col in ("mesh", "motion n-p-q", "nT-I", "K_vmax", "K_vmin"):
         table.add_column(col)
     for p in ds["pair"].values:
@@ -53,8 +70,16 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
     if output is not None:
         write_dataset(ds, output, overwrite=overwrite, field="--output")
         console.print(f"wrote {output}")
+    if mat is not None:
+        from geardyn.matlab import write_mat
+
+        write_mat(ds, mat, overwrite=overwrite)
+        console.print(f"wrote {mat}")
     if plot is not None:
         from geardyn.plots import time_response
 
-        time_response(ds, pair=pair or str(ds["pair"].values[0]), path=plot)
+        if engineering_axes:
+            save_engineering(time_response(ds, pair=pair or str(ds["pair"].values[0])), plot, s, gear)
+        else:
+            time_response(ds, pair=pair or str(ds["pair"].values[0]), path=plot)
         console.print(f"wrote {plot}")

@@ -436,10 +436,12 @@ def axis_role(ax: Any, which: str) -> str | None:
     return getattr(ax, "_geardyn_roles", {}).get(which)
 
 
-def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float) -> Figure:
+def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float,
+                     speed_label: str = "input speed (rpm)") -> Figure:
     """Secondary axes in engineering units on a figure of this module: input speed (rpm) on
     top of the topmost panel of an omega axis, mesh force (kN) beside K_v, micrometres
-    beside x. The axes are found by the roles the plot functions recorded (tag_axes).
+    beside x and beside a backlash (b) axis of a map. The axes are found by the roles the
+    plot functions recorded (tag_axes).
 
     Parameters
     ----------
@@ -447,7 +449,10 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
         A figure returned by a geardyn.plots function.
     rpm_per_omega, um_per_x, newton_per_kv : float
         Input shaft speed per unit omega (NaN: no speed axis), micrometres per unit x,
-        newtons per unit K_v (``geardyn.model.describe.engineering_units``).
+        newtons per unit K_v (``geardyn.model.describe.engineering_units``). Backlash is
+        measured in units of b_c like x, so `um_per_x` also converts b.
+    speed_label : str
+        Label of the rpm axis (``geardyn.units`` converts any gear's speed).
 
     Returns
     -------
@@ -464,11 +469,18 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
             same = [ax for ax in omega_axes if np.allclose(ax.get_xlim(), xlim)]
             top = max(same, key=lambda ax: ax.get_position().y1)
             sec = top.secondary_xaxis("top", functions=(lambda w: w * rpm, lambda n: n / rpm))
-            sec.set_xlabel("input speed (rpm)", fontsize="small")
+            sec.set_xlabel(speed_label, fontsize="small")
             sec._geardyn_secondary = True
         for ax in flat:
             role = axis_role(ax, "y")
-            if role == "load":
+            if role == "b" or (role is not None and role.startswith("b_n")):
+                # left, outside the b axis: the right side of a map holds its legend or colour bar
+                sec = ax.secondary_yaxis("left", functions=(lambda b: b * um, lambda m: m / um))
+                sec.set_ylabel(r"half backlash B ($\mu$m)", fontsize="small")
+                sec.spines["left"].set_position(("outward", 40))
+                sec._geardyn_secondary = True
+                continue
+            elif role == "load":
                 sec = ax.secondary_yaxis("right", functions=(lambda k: k * newton / 1e3, lambda f: f * 1e3 / newton))
                 sec.set_ylabel("mesh force (kN)", fontsize="small")
             elif role == "displacement":
