@@ -21,10 +21,11 @@ from geardyn.sweeps.parameter_map import parameter_map
 from geardyn.analysis.orbits import periodic_orbit
 from geardyn.analysis.branches import bifurcation_curve, cascade, continuation, period_doubling_branch
 from geardyn.analysis.basins import attractors, basin_fractions, basins
+from geardyn.sweeps.design import backlash_design
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
            "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "continuation",
            "period_doubling_branch", "cascade", "bifurcation_curve", "attractors", "basins",
-           "basin_fractions", "__version__"]
+           "basin_fractions", "backlash_design", "__version__"]
 # the one front end (geardyn.options, geardyn.schema)
 __all__ += ["GeardynOptionWarning", "Motion", "MotionKind", "RunFailed", "SolverOptions", "Status"]

@@ -36,6 +36,7 @@ SUFFIXES = {
     "figure": (".png", ".svg", ".pdf"),
     "json": (".json",),
     "matlab": (".mat",),
+    "html": (".html",),
     "folder": None,
 }
 FIGURE_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -113,6 +114,8 @@ def is_geardyn_output(path) -> bool:
         if suffix in FIGURE_FORMATS:
             data = p.read_bytes()
             return any(tag in data for tag in FIGURE_TAGS)
+        if suffix == ".html":
+            return b"<!-- geardyn_output" in p.read_bytes()[:4096]
         if suffix == ".mat":
             from geardyn.matlab import is_geardyn_mat
 

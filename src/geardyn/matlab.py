@@ -108,7 +108,7 @@ def to_matlab(ds) -> dict:
     >>> import numpy as np, xarray as xr
     >>> ds = xr.Dataset({"kv_max": ("omega", np.ones(3), {"units": "1"})}, coords={"omega": [0.5, 1.0, 1.5]})
     >>> m = to_matlab(ds)
-    >>> sorted(m["units"]), m["dims"]["kv_max"]
+    >>> sorted(m["units"]), list(m["dims"]["kv_max"])
     (['kv_max', 'omega'], ['omega'])
     """
     from geardyn import __version__
