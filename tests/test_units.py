@@ -184,3 +184,22 @@ def test_info_prints_mesh_frequency_per_1000_rpm():
 ])
 def test_bad_engineering_input_is_one_line(tmp_path, args, text):
     assert_one_line_error(run_cli(*args, cwd=tmp_path), *text)
+
+
+def test_engineering_axes_convert_omega_to_rpm_and_x_to_um(tmp_path, locomotive):
+    from geardyn import plots
+    from geardyn.cli.common import save_engineering
+
+    sweep = geardyn.bifurcation(locomotive, "omega", np.linspace(0.5, 0.7, 3), direction="up",
+                                options=geardyn.SolverOptions(transient_max=16, samples=4, max_period=2))
+    fig = plots.kv_max_diagram(sweep)
+    save_engineering(fig, tmp_path / "kv.png", locomotive, gear="4")
+    main = fig.axes[0]
+    secondary = [c for a in fig.axes for c in a.child_axes]       # secondary axes are children of their axes
+    rpm_axis = next(a for a in secondary if "rpm" in a.get_xlabel())
+    assert rpm_axis.get_xlabel() == "gear 4 speed (rpm)"
+    lo, hi = main.get_xlim()
+    np.testing.assert_allclose(rpm_axis.get_xlim(), rpm_from_omega(locomotive, np.array([lo, hi]), "4"), rtol=1e-12)
+    kn_axis = next(a for a in secondary if "kN" in a.get_ylabel())
+    np.testing.assert_allclose(kn_axis.get_ylim(), np.array(main.get_ylim()) * 2.6e8 * 50e-6 / 1e3, rtol=1e-12)
+    assert (tmp_path / "kv.png").stat().st_size > 5000

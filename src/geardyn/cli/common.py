@@ -123,6 +123,13 @@ def save_engineering(fig, path, s, gear: str | None = None) -> None:
     with style():
         engineering_axes(fig, u["rpm_per_omega"], u["um_per_x"], u["newton_per_kv"],
                          speed_label=u["speed_label"])
+        for ax in fig.axes:          # a legend anchored just outside the right edge moves past the new axis
+            legend = ax.get_legend()
+            if legend is None or getattr(legend, "_bbox_to_anchor", None) is None:
+                continue
+            box = legend.get_bbox_to_anchor().transformed(ax.transAxes.inverted())
+            if box.x0 >= 1.0:
+                legend.set_bbox_to_anchor((box.x0 + 0.11, box.y1), transform=ax.transAxes)
         finish(fig, check_path(path))
 
 

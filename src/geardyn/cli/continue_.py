@@ -8,8 +8,8 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, console,
-                                engineering_axis, load_point)
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP, app,
+                                console, engineering_axis, load_point, save_engineering)
 
 
 def summary(ds, console_=console):
@@ -56,6 +56,7 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
               output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc or .zarr)"),
               mat: Path = typer.Option(None, "--mat", help="also write the branch as a MATLAB .mat file"),
               plot: Path = typer.Option(None, "--plot", help="figure file (PNG/SVG/PDF by suffix)"),
+              engineering_axes: bool = typer.Option(False, "--engineering-axes", help=UNITS_HELP),
               sweep: int = typer.Option(0, "--sweep", help="with --plot: also run a brute-force up/down sweep "
                                                             "of N points over the same range, drawn underneath"),
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress output"),
@@ -117,5 +118,8 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
             from geardyn.sweeps.bifurcation import bifurcation
 
             bif = bifurcation(s, parameter, np.linspace(min(start, stop), max(start, stop), sweep), "both")
-        branch_diagram(ds, path=plot, sweep=bif)
+        if engineering_axes:
+            save_engineering(branch_diagram(ds, sweep=bif), plot, s, gear)
+        else:
+            branch_diagram(ds, path=plot, sweep=bif)
         console.print(f"wrote {plot}")

@@ -17,7 +17,7 @@ from matplotlib.lines import Line2D
 
 from geardyn.errors import GeardynInputError
 from geardyn.plots._common import (FULL_WIDTH, as_label, check_path, finish, mark_backlash, new_figure,
-                                   param_label, style)
+                                   param_label, style, tag_axes)
 
 #: event kind -> (marker, face colour, legend text)
 EVENT_MARKERS = {"SN": ("o", "#ffffff", "saddle-node (SN)"), "PD": ("s", "#1f4fd6", "period doubling (PD)"),
@@ -108,6 +108,7 @@ def branch_diagram(branches: xr.Dataset | Sequence[xr.Dataset], pair: Any = None
                         ls="-" if stable else (0, (4, 2)), zorder=3)
             _draw_events(ax, b, param, pair, quantity, labels, seen_kinds)
         ax.set_xlabel(param_label(items[0], param))
+        tag_axes(ax, x=param, y="load" if quantity == "kv_max" else "displacement")   # for engineering_axes
         ax.set_ylabel({"section": rf"$x_{{{pair}}}$ on $\sigma_n$", "x_max": rf"max $x_{{{pair}}}$",
                        "x_min": rf"min $x_{{{pair}}}$", "kv_max": r"$K_{v\max}$"}[quantity])
         if quantity != "kv_max" and "backlash" in items[0]:
