@@ -30,7 +30,7 @@ class NumpyModel:
         self.G = dense_rows(compiled.G_idx, compiled.G_val, nm, nc)
         self.BT = dense_rows(compiled.B_idx, compiled.B_val, nm, nc).T.copy()
         self.BbT = dense_rows(compiled.bearing_idx, compiled.bearing_val, nb, nc).T.copy()
-        block = {name: column[layout.block(name)].copy() for name in layout.NAMES}
+        block = {name: column[layout.block(name)].copy() for name in layout.names}
         self.kb, self.cb, self.gb = block["bearing_stiffness"], block["bearing_damping"], block["bearing_gap"]
         self.km, self.cm, self.gm = block["mesh_stiffness"], block["mesh_damping"], block["mesh_gap"]
         self.eps, self.te = block["mesh_variation"], block["te_amplitude"]
@@ -40,6 +40,33 @@ class NumpyModel:
         self.bc = compiled.bearing_coord
         self.te_rows = compiled.te_accel_coord >= 0
         self.te_coord = compiled.te_accel_coord[self.te_rows]
+        # Fourier series (h, mesh): A cos(h theta + phi) = a cos(h theta) - b sin(h theta)
+        self.k_a, self.k_b = self._series(block, "stiffness", "mesh_variation", layout.n_stiffness_harmonics)
+        self.e_a, self.e_b = self._series(block, "te", "te_amplitude", layout.n_te_harmonics)
+        self.h_k = np.arange(1, self.k_a.shape[0] + 1)[:, None]
+        self.h_e = np.arange(1, self.e_a.shape[0] + 1)[:, None]
+
+    @staticmethod
+    def _series(block, name, first, n):
+        a = [block[first]] + [block[f"{name}_cos_{h}"] for h in range(2, n + 1)]
+        b = [block[f"{name}_sin_{h}"] if n >= 2 else np.zeros_like(block[first]) for h in range(1, n + 1)]
+        return np.array(a), np.array(b)
+
+    def _angle(self, tau):
+        return self.omega * tau + np.arctan2(self.ps, self.pc)
+
+    def stiffness_factor(self, tau):
+        t = self.h_k * self._angle(tau)[None, :]
+        return 1.0 + (self.k_a * np.cos(t) - self.k_b * np.sin(t)).sum(axis=0)
+
+    def transmission_error(self, tau):
+        """e, de/dtau and d2e/dtau2 of every mesh."""
+        t = self.h_e * self._angle(tau)[None, :]
+        w = self.h_e * self.omega
+        e = (self.e_a * np.cos(t) - self.e_b * np.sin(t)).sum(axis=0)
+        de = (-w * (self.e_a * np.sin(t) + self.e_b * np.cos(t))).sum(axis=0)
+        dde = (-w ** 2 * (self.e_a * np.cos(t) - self.e_b * np.sin(t))).sum(axis=0)
+        return e, de, dde
 
     @staticmethod
     def dead_zone(x, gap):
@@ -51,30 +78,28 @@ class NumpyModel:
 
     def mesh(self, tau, y):
         """(x, v, K_v) of every mesh."""
-        cj, sj = self._phase(tau)
         pos, vel = y[: self.nc], y[self.nc:]
-        x = self.G @ pos - self.ted * self.te * cj
-        v = self.G @ vel + self.ted * self.te * self.omega * sj
-        force = self.km * (1.0 + self.eps * cj) * self.dead_zone(x, self.gm) + self.cm * v
+        e, de, _ = self.transmission_error(tau)
+        x = self.G @ pos - self.ted * e
+        v = self.G @ vel - self.ted * de
+        force = self.km * self.stiffness_factor(tau) * self.dead_zone(x, self.gm) + self.cm * v
         return x, v, force / self.km
 
     def __call__(self, tau, y):
-        cj, _ = self._phase(tau)
         pos, vel = y[: self.nc], y[self.nc:]
         x, v, kv = self.mesh(tau, y)
         bearing = self.kb * self.dead_zone(pos[self.bc], self.gb) + self.cb * vel[self.bc]
         acc = self.force - self.BbT @ bearing - self.BT @ (kv * self.km)
-        acc[self.te_coord] += (self.te * self.omega ** 2 * cj)[self.te_rows]
+        acc[self.te_coord] -= self.transmission_error(tau)[2][self.te_rows]
         return np.concatenate([vel, acc])
 
     def jacobian(self, tau, y):
         """df/dy, away from the clearance surfaces (the dead zone's slope is 0 or 1)."""
-        cj, _ = self._phase(tau)
         nc = self.nc
         x, _, _ = self.mesh(tau, y)
         engaged_mesh = (np.abs(x) > self.gm).astype(float)
         engaged_bearing = (np.abs(y[self.bc]) > self.gb).astype(float)
-        dmesh_dpos = (self.km * (1 + self.eps * cj) * engaged_mesh)[:, None] * self.G
+        dmesh_dpos = (self.km * self.stiffness_factor(tau) * engaged_mesh)[:, None] * self.G
         dmesh_dvel = self.cm[:, None] * self.G
         E = np.zeros((self.nb, nc))
         E[np.arange(self.nb), self.bc] = 1.0

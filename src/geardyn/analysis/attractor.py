@@ -227,10 +227,17 @@ def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray) -> np.n
     G = np.zeros((cs.n_mesh, n))
     for j in range(cs.n_mesh):
         np.add.at(G[j], cs.G_idx[j], cs.G_val[j])
-    e = cs.te_in_deformation * column[cs.layout.block("te_amplitude")]
-    pc, ps = column[cs.layout.block("phase_cos")], column[cs.layout.block("phase_sin")]
-    x = G @ state[:n] - e * pc
-    v = G @ state[n:] + e * column[0] * ps
+    if cs.layout.n_te_harmonics == 1:
+        e = cs.te_in_deformation * column[cs.layout.block("te_amplitude")]
+        pc, ps = column[cs.layout.block("phase_cos")], column[cs.layout.block("phase_sin")]
+        x = G @ state[:n] - e * pc
+        v = G @ state[n:] + e * column[0] * ps
+        return np.concatenate([x, v])
+    from geardyn.model.reduced import transmission_error
+
+    e, rate = transmission_error(cs, column, 0.0)
+    x = G @ state[:n] - cs.te_in_deformation * e
+    v = G @ state[n:] + cs.te_in_deformation * rate
     return np.concatenate([x, v])
 
 

@@ -113,7 +113,7 @@ def state_index(compiled, name: str) -> int:
         if name in velocity:
             return n + k
     choices = ", ".join(labels[:4] + (["..."] if n > 4 else []))
-    raise GeardynInputError("state coordinate", name, f"must name a coordinate of the {compiled.form} form "
+    raise GeardynInputError("state coordinate", name, f"must name a coordinate of the {compiled.kind} form "
                             f"({choices}; velocities as v12 or dx12/dtau)")
 
 
@@ -436,7 +436,7 @@ def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batche
         "slot": (("slot",), np.arange(BATCH), {"long_name": "start state within the task"}),
         "pair": (("pair",), list(compiled.mesh_labels), {"long_name": "gear mesh"}),
         "sample": (("sample",), np.arange(S), {"long_name": "sigma_n point index"}),
-        "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.form} form"}),
+        "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.kind} form"}),
     }
     per = {"status": ((), STRING_DTYPE), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
            "motion_kind": (("pair",), STRING_DTYPE), "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),

@@ -239,11 +239,13 @@ def probe_columns(cs: CompiledSystem, columns: np.ndarray) -> np.ndarray:
     probe = {"mesh_stiffness": 1.0, "mesh_damping": 0.0, "mesh_gap": PROBE_GAP, "mesh_variation": 0.0,
              "te_amplitude": 0.0, "phase_cos": 1.0, "phase_sin": 0.0}
     parts = [columns[:1]]
-    for name in lay.NAMES:
+    for name in lay.names:
         part = columns[lay.block(name)]
         parts.append(part)
         if name in probe:
             parts.append(np.full((nb, M), probe[name]))
+        elif name not in ("bearing_stiffness", "bearing_damping", "bearing_gap", "force"):
+            parts.append(np.zeros((nb, M)))       # a harmonic coefficient block (one row per mesh): none
     return np.ascontiguousarray(np.concatenate(parts, axis=0))
 
 

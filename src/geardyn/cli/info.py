@@ -7,8 +7,8 @@ import typer
 from rich.table import Table
 
 from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
-from geardyn.model.describe import (derived_rows, dimensionless_rows, engineering_units, physical_rows,
-                                    scaling_rows)
+from geardyn.model.describe import (derived_rows, dimensionless_rows, engineering_units, harmonic_rows,
+                                    physical_rows, scaling_rows)
 
 
 def _table(title, rows, fmt="{:.6g}"):
@@ -31,6 +31,20 @@ def info(system: str = typer.Argument("locomotive", help=SYSTEM_HELP),
     console.print(_table("Scaling", scaling_rows(s)))
     console.print(_table("Dimensionless parameters (overridable with --set)", dimensionless_rows(s)))
     console.print(_table("Derived coefficients (Eq. 11)", derived_rows(s)))
+    n_k, n_e = s.harmonics
+    table = Table(title=f"Mesh excitation: k/k_m = 1 + sum eps_h cos(h theta + phi_k,h) ({n_k} harmonic"
+                        f"{'s' if n_k > 1 else ''}), e = sum e_h cos(h theta + phi_e,h) ({n_e}), "
+                        "theta = omega tau + psi", title_justify="left")
+    for col in ("mesh", "h", "eps_h", "phi_k,h (deg)", "e_h (um)", "phi_e,h (deg)"):
+        table.add_column(col)
+    for mesh, h, ka, kp, ea, ep in harmonic_rows(s):
+        table.add_row(mesh, str(h), *(("-" if np.isnan(v) else f"{v:.5g}") for v in
+                                      (ka, np.degrees(kp), ea, np.degrees(ep))))
+    console.print(table)
+    for m in t.meshes:
+        for what, source in (("stiffness", m.stiffness_source), ("transmission error", m.te_source)):
+            if source:
+                console.print(f"  mesh {m.name} {what}: {source}", highlight=False)
     freqs = s.natural_frequencies()
     units = engineering_units(s)
     table = Table(title="Natural frequencies of the linearised system (rigid rotation removed)", title_justify="left")

@@ -21,6 +21,13 @@ the same text). Four functions per system:
     engagement(z, cw, sw, p, cf, engaged)  the contacts at a state (1.0 in contact, 0.0 not)
     observe(z, cw, sw, p, cf, obs)   mesh deformation, rate and K_v; bearing position, rate
 
+Mesh excitation: with one harmonic each (the default) the stiffness factor is
+`1 + eps cos(theta)` and the TE `te cos(theta)`, the text of the classic model. With more
+(CompiledSystem.harmonics = (H_k, H_e)), `cos h theta`, `sin h theta` are built from
+cos, sin(theta) by angle addition in the same straight-line code, and each harmonic reads its
+two coefficients `a_h`, `b_h` (A cos(h theta + phi) = a cos h theta - b sin h theta) from the
+column's harmonic blocks; see docs/excitation.md.
+
 `p` is the member's parameter column in compiled.Layout order. The key of a system is a
 hash of its source: the same pattern gives the same key, and the same compiled kernel.
 """
@@ -94,6 +101,7 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
         "mesh_stiffness", "mesh_damping", "mesh_gap", "mesh_variation", "te_amplitude", "phase_cos",
         "phase_sin", "force"))
     with_te = float(system.te_in_deformation) != 0.0
+    n_k, n_e = (int(n) for n in system.harmonics)
     coefs = _Coefficients()
 
     def rows(idx, val):
@@ -113,12 +121,74 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
         for j in range(nm):
             out.append(f"    c{j} = cw * pc{j} - sw * ps{j}")
             out.append(f"    s{j} = sw * pc{j} + cw * ps{j}")
+            # harmonic h of the mesh angle by angle addition: cos, sin((h-1) theta + theta)
+            for h in range(2, max(n_k, n_e) + 1):
+                c_prev, s_prev = (f"c{j}", f"s{j}") if h == 2 else (f"c{j}_{h - 1}", f"s{j}_{h - 1}")
+                out.append(f"    c{j}_{h} = {c_prev} * c{j} - {s_prev} * s{j}")
+                out.append(f"    s{j}_{h} = {s_prev} * c{j} + {c_prev} * s{j}")
+        return out
+
+    def harmonic(j: int, h: int) -> tuple[str, str]:
+        return (f"c{j}", f"s{j}") if h == 1 else (f"c{j}_{h}", f"s{j}_{h}")
+
+    # ---- the excitation series. One harmonic (the default): the classic model's text,
+    # unchanged. More: sum_h A_h cos(h theta + phi_h) = sum_h (a_h cos h theta - b_h sin h theta),
+    # a_h = A_h cos phi_h (the base block for h = 1), b_h = A_h sin phi_h
+    def stiffness_factor(j: int) -> str:
+        return f"(1.0 + eps{j} * c{j})" if n_k == 1 else f"kf{j}"
+
+    def stiffness_lines() -> list[str]:
+        if n_k == 1:
+            return []
+        out = []
+        for j in range(nm):
+            terms = f"1.0 + eps{j} * c{j} - ks{j}_1 * s{j}"
+            for h in range(2, n_k + 1):
+                c, s_ = harmonic(j, h)
+                terms += f" + kc{j}_{h} * {c} - ks{j}_{h} * {s_}"
+            out.append(f"    kf{j} = {terms}")
+        return out
+
+    def te_lines(derivative: int) -> list[str]:
+        """e (0), -de/dtheta (1) or -d2e/dtheta2 (2) of every mesh's TE series (n_e >= 2)."""
+        out = []
+        for j in range(nm):
+            parts = []
+            for h in range(1, n_e + 1):
+                c, s_ = harmonic(j, h)
+                a = f"te{j}" if h == 1 else f"tc{j}_{h}"
+                b = f"ts{j}_{h}"
+                if derivative == 1:
+                    term = f"({a} * {s_} + {b} * {c})"
+                else:
+                    term = f"({a} * {c} - {b} * {s_})"
+                weight = h if derivative == 1 else (h * h if derivative == 2 else 1)
+                parts.append(term if weight == 1 else f"{float(weight)!r} * {term}")
+            name = ("e", "ed", "edd")[derivative]
+            out.append(f"    {name}{j} = " + " + ".join(parts))
+        return out
+
+    def excitation(stiffness: bool, kinematics: bool, acceleration: bool) -> list[str]:
+        """The series' local values a function needs (nothing with one harmonic each)."""
+        out = stiffness_lines() if stiffness else []
+        if n_e >= 2 and kinematics and with_te:
+            out += te_lines(0) + te_lines(1)
+        if n_e >= 2 and acceleration and any(r >= 0 for r in te_row):
+            out += te_lines(2)
         return out
 
     mesh_params = []
     for j in range(nm):
         mesh_params += [(f"km{j}", km + j), (f"cm{j}", cm + j), (f"gm{j}", gm + j), (f"eps{j}", eps + j),
                         (f"te{j}", te + j), (f"pc{j}", pc + j), (f"ps{j}", ps + j)]
+    for series, n, a_name, b_name in (("stiffness", n_k, "kc", "ks"), ("te", n_e, "tc", "ts")):
+        if n < 2:
+            continue
+        for j in range(nm):
+            mesh_params.append((f"{b_name}{j}_1", layout.block(f"{series}_sin_1").start + j))
+            for h in range(2, n + 1):
+                mesh_params += [(f"{a_name}{j}_{h}", layout.block(f"{series}_cos_{h}").start + j),
+                                (f"{b_name}{j}_{h}", layout.block(f"{series}_sin_{h}").start + j)]
     bearing_params = []
     for i in range(nb):
         bearing_params += [(f"kb{i}", kb + i), (f"cb{i}", cb + i), (f"gb{i}", gb + i)]
@@ -134,8 +204,12 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
             x = _sum(coefs, [(v, f"{vector}p{k}") for v, k in row])
             v = _sum(coefs, [(v, f"{vector}v{k}") for v, k in row])
             if with_excitation and with_te:
-                x += f" - te{j} * c{j}"
-                v += f" + te{j} * omega * s{j}"
+                if n_e == 1:
+                    x += f" - te{j} * c{j}"
+                    v += f" + te{j} * omega * s{j}"
+                else:
+                    x += f" - e{j}"
+                    v += f" + omega * ed{j}"
             out.append(f"    {prefix}x{j} = {x}")
             out.append(f"    {prefix}v{j} = {v}")
         return out
@@ -150,7 +224,7 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
                 acc[k].append((-v, f"{mesh_force}{j}"))
             if with_excitation and te_row[j] >= 0:
                 # reduced form: the mesh row holds -e'' = e omega^2 cos(omega tau + psi)
-                acc[te_row[j]].append((1.0, f"te{j} * omega * omega * c{j}"))
+                acc[te_row[j]].append((1.0, f"te{j} * omega * omega * c{j}" if n_e == 1 else f"omega * omega * edd{j}"))
         return acc
 
     header = ["    omega = p[0]"]
@@ -161,11 +235,11 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
              "    return value - min(max(value, -gap), gap)", ""]
 
     # ---- rhs
-    body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases()
+    body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + excitation(True, True, True)
     body += [f"    R{i} = kb{i} * dead_zone(zp{c}, gb{i}) + cb{i} * zv{c}"
              for i, c in enumerate(int(c) for c in system.bearing_coord)]
     body += mesh_kinematics("z", "", True)
-    body += [f"    P{j} = km{j} * (1.0 + eps{j} * c{j}) * dead_zone(x{j}, gm{j}) + cm{j} * v{j}" for j in range(nm)]
+    body += [f"    P{j} = km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}" for j in range(nm)]
     acc = accelerations("R", "P", True)
     body += [f"    a{k} = p[{force + k}]" + "".join(coefs.term(v, e) for v, e in acc[k]) for k in range(nc)]
     body += [f"    dz[{k}] = z[{nc + k}]" for k in range(nc)]
@@ -176,11 +250,11 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     # field is continuous across the surfaces, so no jump term is needed. Which side a
     # stage is on comes from `engaged` (mesh j, then bearing i): a step that ends on a
     # surface must use the side of its interior, not the round-off side of a stage state
-    body = header + loads(bearing_params + mesh_params) + state_loads("w") + phases()
+    body = header + loads(bearing_params + mesh_params) + state_loads("w") + phases() + excitation(True, False, False)
     body += [f"    dR{i} = engaged[{nm + i}] * kb{i} * wp{c} + cb{i} * wv{c}"
              for i, c in enumerate(int(c) for c in system.bearing_coord)]
     body += mesh_kinematics("w", "d", False)
-    body += [f"    dP{j} = engaged[{j}] * km{j} * (1.0 + eps{j} * c{j}) * dx{j} + cm{j} * dv{j}" for j in range(nm)]
+    body += [f"    dP{j} = engaged[{j}] * km{j} * {stiffness_factor(j)} * dx{j} + cm{j} * dv{j}" for j in range(nm)]
     acc = accelerations("dR", "dP", False)
     body += [f"    a{k} = {_sum(coefs, acc[k])}" for k in range(nc)]
     body += [f"    dw[{k}] = w[{nc + k}]" for k in range(nc)]
@@ -190,7 +264,8 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     lines += body + [""]
 
     # ---- engagement: which dead zones are outside their clearance at a state
-    body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + mesh_kinematics("z", "", True)
+    body = (header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + excitation(False, True, False)
+            + mesh_kinematics("z", "", True))
     body += [f"    engaged[{j}] = 1.0 if abs(x{j}) > gm{j} else 0.0" for j in range(nm)]
     body += [f"    engaged[{nm + i}] = 1.0 if abs(zp{c}) > gb{i} else 0.0"
              for i, c in enumerate(int(c) for c in system.bearing_coord)]
@@ -198,12 +273,13 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
               "    \"\"\"1.0 where a mesh or bearing is in contact at state z, else 0.0.\"\"\""] + body + [""]
 
     # ---- observe
-    body = header + loads(mesh_params) + state_loads("z") + phases() + mesh_kinematics("z", "", True)
+    body = (header + loads(mesh_params) + state_loads("z") + phases() + excitation(True, True, False)
+            + mesh_kinematics("z", "", True))
     out = []
     for j in range(nm):
         out.append(f"    obs[{j}] = x{j}")
         out.append(f"    obs[{nm + j}] = v{j}")
-        out.append(f"    obs[{2 * nm + j}] = (km{j} * (1.0 + eps{j} * c{j}) * dead_zone(x{j}, gm{j}) + cm{j} * v{j}) / km{j}")
+        out.append(f"    obs[{2 * nm + j}] = (km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}) / km{j}")
     for i, c in enumerate(int(c) for c in system.bearing_coord):
         out.append(f"    obs[{3 * nm + i}] = zp{c}")
         out.append(f"    obs[{3 * nm + nb + i}] = zv{c}")

@@ -21,31 +21,63 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Layout:
-    """Row offsets of the per-member parameter block (shape (n_rows, n_members))."""
+    """Row offsets of the per-member parameter block (shape (n_rows, n_members)).
+
+    The base blocks (NAMES) come first, in this order, for every system. A Fourier
+    series of the mesh excitation with more than one harmonic adds its coefficient
+    blocks after `force`, each one row per mesh (see `harmonic_names`):
+
+        stiffness_sin_1, stiffness_cos_2, stiffness_sin_2, ...   (n_stiffness_harmonics >= 2)
+        te_sin_1, te_cos_2, te_sin_2, ...                         (n_te_harmonics >= 2)
+
+    with `*_cos_h` = A_h cos(phi_h) and `*_sin_h` = A_h sin(phi_h) of the term
+    A_h cos(h theta + phi_h); the first harmonic's cosine coefficient is the base block
+    (`mesh_variation`, `te_amplitude`). With one harmonic each (the default) there are
+    no extra blocks, and the column is the one of the single-harmonic model.
+    """
 
     n_bearing: int
     n_mesh: int
     n_coord: int
+    n_stiffness_harmonics: int = 1
+    n_te_harmonics: int = 1
+
+    NAMES = ("bearing_stiffness", "bearing_damping", "bearing_gap", "mesh_stiffness", "mesh_damping",
+             "mesh_gap", "mesh_variation", "te_amplitude", "phase_cos", "phase_sin", "force")
 
     @property
     def omega(self):
         return 0
 
-    def _block(self, index, size):
-        start = 1 + sum(self.sizes[:index])
-        return slice(start, start + size)
+    @property
+    def harmonic_names(self) -> tuple[str, ...]:
+        """The extra blocks of the multi-harmonic series, in column order (empty by default)."""
+        out: list[str] = []
+        for series, n in (("stiffness", self.n_stiffness_harmonics), ("te", self.n_te_harmonics)):
+            if n >= 2:
+                out.append(f"{series}_sin_1")
+                for h in range(2, n + 1):
+                    out += [f"{series}_cos_{h}", f"{series}_sin_{h}"]
+        return tuple(out)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every block, in column order."""
+        return self.NAMES + self.harmonic_names
 
     @property
     def sizes(self):
         nb, nm = self.n_bearing, self.n_mesh
-        return (nb, nb, nb, nm, nm, nm, nm, nm, nm, nm, self.n_coord)
-
-    NAMES = ("bearing_stiffness", "bearing_damping", "bearing_gap", "mesh_stiffness", "mesh_damping",
-             "mesh_gap", "mesh_variation", "te_amplitude", "phase_cos", "phase_sin", "force")
+        return (nb, nb, nb, nm, nm, nm, nm, nm, nm, nm, self.n_coord) + (nm,) * len(self.harmonic_names)
 
     def block(self, name: str) -> slice:
-        index = self.NAMES.index(name)
-        return self._block(index, self.sizes[index])
+        names = self.names
+        if name not in names:
+            raise KeyError(f"no parameter block {name!r} in this layout (blocks: {', '.join(names)})")
+        index = names.index(name)
+        sizes = self.sizes
+        start = 1 + sum(sizes[:index])
+        return slice(start, start + sizes[index])
 
     @property
     def n_rows(self) -> int:
@@ -56,7 +88,7 @@ class Layout:
 class CompiledSystem:
     """Structure (shared by all members) plus one member's parameter column."""
 
-    form: str                     # "full" or "reduced"
+    form: str                     # "full" or "reduced", + "+h<k>.<e>" with more than one harmonic (see kind)
     coordinate_labels: tuple[str, ...]
     mesh_labels: tuple[str, ...]
     mesh_sign: np.ndarray         # +1 if the static load is positive (drive flank x = +b)
@@ -70,10 +102,17 @@ class CompiledSystem:
     te_accel_coord: np.ndarray    # (nm,) int, -1 where the TE acceleration does not enter
     te_in_deformation: float      # 1.0 full form, 0.0 reduced form
     column: np.ndarray            # (n_rows,) parameters of this system
+    harmonics: tuple[int, int] = (1, 1)   # harmonics of the stiffness and TE series (structural)
 
     @property
     def layout(self) -> Layout:
-        return Layout(len(self.bearing_coord), len(self.mesh_labels), len(self.coordinate_labels))
+        return Layout(len(self.bearing_coord), len(self.mesh_labels), len(self.coordinate_labels),
+                      *self.harmonics)
+
+    @property
+    def kind(self) -> str:
+        """"full" or "reduced" (`form` without the harmonic tag)."""
+        return self.form.split("+")[0]
 
     @property
     def n_coord(self) -> int:
@@ -93,6 +132,17 @@ class CompiledSystem:
 
     def with_column(self, column: np.ndarray) -> "CompiledSystem":
         return replace(self, column=np.asarray(column, dtype=float))
+
+
+def form_tag(kind: str, harmonics: tuple[int, int]) -> str:
+    """The `form` string of a compiled system: its kind, tagged with a multi-harmonic structure.
+
+    The kernel cache keys a structure by `form` and the sparse arrays (integrate.structure_key);
+    the harmonic counts change the generated equations, so they are part of that string
+    ("full+h3.1": three stiffness harmonics, one TE harmonic). One harmonic each: no tag.
+    """
+    n_k, n_e = (int(n) for n in harmonics)
+    return kind if (n_k, n_e) == (1, 1) else f"{kind}+h{n_k}.{n_e}"
 
 
 def sparse_rows(dense: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:

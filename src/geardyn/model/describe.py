@@ -43,6 +43,31 @@ def physical_rows(system: DimensionlessSystem) -> list[tuple[str, float, str, st
                  (p + "projection_nx", nx, "1", "line-of-action projection nx"),
                  (p + "projection_ny", ny, "1", "line-of-action projection ny"),
                  (p + "projection_r", r, "1", "rotational factor r")]
+        for series, unit, what in ((m.stiffness_series, "1", "relative stiffness"), (m.te_series, "m", "TE")):
+            if len(series) < 2 and series[0][1] == 0.0:
+                continue
+            tag = "stiffness" if unit == "1" else "te"
+            for h, (amplitude, phase) in enumerate(series, start=1):
+                rows += [(p + f"{tag}_h{h}_amplitude", amplitude, unit, f"{what} harmonic {h}: amplitude"),
+                         (p + f"{tag}_h{h}_phase", phase, "rad", f"{what} harmonic {h}: phase")]
+    return rows
+
+
+def harmonic_rows(system: DimensionlessSystem) -> list[tuple[str, int, float, float, float, float]]:
+    """(mesh, h, eps_h, phi_k_h, e_h in um, phi_e_h) of every mesh's excitation series.
+
+    The current dimensionless amplitudes and phases (eps_h relative to k_m, e_h turned
+    back into micrometres through b_c); one row per harmonic up to the system's counts.
+    """
+    n_k, n_e = system.harmonics
+    um = system.nominal_length * 1e6
+    rows = []
+    for m in system.train.meshes:
+        k, e = system.stiffness_series(m.key), system.te_series(m.key)
+        for h in range(1, max(n_k, n_e) + 1):
+            ka, kp = k[h - 1] if h <= n_k else (float("nan"), float("nan"))
+            ea, ep = e[h - 1] if h <= n_e else (float("nan"), float("nan"))
+            rows.append((m.name, h, ka, kp, ea * um, ep))
     return rows
 
 

@@ -14,6 +14,15 @@ Independent parameters (overridable by name, `with_params`):
     aliases (all meshes):       b, k_a, psi_0
     run parameter:              omega
 
+With a multi-harmonic excitation (see excitation.py; the counts are structural, set by
+the gear-train file or `with_harmonics`), per mesh also
+
+    stiffness (H_k >= 2):       phi_kj_h1 (phase of k_a); eps_nj_hH, phi_kj_hH for H = 2..H_k
+    transmission error (H_e >= 2): phi_ej_h1 (phase of e_m); e_mj_hH, phi_ej_hH for H = 2..H_e
+
+so that k/k_m = 1 + sum_H eps_H cos(H theta + phi_H), e = sum_H e_H cos(H theta + phi_H),
+theta = omega tau + psi_nj; the first harmonic's amplitudes keep their names.
+
 Derived coefficients of Eq. 11 (k_12 = k_n2 M12/M2, k_21 = k_n2 M12/M1, xi_12, xi_21,
 a1 = sin(alpha), a2 = cos(alpha) where the projection has that form) are reported
 and cannot be overridden: they follow from the independent ones and the masses.
@@ -27,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from geardyn.errors import GeardynInputError, require_finite
-from geardyn.model.compiled import CompiledSystem, Layout, sparse_rows
+from geardyn.model.compiled import CompiledSystem, Layout, form_tag, sparse_rows
+from geardyn.model.excitation import stiffness_minimum
 from geardyn.model.train import GearTrain
 
 ALIASES = {"b": "b_n", "k_a": "eps_n", "psi_0": "psi_n"}
@@ -59,6 +69,7 @@ class DimensionlessSystem:
             physical.update(values)
         self._values = physical
         self._check_balance()
+        self._check_stiffness()
 
     # ----------------------------------------------------------------- naming
     @property
@@ -90,7 +101,84 @@ class DimensionlessSystem:
             info[f"e_m{j}"] = ParameterInfo(f"e_m{j}", f"transmission-error amplitude of mesh {m.name}")
             info[f"eps_n{j}"] = ParameterInfo(f"eps_n{j}", f"relative stiffness variation of mesh {m.name}", rule="fraction")
             info[f"psi_n{j}"] = ParameterInfo(f"psi_n{j}", f"phase of mesh {m.name}", unit="rad", rule="finite")
+        n_k, n_e = self.harmonics
+        for m in self.train.meshes:
+            j = m.key
+            for series, n, amp, ph, what in (("stiffness", n_k, "eps_n", "phi_k", "relative stiffness variation"),
+                                             ("te", n_e, "e_m", "phi_e", "transmission-error amplitude")):
+                if n < 2:
+                    continue
+                info[f"{ph}{j}_h1"] = ParameterInfo(f"{ph}{j}_h1", f"{series} phase of harmonic 1, mesh {m.name}",
+                                                    unit="rad", rule="finite")
+                for h in range(2, n + 1):
+                    info[f"{amp}{j}_h{h}"] = ParameterInfo(f"{amp}{j}_h{h}", f"{what} of harmonic {h}, mesh {m.name}")
+                    info[f"{ph}{j}_h{h}"] = ParameterInfo(f"{ph}{j}_h{h}", f"{series} phase of harmonic {h}, "
+                                                          f"mesh {m.name}", unit="rad", rule="finite")
         return info
+
+    @property
+    def harmonics(self) -> tuple[int, int]:
+        """(H_k, H_e): harmonics of the stiffness and transmission-error series (structural)."""
+        return self.train.harmonics
+
+    def stiffness_series(self, mesh: str) -> tuple[tuple[float, float], ...]:
+        """((eps_1, phi_1), ..., (eps_Hk, phi_Hk)) of a mesh (by key), from the current parameters."""
+        v, n = self._values, self.harmonics[0]
+        first = (v[f"eps_n{mesh}"], v.get(f"phi_k{mesh}_h1", 0.0))
+        return (first,) + tuple((v[f"eps_n{mesh}_h{h}"], v[f"phi_k{mesh}_h{h}"]) for h in range(2, n + 1))
+
+    def te_series(self, mesh: str) -> tuple[tuple[float, float], ...]:
+        """((e_1, phi_1), ..., (e_He, phi_He)) of a mesh (by key), dimensionless (units of b_c)."""
+        v, n = self._values, self.harmonics[1]
+        first = (v[f"e_m{mesh}"], v.get(f"phi_e{mesh}_h1", 0.0))
+        return (first,) + tuple((v[f"e_m{mesh}_h{h}"], v[f"phi_e{mesh}_h{h}"]) for h in range(2, n + 1))
+
+    def with_harmonics(self, stiffness: int | None = None, te: int | None = None) -> "DimensionlessSystem":
+        """A copy whose excitation series have (at least) these many harmonics, the new ones zero.
+
+        The harmonic counts shape the generated equations, so they are fixed per system;
+        their amplitudes and phases are ordinary parameters (`with_params`, sweeps).
+
+        Parameters
+        ----------
+        stiffness, te : int, optional
+            Harmonics of the stiffness and transmission-error series (>= the current count).
+
+        Returns
+        -------
+        DimensionlessSystem
+
+        Raises
+        ------
+        GeardynInputError
+            A count that is not an integer, below 1 or below the current one.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> s = geardyn.load("single-pair").with_harmonics(stiffness=2)
+        >>> s.harmonics, s["eps_n2_h2"]
+        ((2, 1), 0.0)
+        """
+        import dataclasses
+
+        from geardyn.errors import require_int
+
+        current = self.harmonics
+        wanted = []
+        for name, value, now in (("stiffness", stiffness, current[0]), ("te", te, current[1])):
+            n = now if value is None else require_int(f"harmonics.{name}", value, minimum=1)
+            if n < now:
+                raise GeardynInputError(f"harmonics.{name}", n, f"must be >= the system's {now} (harmonics are "
+                                        "removed by setting their amplitudes to 0)")
+            wanted.append(n)
+        meshes = []
+        for m in self.train.meshes:
+            extra_k = ((0.0, 0.0),) * (wanted[0] - 1 - len(m.stiffness_harmonics))
+            extra_e = ((0.0, 0.0),) * (wanted[1] - 1 - len(m.te_harmonics))
+            meshes.append(dataclasses.replace(m, stiffness_harmonics=tuple(m.stiffness_harmonics) + extra_k,
+                                              te_harmonics=tuple(m.te_harmonics) + extra_e))
+        return DimensionlessSystem(dataclasses.replace(self.train, meshes=tuple(meshes)), dict(self._values))
 
     # ------------------------------------------------------------ from physics
     def _from_physical(self) -> dict[str, float]:
@@ -113,6 +201,18 @@ class DimensionlessSystem:
             v[f"e_m{j}"] = m.te_amplitude / bc
             v[f"eps_n{j}"] = m.stiffness_variation
             v[f"psi_n{j}"] = m.phase
+        n_k, n_e = self.harmonics
+        for m in t.meshes:
+            j = m.key
+            for n, amp, ph, series, scale in ((n_k, "eps_n", "phi_k", m.stiffness_series, 1.0),
+                                              (n_e, "e_m", "phi_e", m.te_series, 1.0 / bc)):
+                if n < 2:
+                    continue
+                v[f"{ph}{j}_h1"] = series[0][1]
+                for h in range(2, n + 1):
+                    amplitude, phase = series[h - 1] if h <= len(series) else (0.0, 0.0)
+                    v[f"{amp}{j}_h{h}"] = amplitude * scale
+                    v[f"{ph}{j}_h{h}"] = phase
         return v
 
     # ---------------------------------------------------------------- access
@@ -195,6 +295,15 @@ class DimensionlessSystem:
         if rule == "fraction" and number >= 1:
             raise GeardynInputError(name, value, "must be < 1 (stiffness must stay positive)")
         return number
+
+    def _check_stiffness(self):
+        for m in self.train.meshes:
+            series = self.stiffness_series(m.key)
+            lowest = stiffness_minimum(series)
+            if lowest <= 0:
+                names = [f"eps_n{m.key}"] + [f"eps_n{m.key}_h{h}" for h in range(2, len(series) + 1)]
+                raise GeardynInputError(", ".join(names), [a for a, _ in series],
+                                        f"the stiffness of mesh {m.name} falls to {lowest:.6g} k_m (must stay > 0)")
 
     def _check_balance(self):
         terms = {g.name: (1 if g.role == "input" else -1) * self._values[f"f_m{g.name}"] * g.mass
@@ -280,7 +389,8 @@ class DimensionlessSystem:
                 g = t.gear(c.gear)
                 sign = 1.0 if g.role == "input" else -1.0
                 force[k] = sign * v[f"f_m{g.name}"] * g.mass * mu[k] / self.reference_mass
-        layout = Layout(nb, nm, nc)
+        n_k, n_e = self.harmonics
+        layout = Layout(nb, nm, nc, n_k, n_e)
         column = np.zeros(layout.n_rows)
         column[layout.omega] = v["omega"]
         psi = np.array([v[f"psi_n{m.key}"] for m in t.meshes])
@@ -289,6 +399,17 @@ class DimensionlessSystem:
                       mesh_variation=[v[f"eps_n{m.key}"] for m in t.meshes],
                       te_amplitude=[v[f"e_m{m.key}"] for m in t.meshes],
                       phase_cos=np.cos(psi), phase_sin=np.sin(psi), force=force)
+        # harmonic h: A cos(h theta + phi) = (A cos phi) cos h theta - (A sin phi) sin h theta
+        for name, n, series_of, first in (("stiffness", n_k, self.stiffness_series, "mesh_variation"),
+                                          ("te", n_e, self.te_series, "te_amplitude")):
+            if n < 2:
+                continue
+            series = [series_of(m.key) for m in t.meshes]
+            blocks[first] = [s[0][0] * math.cos(s[0][1]) for s in series]
+            blocks[f"{name}_sin_1"] = [s[0][0] * math.sin(s[0][1]) for s in series]
+            for h in range(2, n + 1):
+                blocks[f"{name}_cos_{h}"] = [s[h - 1][0] * math.cos(s[h - 1][1]) for s in series]
+                blocks[f"{name}_sin_{h}"] = [s[h - 1][0] * math.sin(s[h - 1][1]) for s in series]
         for name, values in blocks.items():
             column[layout.block(name)] = values
         G_idx, G_val = sparse_rows(G)
@@ -298,7 +419,8 @@ class DimensionlessSystem:
         loads, *_ = np.linalg.lstsq((G * mu[None, :])[:, rot].T, force[rot], rcond=None)
         sign = np.where(loads < 0, -1.0, 1.0)
         return CompiledSystem(
-            form="full", coordinate_labels=self.coordinate_labels, mesh_labels=self.mesh_labels,
+            form=form_tag("full", (n_k, n_e)), harmonics=(n_k, n_e),
+            coordinate_labels=self.coordinate_labels, mesh_labels=self.mesh_labels,
             mesh_sign=sign, bearing_coord=np.array(bearing_coord, dtype=np.int64),
             bearing_idx=bearing_idx, bearing_val=np.ones((nb, 1)), G_idx=G_idx, G_val=G_val,
             B_idx=B_idx, B_val=B_val, te_accel_coord=-np.ones(nm, dtype=np.int64),

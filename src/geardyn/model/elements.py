@@ -6,7 +6,8 @@ Conventions (MODEL_NOTES.md section 1):
 - the dead-zone clearance function f(x, B) = x - B (x > B), 0 (|x| <= B), x + B (x < -B);
 - a mesh deformation along the line of action is
       delta = nx (Xa - Xb) + ny (Ya - Yb) + r (Rb_a theta_a - Rb_b theta_b) - e(t),
-  with transmission error e(t) = E cos(Omega t + psi).
+  with transmission error e(t) = E cos(Omega t + psi) (or a Fourier series in the mesh
+  angle Omega t + psi: see geardyn/model/excitation.py).
 """
 
 from __future__ import annotations
@@ -116,6 +117,16 @@ class Mesh:
     te_amplitude       : m, amplitude E of the transmission error
     phase              : rad, psi of stiffness and transmission error
     projection         : (nx, ny, r) of the deformation (see module docstring)
+
+    Higher harmonics (all optional; theta = Omega t + psi is the mesh angle):
+
+        K(t) = Km (1 + Ka cos(theta + stiffness_phase) + sum_h Ka_h cos(h theta + phi_h))
+        e(t) = E cos(theta + te_phase) + sum_h E_h cos(h theta + phi_h)
+
+    stiffness_phase, te_phase : rad, phase of the first harmonic (default 0)
+    stiffness_harmonics       : ((Ka_h, phi_h), ...) for h = 2, 3, ... (relative, rad)
+    te_harmonics              : ((E_h, phi_h), ...) for h = 2, 3, ... (m, rad)
+    stiffness_source, te_source : where a series came from (shown by `geardyn info`)
     """
 
     name: str
@@ -129,6 +140,12 @@ class Mesh:
     phase: float = 0.0
     projection: tuple[float, float, float] = (0.0, 1.0, 1.0)
     key: str | None = None
+    stiffness_phase: float = 0.0
+    stiffness_harmonics: tuple = ()
+    te_phase: float = 0.0
+    te_harmonics: tuple = ()
+    stiffness_source: str = ""
+    te_source: str = ""
 
     def __post_init__(self):
         for attr in ("name", "gear_a", "gear_b") + (("key",) if self.key is not None else ()):
@@ -154,6 +171,44 @@ class Mesh:
         object.__setattr__(self, "projection", (nx, ny, r))
         if self.key is None:
             object.__setattr__(self, "key", self.gear_b)
+        from geardyn.model.excitation import check_series, stiffness_minimum
+
+        for attr in ("stiffness_phase", "te_phase"):
+            object.__setattr__(self, attr, require_finite(f"{label}.{attr}", getattr(self, attr)))
+        for attr in ("stiffness_harmonics", "te_harmonics"):
+            object.__setattr__(self, attr, check_series(f"{label}.{attr}", getattr(self, attr)))
+        for attr in ("stiffness_source", "te_source"):
+            if not isinstance(getattr(self, attr), str):
+                raise GeardynInputError(f"{label}.{attr}", getattr(self, attr), "must be a string")
+        lowest = stiffness_minimum(self.stiffness_series)
+        if lowest <= 0:
+            raise GeardynInputError(f"{label}.stiffness_harmonics", self.stiffness_series,
+                                    f"the stiffness K(t)/Km falls to {lowest:.6g} (must stay > 0)")
+
+    @property
+    def stiffness_series(self) -> tuple:
+        """((Ka_1, phi_1), (Ka_2, phi_2), ...): the whole relative stiffness series."""
+        return ((self.stiffness_variation, self.stiffness_phase),) + tuple(self.stiffness_harmonics)
+
+    @property
+    def te_series(self) -> tuple:
+        """((E_1, phi_1), (E_2, phi_2), ...) in m: the whole transmission-error series."""
+        return ((self.te_amplitude, self.te_phase),) + tuple(self.te_harmonics)
+
+    @property
+    def n_stiffness_harmonics(self) -> int:
+        """Harmonics the generated equations need: 1 for the classic model, else >= 2.
+
+        A first harmonic with its own phase needs the general form (its sine term), which
+        starts at two harmonics (the second with amplitude 0)."""
+        n = 1 + len(self.stiffness_harmonics)
+        return max(n, 2) if self.stiffness_phase != 0.0 else n
+
+    @property
+    def n_te_harmonics(self) -> int:
+        """As n_stiffness_harmonics, for the transmission error."""
+        n = 1 + len(self.te_harmonics)
+        return max(n, 2) if self.te_phase != 0.0 else n
 
     @classmethod
     def from_geometry(cls, name: str, gear_a: str, gear_b: str, *, pressure_angle: float,

@@ -28,7 +28,11 @@ GEAR_KEYS = {"name", "mass", "inertia", "base_radius", "teeth", "face_width", "t
 BEARING_KEYS = {"stiffness", "stiffness_x", "stiffness_y", "damping", "damping_x", "damping_y",
                 "damping_ratio", "clearance", "rigid"}
 MESH_KEYS = {"name", "gears", "mean_stiffness", "stiffness_variation", "damping_ratio", "backlash",
-             "te_amplitude", "phase", "phase_deg", "projection", "geometry", "key"}
+             "te_amplitude", "phase", "phase_deg", "projection", "geometry", "key",
+             "stiffness_phase_deg", "stiffness_harmonics", "te_phase_deg", "te_harmonics",
+             "contact_ratio_stiffness", "measured_te"}
+CONTACT_RATIO_KEYS = {"contact_ratio", "harmonics", "pair_ratio", "smoothing"}
+MEASURED_TE_KEYS = {"file", "harmonics", "angle_unit", "error_unit", "gear"}
 MESH_GEOMETRY_KEYS = {"line_of_centres_deg", "gear_a_rotation", "pressure_angle_deg"}
 
 
@@ -170,7 +174,8 @@ def train_from_table(data: dict, where: str = "file") -> tuple[GearTrain, dict[s
     mesh_tables = data.get("meshes")
     if not isinstance(mesh_tables, list) or not mesh_tables:
         raise GeardynInputError("meshes", mesh_tables, "must be an array of [[meshes]] tables")
-    meshes = [_mesh(m, i, alpha) for i, m in enumerate(mesh_tables)]
+    base = Path(where).parent if where not in ("file", "") and Path(where).exists() else Path.cwd()
+    meshes = [_mesh(m, i, alpha, {g.name: g for g in gears}, base) for i, m in enumerate(mesh_tables)]
     assumptions = data.get("assumptions", {})
     if not isinstance(assumptions, dict):
         raise GeardynInputError("assumptions", assumptions, "must be a table of key = \"text\"")
@@ -217,7 +222,91 @@ def paper_projection(mesh: str, alpha: float) -> tuple[float, float, float]:
     return {"12": (-s, c, c), "13": (s, -c, -c), "14": (s, -c, -c)}[mesh]
 
 
-def _mesh(m: dict, i: int, alpha: float) -> Mesh:
+def _harmonics(m: dict, key: str, where: str) -> tuple:
+    """[[amplitude, phase_deg], ...] of a file as ((amplitude, phase_rad), ...)."""
+    if key not in m:
+        return ()
+    value = m[key]
+    if not isinstance(value, list) or not all(isinstance(p, list) and len(p) == 2 for p in value):
+        raise GeardynInputError(f"{where}.{key}", value, "must be a list of [amplitude, phase_deg] pairs "
+                                "(harmonics 2, 3, ...)")
+    out = []
+    for k, (amplitude, phase) in enumerate(value):
+        for item, what in ((amplitude, "amplitude"), (phase, "phase_deg")):
+            if isinstance(item, bool) or not isinstance(item, (int, float)):
+                raise GeardynInputError(f"{where}.{key}[{k}] {what}", item, "must be a number")
+        out.append((require_finite(f"{where}.{key}[{k}] amplitude", amplitude),
+                    math.radians(require_finite(f"{where}.{key}[{k}] phase_deg", phase))))
+    return tuple(out)
+
+
+def _excitation(m: dict, where: str, gears: dict, base: Path) -> dict:
+    """Mesh keyword arguments of the excitation series (first harmonics, higher ones, sources)."""
+    from geardyn.model.excitation import contact_ratio_series, te_series_from_csv
+
+    out: dict = {}
+    if "contact_ratio_stiffness" in m:
+        table = m["contact_ratio_stiffness"]
+        where_c = f"{where}.contact_ratio_stiffness"
+        _check_keys(table, CONTACT_RATIO_KEYS, where_c)
+        clash = [k for k in ("stiffness_variation", "stiffness_harmonics", "stiffness_phase_deg") if k in m]
+        if clash:
+            raise GeardynInputError(f"{where}.{clash[0]}", m[clash[0]], "give the stiffness as "
+                                    "contact_ratio_stiffness or as stiffness_variation/stiffness_harmonics, not both")
+        harmonics = table.get("harmonics", 5)
+        if isinstance(harmonics, bool) or not isinstance(harmonics, int) or harmonics < 1:
+            raise GeardynInputError(f"{where_c}.harmonics", harmonics, "must be a whole number >= 1")
+        ratio, pair, smooth = (_number(table, "contact_ratio", where_c), _number(table, "pair_ratio", where_c, 2.0),
+                               _number(table, "smoothing", where_c, 0.05))
+        try:
+            series = contact_ratio_series(ratio, harmonics, pair, smooth)
+        except GeardynInputError as exc:
+            raise GeardynInputError(f"{where_c}.{exc.field}", exc.value, exc.rule) from None
+        out.update(stiffness_variation=series[0][0], stiffness_phase=series[0][1], stiffness_harmonics=series[1:],
+                   stiffness_source=f"contact ratio {ratio:g} (pair ratio {pair:g}, smoothing {smooth:g} of the "
+                                    f"mesh period, {harmonics} harmonics)")
+    else:
+        out.update(stiffness_variation=_number(m, "stiffness_variation", where, default=0.0),
+                   stiffness_phase=math.radians(_number(m, "stiffness_phase_deg", where, default=0.0)),
+                   stiffness_harmonics=_harmonics(m, "stiffness_harmonics", where))
+    if "measured_te" in m:
+        table = m["measured_te"]
+        where_t = f"{where}.measured_te"
+        _check_keys(table, MEASURED_TE_KEYS, where_t)
+        clash = [k for k in ("te_amplitude", "te_harmonics", "te_phase_deg") if k in m]
+        if clash:
+            raise GeardynInputError(f"{where}.{clash[0]}", m[clash[0]], "give the transmission error as "
+                                    "measured_te or as te_amplitude/te_harmonics, not both")
+        harmonics = table.get("harmonics", 3)
+        if isinstance(harmonics, bool) or not isinstance(harmonics, int) or harmonics < 1:
+            raise GeardynInputError(f"{where_t}.harmonics", harmonics, "must be a whole number >= 1")
+        file = _text(table, "file", where_t)
+        if file is None:
+            raise GeardynInputError(f"{where_t}.file", None, "is required (a CSV of angle, error)")
+        angle_unit = _text(table, "angle_unit", where_t, default="deg", choices=("deg", "rad", "m", "mesh_periods"))
+        error_unit = _text(table, "error_unit", where_t, default="um", choices=("m", "mm", "um"))
+        gear_name = _text(table, "gear", where_t, default=str(m["gears"][0]) if isinstance(m.get("gears"), list)
+                          and m["gears"] else None)
+        gear = gears.get(gear_name)
+        if gear is None:
+            raise GeardynInputError(f"{where_t}.gear", gear_name, f"no such gear (gears are {', '.join(gears)})")
+        if angle_unit != "mesh_periods" and gear.teeth is None:
+            raise GeardynInputError(f"{where_t}.gear", gear_name, f"angle_unit = {angle_unit!r} needs the gear's "
+                                    "teeth (give teeth in its [[gears]] table, or angle_unit = 'mesh_periods')")
+        path = Path(file) if Path(file).is_absolute() else base / file
+        series, fit = te_series_from_csv(path, harmonics, angle_unit=angle_unit, error_unit=error_unit,
+                                         teeth=gear.teeth, base_radius=gear.base_radius)
+        out.update(te_amplitude=series[0][0], te_phase=series[0][1], te_harmonics=series[1:],
+                   te_source=f"measured, {path.name}: {fit['samples']} samples, {harmonics} mesh harmonics, "
+                             f"residual rms {fit['residual_rms'] * 1e6:.3g} um of {fit['rms'] * 1e6:.3g} um")
+    else:
+        out.update(te_amplitude=_number(m, "te_amplitude", where, default=0.0),
+                   te_phase=math.radians(_number(m, "te_phase_deg", where, default=0.0)),
+                   te_harmonics=_harmonics(m, "te_harmonics", where))
+    return out
+
+
+def _mesh(m: dict, i: int, alpha: float, gears: dict | None = None, base: Path | None = None) -> Mesh:
     where = f"meshes[{i}]"
     _check_keys(m, MESH_KEYS, where)
     name = _text(m, "name", where, default=str(i))
@@ -230,11 +319,9 @@ def _mesh(m: dict, i: int, alpha: float) -> Mesh:
         raise GeardynInputError(f"{where}.phase_deg", m["phase_deg"], "give phase (rad) or phase_deg, not both")
     phase = math.radians(_number(m, "phase_deg", where)) if "phase_deg" in m else _number(m, "phase", where, default=0.0)
     kwargs = dict(mean_stiffness=_number(m, "mean_stiffness", where),
-                  stiffness_variation=_number(m, "stiffness_variation", where, default=0.0),
                   damping_ratio=_number(m, "damping_ratio", where, default=0.0),
                   backlash=_number(m, "backlash", where, default=0.0),
-                  te_amplitude=_number(m, "te_amplitude", where, default=0.0),
-                  phase=phase, key=key)
+                  phase=phase, key=key, **_excitation(m, where, gears or {}, base or Path.cwd()))
     gear_a, gear_b = str(pair[0]), str(pair[1])
     if "geometry" in m:
         if "projection" in m:

@@ -14,10 +14,12 @@ paper misprints, comes out of A B.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from geardyn.errors import GeardynInputError
-from geardyn.model.compiled import CompiledSystem, Layout, sparse_rows
+from geardyn.model.compiled import CompiledSystem, Layout, form_tag, sparse_rows
 
 
 def transformation(system) -> tuple[np.ndarray, list[int], list[int]]:
@@ -65,7 +67,8 @@ def reduce(full: CompiledSystem, system) -> CompiledSystem:
     B_idx, B_val = sparse_rows(AB)
     bearing_idx, bearing_val = sparse_rows(ABb)
     return CompiledSystem(
-        form="reduced", coordinate_labels=tuple(labels), mesh_labels=full.mesh_labels,
+        form=form_tag("reduced", full.harmonics), harmonics=full.harmonics,
+        coordinate_labels=tuple(labels), mesh_labels=full.mesh_labels,
         mesh_sign=full.mesh_sign,
         bearing_coord=np.array([trans.index(k) for k in full.bearing_coord], dtype=np.int64),
         bearing_idx=bearing_idx, bearing_val=bearing_val, G_idx=G_idx, G_val=G_val,
@@ -75,10 +78,10 @@ def reduce(full: CompiledSystem, system) -> CompiledSystem:
 
 def _relayout(column, layout, n_kept, force_kept):
     """The parameter column with the force block resized to the kept coordinates."""
-    new = Layout(layout.n_bearing, layout.n_mesh, n_kept)
+    new = Layout(layout.n_bearing, layout.n_mesh, n_kept, layout.n_stiffness_harmonics, layout.n_te_harmonics)
     out = np.zeros(new.n_rows)
     out[new.omega] = column[layout.omega]
-    for name in Layout.NAMES:
+    for name in new.names:
         out[new.block(name)] = force_kept if name == "force" else column[layout.block(name)]
     return out
 
@@ -90,11 +93,34 @@ def to_reduced(state: np.ndarray, system, tau: float) -> np.ndarray:
     q, qd = state[:n], state[n:]
     omega = system["omega"]
     cs = system.compile("full")
-    e, psi_c, psi_s = cs.get("te_amplitude"), cs.get("phase_cos"), cs.get("phase_sin")
-    c = np.cos(omega * tau) * psi_c - np.sin(omega * tau) * psi_s
-    s = np.sin(omega * tau) * psi_c + np.cos(omega * tau) * psi_s
+    e, rate = transmission_error(cs, cs.column, tau)
     z, zd = A @ q, A @ qd
     nt, nm = len(trans), len(e)
-    z[nt: nt + nm] -= e * c
-    zd[nt: nt + nm] += e * omega * s
+    z[nt: nt + nm] -= e
+    zd[nt: nt + nm] += rate
     return np.concatenate([z[: n - 1], zd[: n - 1]])
+
+
+def transmission_error(cs: CompiledSystem, column: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e, -de/dtau) of every mesh at time tau, from a parameter column (any harmonic count).
+
+    e = sum_h (a_h cos h theta - b_h sin h theta), theta = omega tau + psi, with the
+    coefficient blocks of compiled.Layout; the TE's rate enters the deformation rate as +(-de/dtau).
+    """
+    lay = cs.layout
+    omega = float(column[lay.omega])
+    pc, ps = column[lay.block("phase_cos")], column[lay.block("phase_sin")]
+    c1 = np.cos(omega * tau) * pc - np.sin(omega * tau) * ps
+    s1 = np.sin(omega * tau) * pc + np.cos(omega * tau) * ps
+    a1 = column[lay.block("te_amplitude")]
+    if lay.n_te_harmonics == 1:
+        return a1 * c1, a1 * omega * s1
+    theta = np.arctan2(s1, c1)
+    e = np.zeros_like(a1)
+    rate = np.zeros_like(a1)
+    for h in range(1, lay.n_te_harmonics + 1):
+        a = a1 if h == 1 else column[lay.block(f"te_cos_{h}")]
+        b = column[lay.block(f"te_sin_{h}")]
+        e += a * np.cos(h * theta) - b * np.sin(h * theta)
+        rate += omega * h * (a * np.sin(h * theta) + b * np.cos(h * theta))
+    return e, rate

@@ -105,6 +105,11 @@ class GearTrain:
             coords.append(Coordinate(gear.name, "theta"))
         return tuple(coords)
 
+    @property
+    def harmonics(self) -> tuple[int, int]:
+        """(stiffness, TE) harmonics of the excitation series: the largest over the meshes."""
+        return (max(m.n_stiffness_harmonics for m in self.meshes), max(m.n_te_harmonics for m in self.meshes))
+
     def coordinate_index(self, gear: str, kind: str) -> int | None:
         for i, c in enumerate(self.coordinates):
             if c.gear == gear and c.kind == kind:
@@ -216,6 +221,8 @@ class GearTrain:
             mesh_gap=np.array([m.backlash for m in self.meshes]),
             te_amplitude=np.array([m.te_amplitude for m in self.meshes]),
             phase=np.array([m.phase for m in self.meshes]),
+            stiffness_series=[np.array(m.stiffness_series) for m in self.meshes],
+            te_series=[np.array(m.te_series) for m in self.meshes],
         )
 
     def acceleration_si(self, t: float, q: np.ndarray, qdot: np.ndarray, mesh_frequency: float,
@@ -227,9 +234,18 @@ class GearTrain:
         """
         a = arrays or self.si_arrays()
         angle = mesh_frequency * t + a["phase"]
-        deformation = a["G"] @ q - a["te_amplitude"] * np.cos(angle)
-        deformation_rate = a["G"] @ qdot + a["te_amplitude"] * mesh_frequency * np.sin(angle)
-        stiffness = a["mesh_stiffness"] * (1.0 + a["mesh_variation"] * np.cos(angle))
+        te = np.zeros(len(angle))
+        te_rate = np.zeros(len(angle))
+        factor = np.ones(len(angle))
+        for j, theta in enumerate(angle):
+            for h, (amplitude, phi) in enumerate(a["te_series"][j], start=1):
+                te[j] += amplitude * np.cos(h * theta + phi)
+                te_rate[j] -= amplitude * h * mesh_frequency * np.sin(h * theta + phi)
+            for h, (amplitude, phi) in enumerate(a["stiffness_series"][j], start=1):
+                factor[j] += amplitude * np.cos(h * theta + phi)
+        deformation = a["G"] @ q - te
+        deformation_rate = a["G"] @ qdot - te_rate
+        stiffness = a["mesh_stiffness"] * factor
         mesh_force = stiffness * dead_zone(deformation, a["mesh_gap"]) + a["mesh_damping"] * deformation_rate
         bearing_force = a["bearing_stiffness"] * dead_zone(q, a["bearing_gap"]) + a["bearing_damping"] * qdot
         return (a["torque"] - a["G"].T @ mesh_force - bearing_force) / a["mass"]
