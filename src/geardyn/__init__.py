@@ -7,6 +7,7 @@ The verbs over a system (see docs/index.md):
     diagram = geardyn.bifurcation(system, "omega", values, direction="both")
     plane = geardyn.parameter_map(system, omega=omegas, b=backlashes, store="map.zarr")
     census = geardyn.attractors(system, omega=0.576, samples=1000)   # coexisting attractors, basin fractions
+    ramp = geardyn.runup(system, 0.1, 3.1, rate=1e-4)   # speed ramp: envelope, impacts, Campbell spectra
 """
 
 __version__ = "0.1.0"
@@ -21,10 +22,11 @@ from geardyn.sweeps.parameter_map import parameter_map
 from geardyn.analysis.orbits import periodic_orbit
 from geardyn.analysis.branches import bifurcation_curve, cascade, continuation, period_doubling_branch
 from geardyn.analysis.basins import attractors, basin_fractions, basins
+from geardyn.analysis.runup import runup
 
 __all__ = ["GeardynInputError", "Bearing", "DimensionlessSystem", "Gear", "GearTrain", "Mesh", "SolverConfig",
            "load", "simulate", "bifurcation", "parameter_map", "periodic_orbit", "continuation",
            "period_doubling_branch", "cascade", "bifurcation_curve", "attractors", "basins",
-           "basin_fractions", "__version__"]
+           "basin_fractions", "runup", "__version__"]
 # the one front end (geardyn.options, geardyn.schema)
 __all__ += ["GeardynOptionWarning", "Motion", "MotionKind", "RunFailed", "SolverOptions", "Status"]

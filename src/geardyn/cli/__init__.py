@@ -6,7 +6,7 @@ One module per command; each registers itself on `app`.
 from geardyn.cli.common import app, main
 from geardyn.cli import info, simulate, bifurcation  # noqa: F401  (register commands)
 
-for _optional in ("map", "reproduce", "bench", "basins", "continue_"):
+for _optional in ("map", "reproduce", "bench", "basins", "continue_", "runup"):
     try:
         __import__(f"geardyn.cli.{_optional}")
     except ModuleNotFoundError as _exc:  # command module not present in this build

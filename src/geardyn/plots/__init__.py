@@ -7,6 +7,7 @@ returns the :class:`matplotlib.figure.Figure` and, given ``path``, saves it as P
 - :mod:`geardyn.plots.bifurcation`: Fig. 2 (bifurcation, K_vmax), Fig. 3 (hysteresis), Fig. 7
 - :mod:`geardyn.plots.phase`: Fig. 4 (phase diagrams + Poincare sections), Fig. 8
 - :mod:`geardyn.plots.maps`: Fig. 5 (motion domains, stacked diagrams), Fig. 6 (K_vmax)
+- :mod:`geardyn.plots.runup`: run-up envelope and Campbell diagram
 
 Colours: impact state I=0 red, I=1 black, I=2 blue; irregular motion grey.
 """
@@ -22,6 +23,7 @@ from geardyn.plots._common import (
 from geardyn.plots.bifurcation import bifurcation_diagram, hysteresis_diagram, kv_max_diagram
 from geardyn.plots.maps import bifurcation_stack, kv_max_map, kv_max_surface, motion_map
 from geardyn.plots.phase import phase_diagram, phase_grid, time_response
+from geardyn.plots.runup import runup_figure
 
 __all__ = [
     "bifurcation_diagram",
@@ -34,6 +36,7 @@ __all__ = [
     "kv_max_map",
     "kv_max_surface",
     "bifurcation_stack",
+    "runup_figure",
     "engineering_axes",
     "IMPACT_COLORS",
     "IRREGULAR_COLOR",
