@@ -46,7 +46,7 @@ def outputs(book) -> tuple[str, int]:
 def test_every_notebook_is_tested():
     names = {p.name for p in NOTEBOOKS}
     assert {"01-fig2-in-five-lines.ipynb", "02-omega-b-map-with-boundaries.ipynb", "03-your-own-gearbox.ipynb",
-            "04-backlash-design.ipynb"} <= names
+            "04-backlash-design.ipynb", "05-run-up.ipynb"} <= names
     assert names <= set(CHECKS), names - set(CHECKS)
 
 
@@ -72,8 +72,14 @@ def _design(text, images):
     assert "recommended half backlash" in text and "backlash-design.html" in text
 
 
+def _runup(text, images):
+    assert images >= 1
+    assert "status ok" in text and "first drive-flank impact at" in text
+
+
 CHECKS = {"01-fig2-in-five-lines.ipynb": _fig2, "02-omega-b-map-with-boundaries.ipynb": _map,
-          "03-your-own-gearbox.ipynb": _own, "04-backlash-design.ipynb": _design}
+          "03-your-own-gearbox.ipynb": _own, "04-backlash-design.ipynb": _design,
+          "05-run-up.ipynb": _runup}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])

@@ -181,6 +181,9 @@ def test_info_prints_mesh_frequency_per_1000_rpm():
     (["continue", "--param", "rpm", "--start", "100", "--stop", "900", "--gear", "x"], ["--gear", "no such gear"]),
     (["basins", "--rpm", "0"], ["--rpm", "must be > 0"]),
     (["info", "--gear", "5", "--rpm", "100"], ["--gear", "no such gear"]),
+    (["runup", "--rpm-start", "400", "--start", "0.3"], ["--rpm-start", "--start", "conflicts"]),
+    (["runup", "--rpm-start", "-4"], ["--rpm-start", "must be > 0"]),
+    (["runup", "--rpm-stop", "900", "--gear", "8"], ["--gear", "no such gear"]),
 ])
 def test_bad_engineering_input_is_one_line(tmp_path, args, text):
     assert_one_line_error(run_cli(*args, cwd=tmp_path), *text)
