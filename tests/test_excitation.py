@@ -339,3 +339,26 @@ def test_orbits_maps_and_probe_columns_take_the_series():
             block = columns[probe.layout.block(name), 0]
             assert np.array_equal(block[: cs.n_mesh], cs.column[cs.layout.block(name)])
             assert not block[cs.n_mesh:].any()
+
+
+def test_the_harmonic_count_is_part_of_the_kernel_key():
+    """Systems that differ only in their harmonic counts never share a kernel."""
+    from geardyn.integrate import structure_key
+
+    classic = geardyn.load("single-pair").compile("reduced")
+    keys = {structure_key(geardyn.load("single-pair").with_harmonics(stiffness=k, te=e).compile("reduced"))
+            for k, e in ((1, 1), (2, 1), (1, 2), (3, 3))}
+    assert len(keys) == 4 and structure_key(classic) in keys
+
+
+def test_the_attractor_census_takes_the_series():
+    """Zero extra harmonics: the census finds the classic model's two coexisting attractors."""
+    from geardyn.analysis import basins as B
+
+    issue = dict(xi_n2=0.05, eps_n2=0, f_m1=0.05, f_m2=0.05, e_m2=0.05, b=1)
+    classic = geardyn.load("single-pair").with_params(**issue)
+    general = classic.with_harmonics(te=3)
+    a = B.attractors(classic, 0.75, samples=24, seed=3)
+    b = B.attractors(general, 0.75, samples=24, seed=3)
+    assert sorted(b["motion"].values[:, 0]) == sorted(a["motion"].values[:, 0]) == ["1-0-0", "1-1-0"]
+    np.testing.assert_allclose(np.sort(b["fraction"].values), np.sort(a["fraction"].values), atol=1e-12)
