@@ -38,6 +38,11 @@ KEYS_BEFORE = {("locomotive", "full"): "1b37da681ce82aaf1553",
                ("locomotive", "reduced"): "9fec0fbed0b2b145ea22",
                ("single-pair", "full"): "7b028c0c1ac0fb19ab59",
                ("single-pair", "reduced"): "b881861c43923bffe717"}
+#: sha256 of the presets' parameter columns, as main computed them then (the same commit)
+COLUMNS_BEFORE = {("locomotive", "full"): "02c03c273f490253b9ba",
+                  ("locomotive", "reduced"): "d8faee3df4592dbf7aca",
+                  ("single-pair", "full"): "3f0315430b49a207cb20",
+                  ("single-pair", "reduced"): "b653f856e71eacdf0379"}
 
 
 @pytest.mark.parametrize("name,form", sorted(KEYS_BEFORE))
@@ -45,6 +50,9 @@ def test_one_harmonic_generates_exactly_the_previous_source(name, form):
     cs = geardyn.load(name).compile(form)
     assert cs.harmonics == (1, 1) and cs.form == form
     assert generate(cs).key == KEYS_BEFORE[(name, form)]
+    import hashlib
+
+    assert hashlib.sha256(cs.column.tobytes()).hexdigest()[:20] == COLUMNS_BEFORE[(name, form)]
 
 
 def _single_pair_table(**mesh):
