@@ -179,6 +179,8 @@ def test_the_spectrogram_measures_amplitude_and_frequency():
     (dict(form="eq11"), "form = 'eq11'"),
     (dict(rate=1e-12), "segments"),
     (dict(omega_stop=0.001, rate=0.1), "too fast"),
+    (dict(spectrum_window=-3.0), "spectrum_window = -3.0"),
+    (dict(windows=0), "windows = 0"),
 ])
 def test_bad_runup_input_is_one_line(pair, kwargs, message):
     args = dict(omega_start=0.5, omega_stop=0.6, rate=1e-3)

@@ -33,7 +33,7 @@ import xarray as xr
 
 from geardyn import schema
 from geardyn.analysis.attractor import omega_max
-from geardyn.errors import GeardynInputError, require_callable, require_finite, require_int, require_positive
+from geardyn.errors import GeardynInputError, require_callable, require_int, require_positive
 from geardyn.integrate import STATUS_NAMES, STATUS_OK, run_fixed, steps_per_period
 from geardyn.model.describe import dataset_attrs, engineering_units
 from geardyn.model.files import as_system
@@ -174,6 +174,8 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     windows = require_int("windows", windows, minimum=1)
     res = require_positive("resolution", resolution)
     require_callable("progress", progress)
+    if spectrum_window is not None:
+        require_positive("spectrum_window", spectrum_window)
     omegas, taus = ramp_schedule(omega_start, omega_stop, rate, periods_per_segment)
     n = int(periods_per_segment)
     start_system = system.with_params(omega=float(omega_start))
