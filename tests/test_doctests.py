@@ -10,7 +10,7 @@ import pytest
 MODULES = ["geardyn.schema", "geardyn.options", "geardyn.model.states", "geardyn.analysis.classify",
            "geardyn.plots.bifurcation", "geardyn.plots.phase", "geardyn.plots.maps",
            "geardyn.analysis.hysteresis", "geardyn.analysis.simulate", "geardyn.sweeps.bifurcation",
-           "geardyn.sweeps.parameter_map", "geardyn.report.render"]
+           "geardyn.sweeps.parameter_map", "geardyn.report.render", "geardyn.model.variants"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -9,7 +9,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, cli_executor, console, err_console, load_system, progress_bar
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, cli_executor, console, err_console, load_system, progress_bar
 
 
 def _bounds(item: str, option: str, parts: int):
@@ -88,6 +88,7 @@ def _write(ds, output: Path):
 
 @app.command("basins")
 def basins_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                   variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                    omega: float = typer.Option(None, "--omega", help="mesh frequency (default: the system's)"),
                    set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
                    samples: int = typer.Option(256, "--samples", help="random start states per census"),
@@ -159,7 +160,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     branch_data = [_open_branches(p) for p in branches or []]
     if branch_data and not parameter:
         raise GeardynInputError("--branches", str(branches[0]), "marks folds on a fractions plot: give --param too")
-    s = load_system(system, set_)
+    s = load_system(system, set_, variant=variant)
     if omega is not None:
         s = s.with_params(omega=omega)
     executor, ex_label = cli_executor(scheduler, workers, threads)

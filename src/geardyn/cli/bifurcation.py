@@ -8,7 +8,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (SET_HELP, SYSTEM_HELP, app, cli_executor, console, load_system, progress_bar,
+from geardyn.cli.common import (SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, cli_executor, console, load_system, progress_bar,
                                 solver_config)
 from geardyn.sizes import check_memory, sweep_bytes
 from geardyn.schema import status_failed
@@ -51,6 +51,7 @@ def summary(ds, console_=console):
 
 @app.command()
 def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                 parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to sweep"),
                 start: float = typer.Option(0.1, help="first value"),
                 stop: float = typer.Option(3.1, help="last value"),
@@ -92,7 +93,7 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
             check_output(f"{plot.with_suffix('')}_{kind}{suffix}", "--plot", "figure", overwrite=overwrite)
     config = solver_config(transient_max=transient_max, max_period=max_period, samples=samples,
                            resolution=resolution, early_stop=False if no_early_stop else None)
-    s = load_system(system, set_, also={"--param": parameter})
+    s = load_system(system, set_, also={"--param": parameter}, variant=variant)
     check_memory(sweep_bytes(s, config, num * len(DIRECTIONS[direction])), "--num", num)
     values = np.linspace(start, stop, num)
     executor, _ = cli_executor(scheduler, workers, threads)

@@ -19,6 +19,8 @@ console = Console()
 err_console = Console(stderr=True)
 
 SYSTEM_HELP = "preset name (locomotive, single-pair) or gear-train TOML file"
+VARIANT_HELP = ("model variant, never the default: eq11-as-printed, eq11-sign-fixed, eq5-mesh14, "
+                "paper-mass-identity (combine with '+'; see docs/variants.md); replaces the file's variant key")
 SET_HELP = "override a dimensionless parameter, NAME=VALUE (repeatable), e.g. --set b=0.35"
 
 
@@ -39,8 +41,8 @@ def parse_sets(items: list[str] | None) -> dict[str, float]:
     return out
 
 
-def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None = None):
-    """The system with --set applied; refuses two settings of one parameter.
+def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None = None, variant: str | None = None):
+    """The system with --variant and --set applied; refuses two settings of one parameter.
 
     also: other options that set parameters, label -> parameter name (``{"--omega": "omega"}``,
     ``{"--param": "b"}``): a --set of the same parameter (or one an alias covers) is refused.
@@ -48,7 +50,12 @@ def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None
     import geardyn
 
     values = parse_sets(sets)
-    s = geardyn.load(system)
+    try:
+        s = geardyn.load(system, variant=variant)
+    except GeardynInputError as exc:
+        if variant is not None and exc.field == "variant":
+            raise GeardynInputError("--variant", exc.value, exc.rule) from None
+        raise
     s.check_distinct([(label, name) for label, name in (also or {}).items()]
                      + [(f"--set {name}", name) for name in values])
     return s.with_params(**values) if values else s

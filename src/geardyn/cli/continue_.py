@@ -8,7 +8,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, load_system
 
 
 def summary(ds, console_=console):
@@ -38,6 +38,7 @@ def summary(ds, console_=console):
 
 @app.command("continue")
 def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+              variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
               parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to continue in"),
               start: float = typer.Option(..., help="first value (a periodic orbit is found there)"),
               stop: float = typer.Option(..., help="the branch ends when the parameter passes this"),
@@ -65,7 +66,7 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
         check_output(output, "--output", "dataset", overwrite=overwrite)
     if sweep < 0 or sweep == 1:
         raise GeardynInputError("--sweep", sweep, "must be 0 (none) or >= 2 points")
-    s = load_system(system, set_, also={"--param": parameter})
+    s = load_system(system, set_, also={"--param": parameter}, variant=variant)
     if not quiet:
         console.print(f"continuing the period-{period} branch in {parameter} from {start:g} towards {stop:g} ...")
     from geardyn.analysis.orbits import ShootingError

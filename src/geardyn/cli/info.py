@@ -6,7 +6,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, load_system
 from geardyn.model.describe import (derived_rows, dimensionless_rows, engineering_units, physical_rows,
                                     scaling_rows)
 
@@ -22,9 +22,10 @@ def _table(title, rows, fmt="{:.6g}"):
 
 @app.command()
 def info(system: str = typer.Argument("locomotive", help=SYSTEM_HELP),
+         variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
          set_: list[str] = typer.Option(None, "--set", help=SET_HELP)):
     """Print the physical and dimensionless parameters, natural frequencies, static loads."""
-    s = load_system(system, set_)
+    s = load_system(system, set_, variant=variant)
     t = s.train
     console.print(f"[bold]{s.name}[/bold]: {t.description}")
     console.print(_table("Physical parameters (SI)", physical_rows(s)))

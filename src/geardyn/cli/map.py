@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system, solver_config
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, err_console, load_system, solver_config
 from geardyn.errors import ClusterLostError
 from geardyn.schema import status_failed
 
@@ -156,6 +156,7 @@ def _plots(ds, plot: Path) -> list[str]:
 
 @app.command("map")
 def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                 set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
                 x: str = typer.Option("omega", "--x", help="parameter swept by continuation along each row"),
                 x_range: tuple[float, float, int] = typer.Option(None, "--x-range", metavar="START STOP NUM",
@@ -221,7 +222,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
         raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
     config = solver_config(transient_min=transient_min, transient_max=transient_max, chunk=chunk,
                            record_min=record_min, max_period=max_period, samples=samples, resolution=resolution)
-    s = load_system(system, set_, also={"--x": x, "--y": y})
+    s = load_system(system, set_, also={"--x": x, "--y": y}, variant=variant)
     nx, ny = (_axis_size(name, given, which) for name, given, which in ((x, x_range, "x"), (y, y_range, "y")))
     check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx), "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, err_console, load_system, progress_bar
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, err_console, load_system, progress_bar
 
 
 @app.command()
@@ -17,6 +17,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
               calibrate: bool = typer.Option(False, "--calibrate",
                                              help="also fit the rotating inertia so mesh 12 first grazes at 0.7164, and redo every claim"),
               system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+              variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
               set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
               overwrite: bool = typer.Option(False, "--overwrite",
@@ -34,7 +35,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     # the folder is checked before the study: empty, new, or an earlier report (with --overwrite)
     check_output(out, "--out", "folder", overwrite=overwrite,
                  replace_hint="it holds an earlier report: pass --overwrite to replace it")
-    s = load_system(system, set_)
+    s = load_system(system, set_, variant=variant)
     total = steps(RESOLUTIONS[level]) * (2 if calibrate else 1)
     with progress_bar(total, f"reproduce ({level})", quiet) as advance:
         result = run(s, out, level, calibrate, progress=advance,

@@ -7,12 +7,13 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, load_system
 from geardyn.sizes import check_memory, simulate_bytes
 
 
 @app.command()
 def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+             variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
              omega: float = typer.Option(None, "--omega", help="dimensionless mesh frequency (default: the system's)"),
              set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
              transient: int = typer.Option(200, help="forcing periods discarded as transient"),
@@ -37,7 +38,7 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
         check_output(output, "--output", "dataset", overwrite=overwrite)
     if plot is not None:
         check_output(plot, "--plot", "figure", overwrite=overwrite)
-    s = load_system(system, set_, also={"--omega": "omega"} if omega is not None else None)
+    s = load_system(system, set_, also={"--omega": "omega"} if omega is not None else None, variant=variant)
     check_memory(simulate_bytes(s, periods, samples_per_period), "--periods", periods)
     ds = run(s, omega, transient=transient, periods=periods, method=method, steps_per_period=steps_per_period,
              samples_per_period=samples_per_period, form=form, rtol=rtol, atol=atol)

@@ -47,7 +47,14 @@ class DimensionlessSystem:
     Instances are immutable: `with_params` returns a new system.
     """
 
-    def __init__(self, train: GearTrain, values: dict[str, float] | None = None):
+    def __init__(self, train: GearTrain, values: dict[str, float] | None = None, variant=None):
+        from geardyn.model.variants import parse_variant, transform_train
+
+        #: model variant names (model/variants.py); () is the derived model
+        self.variant = parse_variant(variant)
+        #: the gear train as given; `train` is it with the physical variants applied
+        self.base_train = train
+        train = transform_train(self.base_train, self.variant)
         self.train = train
         ref = train.mesh(train.reference_mesh)
         self.reference_mass = train.equivalent_mass(ref)                     # kg
@@ -183,7 +190,41 @@ class DimensionlessSystem:
                 expanded[name] = value
         for name, value in expanded.items():
             values[name] = self._validate(name, value)
-        return DimensionlessSystem(self.train, values)
+        return DimensionlessSystem(self.base_train, values, variant=self.variant)
+
+    def with_variant(self, variant) -> "DimensionlessSystem":
+        """The same gear train under another model variant (model/variants.py).
+
+        The parameters are recomputed from the (transformed) train; overrides of
+        parameters that do not depend on the masses (clearances, transmission error,
+        stiffness variation, phases, omega) are kept.
+
+        Parameters
+        ----------
+        variant : None, str or sequence of str
+            ``"derived"`` or ``None`` for the derived model, else names of
+            ``geardyn.model.variants.VARIANTS`` joined by ``+``.
+
+        Returns
+        -------
+        DimensionlessSystem
+
+        Raises
+        ------
+        GeardynInputError
+            For an unknown or inconsistent variant.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("locomotive").with_variant("eq11-sign-fixed").variant
+        ('eq11-sign-fixed',)
+        """
+        new = DimensionlessSystem(self.base_train, variant=variant)
+        fresh = DimensionlessSystem(self.base_train)
+        keep = {k: v for k, v in self._values.items() if k == "omega" or
+                (k.startswith(("b_", "e_m", "eps_n", "psi_n")) and v != fresh._values.get(k))}
+        return new.with_params(**keep) if keep else new
 
     def _validate(self, name: str, value) -> float:
         number = require_finite(name, value)
@@ -235,13 +276,22 @@ class DimensionlessSystem:
     # ---------------------------------------------------------------- arrays
     def compile(self, form: str = "full") -> CompiledSystem:
         """Arrays for the kernels: the 12-coordinate form or the reduced (Eq. 11) one."""
+        from geardyn.model.variants import STRUCTURAL, VARIANT_CORRECTIONS, eq11_compiled
+
+        structural = [v for v in self.variant if v in STRUCTURAL]
         full = self._compile_full()
         if form == "full":
+            if structural:
+                raise GeardynInputError("form", form, f"variant {structural[0]} is written in the reduced "
+                                        "coordinates of Eq. 11: use form = 'reduced'")
             return full
         if form == "reduced":
             from geardyn.model.reduced import reduce
 
-            return reduce(full, self)
+            reduced = reduce(full, self)
+            if structural:
+                return eq11_compiled(self, VARIANT_CORRECTIONS[structural[0]], reduced)
+            return reduced
         raise GeardynInputError("form", form, "must be 'full' or 'reduced'")
 
     def projection(self) -> np.ndarray:
@@ -361,4 +411,5 @@ class DimensionlessSystem:
         return self._compile_full().mesh_sign
 
     def __repr__(self) -> str:
-        return f"DimensionlessSystem({self.name!r}, omega_n={self.omega_n:.6g} rad/s)"
+        extra = f", variant={'+'.join(self.variant)!r}" if self.variant else ""
+        return f"DimensionlessSystem({self.name!r}, omega_n={self.omega_n:.6g} rad/s{extra})"

@@ -21,7 +21,7 @@ from geardyn.model.train import GearTrain
 PRESETS = ("locomotive", "single-pair")
 
 TOP_KEYS = {"name", "description", "nominal_length", "reference_mesh", "geometry", "assumptions",
-            "gears", "meshes", "dimensionless"}
+            "gears", "meshes", "dimensionless", "variant"}
 GEOMETRY_KEYS = {"module", "pressure_angle_deg", "density", "face_width"}
 GEAR_KEYS = {"name", "mass", "inertia", "base_radius", "teeth", "face_width", "torque", "load_share",
              "role", "bearing"}
@@ -280,10 +280,42 @@ def load_train(name_or_path: str | Path) -> tuple[GearTrain, dict[str, float]]:
     return train_from_table(data, where)
 
 
-def load(name_or_path: str | Path = "locomotive", **overrides: float) -> DimensionlessSystem:
-    """The system of a preset name ('locomotive', 'single-pair') or a gear-train file."""
-    train, file_overrides = load_train(name_or_path)
-    system = DimensionlessSystem(train)
+def load(name_or_path: str | Path = "locomotive", variant: str | None = None, **overrides: float) -> DimensionlessSystem:
+    """The system of a preset name ('locomotive', 'single-pair') or a gear-train file.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A preset name or a gear-train TOML file.
+    variant : str, optional
+        A model variant (``geardyn.model.variants.VARIANTS``, names joined by ``+``;
+        ``"derived"`` for none); replaces the file's ``variant`` key.
+    **overrides : float
+        Dimensionless parameters by name, applied last.
+
+    Returns
+    -------
+    DimensionlessSystem
+
+    Raises
+    ------
+    GeardynInputError
+        For a bad file, an unknown variant or a bad parameter.
+
+    Examples
+    --------
+    >>> load("locomotive", variant="eq11-sign-fixed").variant
+    ('eq11-sign-fixed',)
+    """
+    data, where = read_table(name_or_path)
+    train, file_overrides = train_from_table(data, where)
+    file_variant = _text(data, "variant", "")
+    try:
+        system = DimensionlessSystem(train, variant=variant if variant is not None else file_variant)
+    except GeardynInputError as exc:
+        if variant is None and file_variant is not None:
+            raise GeardynInputError(f"file {where}: variant", file_variant, exc.rule) from None
+        raise
     if file_overrides:
         system = system.with_params(**file_overrides)
     if overrides:

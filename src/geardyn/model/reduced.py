@@ -89,7 +89,7 @@ def to_reduced(state: np.ndarray, system, tau: float) -> np.ndarray:
     n = A.shape[0]
     q, qd = state[:n], state[n:]
     omega = system["omega"]
-    cs = system.compile("full")
+    cs = system._compile_full()      # the state map is the derived form's, whatever the variant
     e, psi_c, psi_s = cs.get("te_amplitude"), cs.get("phase_cos"), cs.get("phase_sin")
     c = np.cos(omega * tau) * psi_c - np.sin(omega * tau) * psi_s
     s = np.sin(omega * tau) * psi_c + np.cos(omega * tau) * psi_s
