@@ -19,6 +19,22 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
               system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
               variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
               set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
+              models: bool = typer.Option(True, "--models/--no-models",
+                                          help="the table of models (variants, the identified preset), each study "
+                                               "rerun at a coarser resolution (quick: tiny)"),
+              identify: bool = typer.Option(False, "--identify",
+                                            help="search the variants and the box of unknowns for the set closest to "
+                                                 "the paper (Optuna TPE, seeded; resumable through --journal)"),
+              budget: int = typer.Option(40, "--budget", help="--identify: trials to run (added to a resumed journal)"),
+              seed: int = typer.Option(0, "--seed", help="--identify: seed of the sampler"),
+              journal: Path = typer.Option(None, "--journal",
+                                           help="--identify: Optuna journal file (default OUT/identify.journal); "
+                                                "running again with the same file continues the search"),
+              level_id: str = typer.Option("windows", "--level",
+                                        help="--identify: objective: grazing, cheap (+ return point), windows "
+                                             "(+ bilateral onsets), labels (+ Fig. 4 motions)"),
+              unknowns: str = typer.Option("mass,inertia,share_2,share_3,bearing_damping", "--unknowns",
+                                           help="--identify: comma-separated unknowns to search (docs/variants.md)"),
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
               overwrite: bool = typer.Option(False, "--overwrite",
                                              help="replace the files of an earlier `geardyn reproduce` in --out")):
@@ -27,19 +43,42 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     from geardyn.report.reproduce import reproduce as run
     from geardyn.report.study import RESOLUTIONS, steps
 
-    level = resolution or ("quick" if quick else "full")
-    if level not in RESOLUTIONS:
+    res_level = resolution or ("quick" if quick else "full")
+    if res_level not in RESOLUTIONS:
         from geardyn.errors import GeardynInputError
 
-        raise GeardynInputError("--resolution", level, f"must be one of {', '.join(RESOLUTIONS)}")
+        raise GeardynInputError("--resolution", res_level, f"must be one of {', '.join(RESOLUTIONS)}")
     # the folder is checked before the study: empty, new, or an earlier report (with --overwrite)
     check_output(out, "--out", "folder", overwrite=overwrite,
                  replace_hint="it holds an earlier report: pass --overwrite to replace it")
     s = load_system(system, set_, variant=variant)
-    total = steps(RESOLUTIONS[level]) * (2 if calibrate else 1)
-    with progress_bar(total, f"reproduce ({level})", quiet) as advance:
-        result = run(s, out, level, calibrate, progress=advance,
-                     status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")))
+    from geardyn.errors import GeardynInputError
+    from geardyn.report.identify import LEVELS
+    from geardyn.report.reproduce import MODEL_RESOLUTION, model_extras
+    from geardyn.report.models import TABLE_VARIANTS
+
+    ident = None
+    if identify:
+        if budget < 1:
+            raise GeardynInputError("--budget", budget, "must be >= 1")
+        if level_id not in LEVELS:
+            raise GeardynInputError("--level", level_id, f"must be one of {', '.join(LEVELS)}")
+        names = [u.strip() for u in unknowns.split(",") if u.strip()]
+        from geardyn.model.variants import unknowns_of
+
+        box = unknowns_of(s)
+        for name in names:
+            if name not in box:
+                raise GeardynInputError("--unknowns", name, f"no such unknown; valid: {', '.join(box)}")
+        ident = dict(budget=budget, seed=seed, journal=journal or out / "identify.journal", level=level_id,
+                     unknowns=tuple(names))
+    n_models = (len(TABLE_VARIANTS) + len(model_extras(s)) + (1 if identify else 0)) if (models or identify) else 0
+    total = steps(RESOLUTIONS[res_level]) * (2 if calibrate else 1) + \
+        n_models * steps(RESOLUTIONS[MODEL_RESOLUTION[res_level]]) + (budget if identify else 0)
+    with progress_bar(total, f"reproduce ({res_level})", quiet) as advance:
+        result = run(s, out, res_level, calibrate, progress=advance,
+                     status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")),
+                     models=models, identify=ident)
     table = Table(title="Claims (paper vs geardyn)", title_justify="left")
     for col in ("#", "claim", "verdict") + (("calibrated",) if calibrate else ()):
         table.add_column(col)
@@ -49,4 +88,23 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
             cells.append(result["claims_calibrated"][i]["verdict"])
         table.add_row(*cells)
     console.print(table)
+    if result.get("models"):
+        from geardyn.report.models import best_row
+
+        mt = Table(title="Models (docs/variants.md)", title_justify="left")
+        for col in ("model", "reproduced", "shifted", "partly", "not", "grazing 12", "return 12", "meshing state"):
+            mt.add_column(col)
+        for r in result["models"]:
+            c = r.counts()
+            if r.stable:
+                mt.add_row(r.name, str(c["reproduced"]), str(c["shifted"]), str(c["partly"]), str(c["not"]),
+                           f"{r.grazing:.4f}", f"{r.return_point:.4f}", f"stable ({r.max_real:+.3g})")
+            else:
+                mt.add_row(r.name, "-", "-", "-", "-", "-", "-", f"unstable ({r.max_real:+.3g}), not run")
+        console.print(mt)
+        console.print(f"best: {best_row(result['models']).name}")
+    if result.get("identification") is not None:
+        ide = result["identification"]
+        console.print(f"identified: {ide.best.variant} {ide.best.values} (objective {ide.best_value:.4g}, "
+                      f"{len(ide.trials)} trials in {ide.journal})")
     console.print(f"report: {result['report_html']} and {result['report_md']} ({result['elapsed']:.0f} s)")

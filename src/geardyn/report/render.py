@@ -74,13 +74,20 @@ def _tally(rows):
 
 
 def write_report(out: Path, meta: dict, figures: dict[str, str], rows_default, rows_cal, sensitivity_rows,
-                 calibration: dict | None, datasets: dict[str, Path]) -> tuple[Path, Path]:
+                 calibration: dict | None, datasets: dict[str, Path], models=None,
+                 models_resolution: str = "") -> tuple[Path, Path]:
     md = [f"# geardyn reproduce: {meta['system']}", "",
           f"Resolution **{meta['resolution']}**; geardyn {meta['version']}; run {meta['date']}; "
           f"{meta['elapsed']:.0f} s on {meta['cores']} cores.", "",
           "Every number below is computed by this run; nothing is typed in. The verdict rules are stated at the end.", "",
           "## Claims", "", f"Default preset: {_tally(rows_default)}." +
           (f" Calibrated: {_tally(rows_cal)}." if rows_cal else ""), "", _claims_md(rows_default, rows_cal), ""]
+    model_lines = []
+    if models:
+        from geardyn.report.models import models_md
+
+        model_lines = models_md(models, models_resolution)
+    md += model_lines
     md += ["## Unknown parameters: sensitivity of the first grazing of mesh 12", "",
            "The paper does not give masses, inertias, the output-torque split or the phase "
            "(MODEL_NOTES.md section 3). One change at a time:", "",
@@ -105,12 +112,50 @@ def write_report(out: Path, meta: dict, figures: dict[str, str], rows_default, r
     from geardyn.io import write_text   # atomic: temporary name, then rename
 
     md_path = write_text("\n".join(md), out / "report.md")
-    html_path = write_text(_html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out),
-                           out / "report.html")
+    html_path = write_text(_html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out,
+                                 model_lines), out / "report.html")
     return md_path, html_path
 
 
-def _html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out) -> str:
+def _md_html(lines: list[str]) -> str:
+    """The few Markdown forms of the models section (headings, one table, paragraphs, items) as HTML."""
+    e = html.escape
+    out, table, items = [], [], []
+
+    def inline(text):
+        parts = e(text).split("**")
+        return "".join(f"<b>{p}</b>" if k % 2 else p for k, p in enumerate(parts))
+
+    def flush():
+        if table:
+            head, *body = [r for r in table if not set(r.replace("|", "").strip()) <= {"-"}]
+            cells = lambda r, tag: "".join(f"<{tag}>{inline(c.strip())}</{tag}>" for c in r.strip().strip("|").split("|"))
+            out.append("<table><tr>" + cells(head, "th") + "</tr>" + "".join(f"<tr>{cells(r, 'td')}</tr>" for r in body)
+                       + "</table>")
+            table.clear()
+        if items:
+            out.append("<ul>" + "".join(f"<li>{inline(i)}</li>" for i in items) + "</ul>")
+            items.clear()
+
+    for line in lines:
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        if line.startswith("- "):
+            items.append(line[2:])
+            continue
+        flush()
+        if line.startswith("### "):
+            out.append(f"<h3>{inline(line[4:])}</h3>")
+        elif line.startswith("## "):
+            out.append(f"<h2>{inline(line[3:])}</h2>")
+        elif line.strip():
+            out.append(f"<p>{inline(line)}</p>")
+    flush()
+    return "".join(out)
+
+
+def _html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, datasets, out, model_lines=()) -> str:
     e = html.escape
     style = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}"
              "table{border-collapse:collapse;font-size:0.9em}td,th{border:1px solid #ccc;padding:4px 6px;vertical-align:top}"
@@ -143,7 +188,7 @@ def _html(meta, figures, rows_default, rows_cal, sensitivity_rows, calibration, 
             f"</head><body><h1>geardyn reproduce: {e(meta['system'])}</h1><p>Resolution <b>{e(meta['resolution'])}</b>; "
             f"geardyn {e(meta['version'])}; {meta['elapsed']:.0f} s on {meta['cores']} cores.</p>"
             f"<h2>Claims</h2><p>Default: {e(_tally(rows_default))}" + (f"; calibrated: {e(_tally(rows_cal))}" if rows_cal else "") +
-            f"</p><table>{head}{''.join(rows)}</table>"
+            f"</p><table>{head}{''.join(rows)}</table>" + _md_html(list(model_lines)) +
             f"<h2>Sensitivity of the first grazing of mesh 12</h2><table><tr><th>variant</th><th>assumption</th>"
             f"<th>first grazing omega</th><th>shift</th><th>rpm</th><th>Hz</th></tr>{sens}</table>"
             + "".join(f"<p>{e(t)}</p>" for t in sensitivity_sentences(sensitivity_rows)) + f"{cal}"

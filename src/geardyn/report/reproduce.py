@@ -20,10 +20,54 @@ from geardyn.report.study import RESOLUTIONS, run_study
 from geardyn.sweeps.executors import local_cores
 
 
+#: resolution of the model table's studies for each main resolution
+MODEL_RESOLUTION = {"full": "quick", "quick": "tiny", "tiny": "tiny"}
+
+
+def model_extras(system: DimensionlessSystem) -> dict:
+    """Models of the table beyond the variants: the identified preset `locomotive-paper`
+    (next to the derived `locomotive`), when the study is of the locomotive."""
+    from geardyn.model.files import PRESETS, load
+
+    if system.name != "locomotive" or "locomotive-paper" not in PRESETS:
+        return {}
+
+    return {"locomotive-paper": ("the identified set (preset locomotive-paper, docs/variants.md)",
+                                 load("locomotive-paper"))}
+
+
 def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", resolution: str = "quick",
               calibrate: bool = False, progress: Callable[[int], None] = lambda n=1: None,
-              status: Callable[[str], None] = lambda s: None, executor=None) -> dict:
-    """Redo the paper's analyses; returns paths and the claims rows."""
+              status: Callable[[str], None] = lambda s: None, executor=None, models: bool = True,
+              identify: dict | None = None) -> dict:
+    """Redo the paper's analyses; returns paths and the claims rows.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    out : str or Path
+        Output folder.
+    resolution : {"full", "quick", "tiny"}
+    calibrate : bool
+        Also fit the rotating inertia to the paper's grazing point and redo every claim.
+    progress, status : callable
+        Progress (units of work) and status lines.
+    executor : optional
+        Executor of the sweeps.
+    models : bool
+        Add the table of models (variants, the identified preset) at the resolution of
+        :data:`MODEL_RESOLUTION`.
+    identify : dict, optional
+        Run the identification first (keyword arguments of
+        :func:`geardyn.report.identify.identify`: budget, seed, journal, level, ...) and
+        add its best set to the table.
+
+    Returns
+    -------
+    dict
+        Paths of the report, figures and datasets, the claims rows, the model rows and
+        the identification (if run).
+    """
     if resolution not in RESOLUTIONS:
         raise GeardynInputError("resolution", resolution, f"must be one of {', '.join(RESOLUTIONS)}")
     res = RESOLUTIONS[resolution]
@@ -57,6 +101,22 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         cal_figs = make_figures(cal_study, out / "calibrated")
         figures.update({f"calibrated/{k}": v for k, v in cal_figs.items()})
         rows_cal = evaluate_all(cal_study)
+    identification = None
+    extra = model_extras(system) if models else {}
+    if identify is not None:
+        from geardyn.report.identify import identify as run_identify
+
+        status("identification")
+        identification = run_identify(system, progress=progress, **identify)
+        extra["identified (this run)"] = (f"best of {len(identification.trials)} trials: {identification.best.variant} "
+                                          f"with {identification.best.values}",
+                                          identification.best.system(system))
+    model_rows = None
+    if models or identify is not None:
+        from geardyn.report.models import model_table
+
+        model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
+                                 extra=extra, status=status)
     units = engineering_units(system)
     from geardyn import __version__
 
@@ -66,13 +126,29 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
             "hz_per_omega": units["mesh_hz_per_omega"], "um_per_x": units["um_per_x"],
             "newton_per_kv": units["newton_per_kv"]}
     md, html_path = write_report(out, meta, _relative_figures(figures, out), rows_default, rows_cal, sens,
-                                 calibration, datasets)
+                                 calibration, datasets, models=model_rows,
+                                 models_resolution=MODEL_RESOLUTION[res.name])
     from geardyn.io import write_text   # atomic: temporary name, then rename
 
+    ident = None
+    if identification is not None:
+        ident = {"best_variant": identification.best.variant, "best_values": identification.best.values,
+                 "best_value": identification.best_value, "best_points": identification.best_points,
+                 "skipped": identification.skipped, "journal": identification.journal,
+                 "trials": identification.trials}
     write_text(json.dumps({"default": rows_default, "calibrated": rows_cal, "sensitivity": sens,
-                           "calibration": calibration, "meta": meta}, indent=1, default=float), out / "claims.json")
+                           "calibration": calibration, "meta": meta,
+                           "models": [r.as_dict() for r in model_rows] if model_rows else None,
+                           "identification": ident}, indent=1, default=_json_default), out / "claims.json")
     return {"report_md": md, "report_html": html_path, "figures": figures, "datasets": datasets,
-            "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"]}
+            "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"],
+            "models": model_rows, "identification": identification}
+
+
+def _json_default(x):
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    return float(x)
 
 
 def calibration_text(kappa: float, grazing: float, sensitivity_rows: list[dict]) -> str:

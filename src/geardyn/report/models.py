@@ -1,0 +1,210 @@
+"""Which model explains the paper best: the claims, variant by variant.
+
+For each model variant (and the identified set) the study is rerun at a chosen
+resolution and every claim judged; the table gives the counts (reproduced, shifted,
+partly, not), the first grazing of mesh 12 and the return point of its impacting
+branch (the fold the paper names SN). A variant whose meshing state is linearly
+unstable is not run: its row says so, with the computed eigenvalue. The paragraph and
+the list of what would have to change are computed from that table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+from geardyn.model.dimensionless import DimensionlessSystem
+from geardyn.model.variants import VARIANTS, linear_stability, variant_label
+from geardyn.report import paper
+from geardyn.report.claims import CLAIMS, REPRODUCED, PARTLY, NOT, evaluate_all
+from geardyn.report.identify import located_points
+
+#: the models of the table, in order (the identified set is added when given)
+TABLE_VARIANTS = ("derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed", "eq11-as-printed")
+
+
+@dataclass
+class ModelRow:
+    """One model of the table."""
+
+    name: str
+    description: str
+    system: DimensionlessSystem | None
+    max_real: float = math.nan
+    stable: bool = True
+    claims: list = field(default_factory=list)
+    grazing: float = math.nan
+    return_point: float = math.nan
+
+    def counts(self) -> dict:
+        out = {"reproduced": 0, "shifted": 0, "partly": 0, "not": 0}
+        for r in self.claims:
+            v = r["verdict"]
+            key = ("reproduced" if v == REPRODUCED else "shifted" if v.startswith("reproduced with")
+                   else "partly" if v == PARTLY else "not")
+            out[key] += 1
+        if not self.claims:
+            out["not"] = len(CLAIMS)
+        return out
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "description": self.description, "max_real": self.max_real, "stable": self.stable,
+                "grazing": self.grazing, "return_point": self.return_point, "counts": self.counts(),
+                "claims": self.claims}
+
+
+def _score(row: ModelRow) -> tuple:
+    c = row.counts()
+    g = abs(row.grazing - paper.GRAZING_OMEGA) if math.isfinite(row.grazing) else math.inf
+    return (c["reproduced"], c["reproduced"] + c["shifted"] + c["partly"], -g)
+
+
+def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
+                executor=None, variants=TABLE_VARIANTS, extra: dict | None = None,
+                status: Callable[[str], None] = lambda s: None) -> list[ModelRow]:
+    """Every claim under each variant of `system`, and the located points.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The base system (its own variant is replaced by each of `variants`).
+    resolution : report.study.Resolution
+        Resolution of each variant's study.
+    progress : callable
+        Advanced as the studies progress.
+    executor : optional
+        Executor of the sweeps.
+    variants : sequence of str
+        Variant names (``"derived"`` for none).
+    extra : dict, optional
+        More models by name: ``{name: (description, DimensionlessSystem)}`` (the identified set).
+    status : callable
+        Told which model is running.
+
+    Returns
+    -------
+    list of ModelRow
+    """
+    from geardyn.report.study import run_study
+
+    models = [(variant_label(system.with_variant(v).variant), VARIANTS.get(v, "the model derived from Eqs. 1-8"),
+               system.with_variant(v)) for v in variants]
+    models += [(name, desc, s) for name, (desc, s) in (extra or {}).items()]
+    rows = []
+    for name, desc, s in models:
+        status(f"model {name}")
+        st = linear_stability(s)
+        row = ModelRow(name, desc, s, st["max_real"], st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"]))
+        if row.stable:
+            pts = located_points(s, "cheap")
+            row.grazing, row.return_point = pts["grazing"], pts["return"]
+            row.claims = evaluate_all(run_study(s, resolution, progress, executor))
+        rows.append(row)
+    return rows
+
+
+def best_row(rows: list[ModelRow]) -> ModelRow:
+    """The model with the most claims reproduced (then most found at all, then the nearest grazing)."""
+    return max((r for r in rows if r.stable), key=_score)
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4f}" if math.isfinite(x) else "none"
+
+
+def table_md(rows: list[ModelRow]) -> list[str]:
+    """The table as Markdown lines."""
+    out = ["| model | reproduced | shifted | partly | not | first grazing of 12 (paper 0.7164) | "
+           "return point of 1-1-0 (paper SN 0.8448) | meshing state |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        c = r.counts()
+        stab = f"stable (max Re {r.max_real:+.3g})" if r.stable else f"**unstable** (max Re {r.max_real:+.3g}), not run"
+        if not r.stable:
+            out.append(f"| {r.name} | - | - | - | - | - | - | {stab} |")
+            continue
+        out.append(f"| {r.name} | {c['reproduced']} | {c['shifted']} | {c['partly']} | {c['not']} | {_fmt(r.grazing)} | "
+                   f"{_fmt(r.return_point)} | {stab} |")
+    return out
+
+
+def paragraph(rows: list[ModelRow]) -> str:
+    """Which model explains the paper best, in words computed from the table."""
+    best = best_row(rows)
+    c = best.counts()
+    n = len(CLAIMS)
+    text = [f"Of the {len(rows)} models compared, **{best.name}** explains the paper best: {c['reproduced']} of {n} "
+            f"claims reproduced, {c['shifted']} with a shift, {c['partly']} partly, {c['not']} not; its first grazing "
+            f"of mesh 12 is at omega = {_fmt(best.grazing)} (paper {paper.GRAZING_OMEGA}) and its impacting branch "
+            f"returns to 1-0-0 at {_fmt(best.return_point)} (paper's saddle-node {paper.SADDLE_NODE_OMEGA})."]
+    derived = next((r for r in rows if r.name == "derived"), None)
+    if derived is not None and derived is not best and derived.stable:
+        d = derived.counts()
+        text.append(f"The derived model with the preset's values reproduces {d['reproduced']} ({d['shifted']} shifted, "
+                    f"first grazing {_fmt(derived.grazing)}).")
+    others = sorted((r for r in rows if r.stable and r is not best and r is not derived), key=_score, reverse=True)
+    if others:
+        text.append("The others: " + "; ".join(f"{r.name} {r.counts()['reproduced']} reproduced (grazing "
+                                                f"{_fmt(r.grazing)})" for r in others) + ".")
+    unstable = [r for r in rows if not r.stable]
+    if unstable:
+        text.append("Not run: " + "; ".join(f"{r.name}, whose meshing state is linearly unstable (largest real part "
+                                            f"{r.max_real:+.3g}), so its runs diverge and it cannot have produced the "
+                                            "paper's stable low-frequency motions" for r in unstable) + ".")
+    ties = [r for r in rows if r.stable and r is not best and r.counts()["reproduced"] == c["reproduced"]]
+    if ties:
+        text.append("Tied on reproduced claims with " + ", ".join(r.name for r in ties) +
+                    "; the order then counts claims found at all and the distance of the grazing point.")
+    return " ".join(text)
+
+
+def what_would_change(claim, row: dict) -> str:
+    """For a claim not reproduced: what would have to change, from its judge and measured value."""
+    from geardyn.report.claims import (BoundJudge, ConditionsJudge, FractionJudge, IntervalJudge, MotionJudge,
+                                       ValueJudge)
+
+    j, v = claim.judge, row.get("value")
+    has = v is not None and isinstance(v, (int, float)) and math.isfinite(v)
+    if isinstance(j, ValueJudge):
+        return (f"the computed value {v:.4g} would have to move by {j.paper - v:+.4g} to {j.paper:g}" if has
+                else "the phenomenon would have to occur at all")
+    if isinstance(j, MotionJudge):
+        return (f"the motion would have to occur at {j.at:g} instead of {v:.4g} (a shift of {j.at - v:+.3g})" if has
+                else f"the motion would have to occur in the sweep at all (near {j.at:g})")
+    if isinstance(j, IntervalJudge):
+        if not j.paper:
+            return "the windows found would have to vanish"
+        return "the windows would have to lie at " + " and ".join(f"[{a:g}, {b:g}]" for a, b in j.paper)
+    if isinstance(j, BoundJudge):
+        return (f"the value {v:.3g} would have to be {'above' if j.above else 'below'} {j.bound:g}" if has
+                else "the domain would have to exist in the map")
+    if isinstance(j, FractionJudge):
+        return (f"the fraction {100 * v:.0f} % would have to reach {100 * j.threshold:g} %" if has
+                else "the region would have to be computed")
+    if isinstance(j, ConditionsJudge) or j.required:
+        return "the conditions in the computed text would all have to hold"
+    return "see the computed text"
+
+
+def not_reproduced_md(best: ModelRow) -> list[str]:
+    """For every claim not reproduced under the best model: nearest computed value and what would have to change."""
+    lines = []
+    for claim, r in zip(CLAIMS, best.claims):
+        if r["verdict"] == REPRODUCED:
+            continue
+        lines.append(f"- **{claim.key}** ({r['verdict']}): {r['statement']} Computed: {r['computed']}. "
+                     f"To be reproduced, {what_would_change(claim, r)}.")
+    return lines or ["- every claim is reproduced."]
+
+
+def models_md(rows: list[ModelRow], resolution_name: str) -> list[str]:
+    """The report section: table, paragraph, the claims still not reproduced."""
+    best = best_row(rows)
+    out = ["## Which model explains the paper best", "",
+           f"Each model below is a declared variant (docs/variants.md); its study is rerun at resolution "
+           f"**{resolution_name}** and every claim judged by the same rules. The meshing state's stability is the "
+           "largest real part of the eigenvalues of the linearisation with every mesh and bearing in contact "
+           "(computed).", ""]
+    out += table_md(rows) + ["", paragraph(rows), "", f"### Claims not reproduced under {best.name}", ""]
+    out += not_reproduced_md(best) + [""]
+    return out

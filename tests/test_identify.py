@@ -1,0 +1,89 @@
+"""Identification (report/identify.py): it finds a planted answer, it resumes, it refuses bad input.
+
+The planted answer: a copy of the locomotive with every rotating inertia 2.5 times the
+preset's. Its own first grazing of mesh 12 (computed) is the target; the search over
+the inertia factor and the discrete choice derived / paper-mass-identity must return
+the derived model and a factor within 3 % of 2.5 (the grazing moves by about 0.1 per
+unit of the factor there, so 3 % is 0.0075 in omega, far above the bisection tolerance).
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+import geardyn
+from geardyn.errors import GeardynInputError
+from geardyn.model.variants import with_unknowns
+from geardyn.report.identify import identify, located_points, objective
+
+
+@pytest.fixture(scope="module")
+def base():
+    return geardyn.load("locomotive")
+
+
+def test_identification_recovers_a_planted_inertia_factor(base, tmp_path):
+    planted = with_unknowns(base, inertia=2.5)
+    targets = located_points(planted, "grazing", tolerance=2e-4)
+    preset = located_points(base, "grazing", tolerance=2e-4)
+    assert targets["grazing"] - preset["grazing"] > 0.1        # the planted change moves the target
+    journal = tmp_path / "search.journal"
+    result = identify(base, budget=22, seed=5, journal=journal, variants=("derived", "paper-mass-identity"),
+                      unknowns=("inertia",), level="grazing", targets=targets, tolerance=2e-4)
+    assert result.best.variant == "derived"
+    assert result.best.values["inertia"] == pytest.approx(2.5, rel=0.03)
+    assert result.best_value < 1.0                            # within one scale (0.01) of the target grazing
+    assert len(result.trials) == 22 and not result.skipped
+    # resumable: the same journal continues the search (trials add up, the best is never lost)
+    again = identify(base, budget=2, seed=5, journal=journal, variants=("derived", "paper-mass-identity"),
+                     unknowns=("inertia",), level="grazing", targets=targets, tolerance=2e-4)
+    assert len(again.trials) == 24
+    assert again.best_value <= result.best_value
+
+
+def test_objective_terms():
+    value, terms = objective({"grazing": 0.7064, "return": 0.70}, {"grazing": 0.7164, "return": 0.8448,
+                                                                    "hysteresis": (0.712, 0.72)})
+    assert terms["grazing"] == pytest.approx(1.0)
+    assert terms["return"] == pytest.approx((0.8448 - 0.70) / 0.05)
+    assert terms["hysteresis"] == pytest.approx((0.712 - 0.7064) / 0.01)    # coexistence [0.70, 0.7064] misses it
+    assert math.isfinite(value)
+    missing, t = objective({"grazing": float("nan")})
+    assert t["grazing"] == 30.0
+
+
+def test_unstable_variants_are_skipped_with_the_reason(base):
+    from geardyn.report.identify import searchable_variants
+
+    keep, skipped = searchable_variants(base, ("derived", "eq11-as-printed"))
+    assert keep == ["derived"]
+    assert "linearly unstable" in skipped["eq11-as-printed"]
+
+
+def test_bad_input(base):
+    with pytest.raises(GeardynInputError, match="budget"):
+        identify(base, budget=-1)
+    with pytest.raises(GeardynInputError, match="unknowns"):
+        identify(base, budget=1, unknowns=("stiffness",))
+    with pytest.raises(GeardynInputError, match="level"):
+        identify(base, budget=1, level="everything")
+
+
+def test_preset_toml_holds_the_candidate(base, tmp_path):
+    """A preset written from a candidate loads to the same dimensionless system."""
+    import numpy as np
+
+    from geardyn.report.identify import Candidate, preset_toml
+
+    for cand in (Candidate("derived", {"inertia": 2.0, "share_2": 0.4, "share_3": 0.45, "bearing_damping": "zeta"}),
+                 Candidate("eq11-sign-fixed+paper-mass-identity", {"mass": 1.5}), Candidate("eq5-mesh14", {})):
+        path = tmp_path / "candidate.toml"
+        path.write_text(preset_toml(base, cand, "candidate", "a test", {"origin": "test"}))
+        loaded, wanted = geardyn.load(path), cand.system(base)
+        assert loaded.variant == tuple(v for v in wanted.variant if v.startswith("eq11"))
+        for k, v in wanted.params.items():
+            assert loaded.params[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
+        np.testing.assert_allclose(loaded.compile("reduced").column, wanted.compile("reduced").column,
+                                   rtol=1e-9, atol=1e-12)
