@@ -54,3 +54,28 @@ def test_report_and_claims(reproduced):
     phase = next(r for r in sens if r["variant"].startswith("phase"))
     assert abs(phase["shift"]) < 1e-3
     assert "report:" in proc.stdout
+
+
+def test_model_table(reproduced):
+    """The table of models: every variant, the unstable one not run (computed), a paragraph from the table."""
+    out, proc = reproduced
+    md = (out / "report.md").read_text()
+    html = (out / "report.html").read_text()
+    models = json.loads((out / "claims.json").read_text())["models"]
+    names = [m["name"] for m in models]
+    assert names[:5] == ["derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed", "eq11-as-printed"]
+    printed = models[names.index("eq11-as-printed")]
+    assert not printed["stable"] and printed["max_real"] > 0 and not printed["claims"]
+    for m in models:
+        if m["stable"]:
+            assert sum(m["counts"].values()) == len(CLAIMS) and len(m["claims"]) == len(CLAIMS)
+            assert 0.1 < m["grazing"] < 2.0
+    best = max((m for m in models if m["stable"]),
+               key=lambda m: (m["counts"]["reproduced"], m["counts"]["reproduced"] + m["counts"]["shifted"]
+                              + m["counts"]["partly"], -abs(m["grazing"] - 0.7164)))
+    c = best["counts"]
+    assert (f"**{best['name']}** explains the paper best: {c['reproduced']} of {len(CLAIMS)} claims reproduced"
+            in md)
+    assert "Which model explains the paper best" in html and "<b>unstable</b>" in html
+    assert f"Claims not reproduced under {best['name']}" in md
+    assert "Models (docs/variants.md)" in proc.stdout

@@ -191,7 +191,7 @@ def unknowns_of(system) -> dict[str, Unknown]:
     outputs = [g for g in train.gears if g.role == "output"]
     for g in outputs[:-1]:
         out[f"share_{g.name}"] = Unknown(f"share_{g.name}", f"share of the input line force T1/Rb1 taken by gear "
-                                         f"{g.name} (gear {outputs[-1].name} takes the rest)", 0.05, 0.6, log=False)
+                                         f"{g.name} (gear {outputs[-1].name} takes the rest)", 0.02, 0.9, log=False)
     if any(not g.bearing.rigid for g in train.gears):
         out["bearing_damping"] = Unknown("bearing_damping", "reading of Table 1's support damping 0.1: xi (xi_ix of "
                                          "Eq. 11), zeta (C = 2 zeta sqrt(K M)) or stored (the file's N s/m)",

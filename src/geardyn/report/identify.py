@@ -47,8 +47,7 @@ LEVELS = ("grazing", "cheap", "windows", "labels")
 PAPER_TARGETS = {"grazing": paper.GRAZING_OMEGA, "return": paper.SADDLE_NODE_OMEGA,
                  "hysteresis": paper.HYSTERESIS_INTERVAL, "bilateral_0.2": paper.BILATERAL_WINDOWS_B020[0][0],
                  "bilateral_0.35": paper.BILATERAL_WINDOWS_B035[0][0],
-                 "labels": {0.5: "1-0-0", 0.75: "1-1-0", 1.6: "chaos", 1.89: "2-2-0", 2.05: "4-4-0",
-                            2.8: "chaos", 2.856: "16-12-0", 3.1: "1-1-0"}}
+                 "labels": {w: m for w, m in zip(paper.FIG4_OMEGAS, paper.FIG4_MOTIONS) if m != "grazing"}}
 #: distance scales of the objective's terms (dimensionless omega) and their weights
 SCALES = {"grazing": 0.01, "hysteresis": 0.01, "return": 0.05, "bilateral_0.2": 0.02, "bilateral_0.35": 0.02}
 WEIGHTS = {"grazing": 1.0, "hysteresis": 0.5, "return": 0.25, "bilateral_0.2": 0.5, "bilateral_0.35": 0.5,
@@ -185,7 +184,11 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
 
 
 def _label_distance(got: str, want: str) -> float:
+    """0 for the same label, 0.5 for the same period, else 1; without Lyapunov exponents
+    (LABEL_CONFIG) a motion without a period (aperiodic, long-period, QP) counts as chaos."""
     if got == want:
+        return 0.0
+    if want == "chaos" and got in ("aperiodic", "long-period", "QP", "chaos"):
         return 0.0
     try:
         n_got, n_want = int(got.split("-")[0]), int(want.split("-")[0])

@@ -20,6 +20,8 @@ MAP_OMEGA = (0.1, 3.1)
 MAP_BACKLASH = (0.0, 1.0)
 
 # -------------------------------------------------------------- what the paper found
+#: the motion of mesh 12 at each omega of FIG4_OMEGAS, as the captions of Fig. 4 (a)-(i) name it
+FIG4_MOTIONS = ("1-0-0", "grazing", "1-1-0", "chaos", "2-2-0", "4-4-0", "chaos", "16-12-0", "1-1-0")
 LOW_OMEGA = 0.5                      # all meshes 1-0-0 (Fig. 4a)
 GRAZING_OMEGA = 0.7164               # mesh 12 grazes 1-0-0 -> 1-1-0 (Figs. 2, 4b)
 HYSTERESIS_INTERVAL = (0.712, 0.72)  # 1-0-0 / 1-1-0 coexistence, simulated (Fig. 3)
