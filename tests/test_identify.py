@@ -87,3 +87,15 @@ def test_preset_toml_holds_the_candidate(base, tmp_path):
             assert loaded.params[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
         np.testing.assert_allclose(loaded.compile("reduced").column, wanted.compile("reduced").column,
                                    rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("args, field", [(["--budget", "0"], "--budget"), (["--level", "all"], "--level"),
+                                         (["--unknowns", "mass,stiffness"], "--unknowns")])
+def test_cli_refuses_bad_identify_options(tmp_path, capsys, args, field):
+    from geardyn.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["reproduce", "--resolution", "tiny", "--identify", "--out", str(tmp_path / "o"), "-q", *args])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert field in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

@@ -63,7 +63,8 @@ def test_model_table(reproduced):
     html = (out / "report.html").read_text()
     models = json.loads((out / "claims.json").read_text())["models"]
     names = [m["name"] for m in models]
-    assert names[:5] == ["derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed", "eq11-as-printed"]
+    assert names[:6] == ["derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed", "eq11-as-printed",
+                         "locomotive-paper"]
     printed = models[names.index("eq11-as-printed")]
     assert not printed["stable"] and printed["max_real"] > 0 and not printed["claims"]
     for m in models:

@@ -218,3 +218,28 @@ def test_unknowns_box():
         V.with_unknowns(s, share_2=0.55, share_3=0.5)
     with pytest.raises(GeardynInputError, match="one of"):
         V.with_unknowns(s, bearing_damping="ratio")
+
+
+def test_locomotive_paper_preset_states_its_values():
+    """The identified preset next to the derived one: every value it changes is stated, with its origin."""
+    paper, derived = geardyn.load("locomotive-paper"), geardyn.load("locomotive")
+    assumptions = "\n".join(paper.train.assumptions)
+    for key in ("origin", "variant", "masses", "inertias", "torque_split", "bearing_damping", "table_1"):
+        assert any(a.startswith(key + ":") for a in paper.train.assumptions), key
+    line = derived.train.gear("1").torque / derived.train.gear("1").base_radius
+    for g, g0 in zip(paper.train.gears, derived.train.gears):
+        assert g.inertia == pytest.approx(g.mass * g.base_radius**2, rel=1e-12)       # the mass identity
+        assert g.mass / g0.mass == pytest.approx(1.2695, rel=1e-12)
+        assert g.base_radius == pytest.approx(g0.base_radius, rel=1e-12)
+        assert f"{g.name}: {g.mass:.4f} kg" in assumptions
+        if g.role == "output":
+            assert f"gear {g.name} {100 * g.torque / g.base_radius / line:.2f} %" in assumptions
+    # zeta reading: C = 2 zeta sqrt(K M) with zeta = 0.1
+    for g in paper.train.gears:
+        assert g.bearing.damping_x == pytest.approx(0.2 * math.sqrt(g.bearing.stiffness_x * g.mass), rel=1e-9)
+    # Table 1 values are the derived preset's
+    for m, m0 in zip(paper.train.meshes, derived.train.meshes):
+        assert (m.mean_stiffness, m.stiffness_variation, m.damping_ratio, m.backlash, m.te_amplitude) == \
+            (m0.mean_stiffness, m0.stiffness_variation, m0.damping_ratio, m0.backlash, m0.te_amplitude)
+        np.testing.assert_allclose(m.projection, m0.projection, rtol=1e-12)
+    assert paper.train.nominal_length == derived.train.nominal_length

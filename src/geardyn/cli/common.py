@@ -18,7 +18,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 console = Console()
 err_console = Console(stderr=True)
 
-SYSTEM_HELP = "preset name (locomotive, single-pair) or gear-train TOML file"
+SYSTEM_HELP = "preset name (locomotive, single-pair, locomotive-paper) or gear-train TOML file"
 VARIANT_HELP = ("model variant, never the default: eq11-as-printed, eq11-sign-fixed, eq5-mesh14, "
                 "paper-mass-identity (combine with '+'; see docs/variants.md); replaces the file's variant key")
 SET_HELP = "override a dimensionless parameter, NAME=VALUE (repeatable), e.g. --set b=0.35"

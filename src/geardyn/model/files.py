@@ -18,7 +18,7 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.model.elements import Bearing, Gear, Mesh
 from geardyn.model.train import GearTrain
 
-PRESETS = ("locomotive", "single-pair")
+PRESETS = ("locomotive", "single-pair", "locomotive-paper")
 
 TOP_KEYS = {"name", "description", "nominal_length", "reference_mesh", "geometry", "assumptions",
             "gears", "meshes", "dimensionless", "variant"}

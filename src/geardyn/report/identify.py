@@ -435,8 +435,8 @@ def preset_toml(base: DimensionlessSystem, candidate: Candidate, name: str, desc
     if toothed:      # a module for the tooth numbers (they give speeds in rpm); base radii are explicit
         alpha = math.acos(min(1.0, abs(t.meshes[0].projection[1])))
         g0 = toothed[0]
-        lines += ["", "[geometry]", f"module = {2 * g0.base_radius / (g0.teeth * math.cos(alpha))!r}",
-                  f"pressure_angle_deg = {math.degrees(alpha)!r}"]
+        module = float(f"{2 * g0.base_radius / (g0.teeth * math.cos(alpha)):.10g}")
+        lines += ["", "[geometry]", f"module = {module!r}", f"pressure_angle_deg = {float(f'{math.degrees(alpha):.10g}')!r}"]
     lines += ["", "[assumptions]"] + [f"{k} = {_toml_value(v)}" for k, v in assumptions.items()]
     for g in t.gears:
         br = g.bearing
