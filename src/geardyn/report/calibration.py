@@ -78,9 +78,9 @@ def with_inertia_factor(system: DimensionlessSystem, kappa: float, bearing_xi: f
     """All rotating inertias times kappa; bearing damping re-read as xi_ix = bearing_xi."""
     if not (kappa > 0 and math.isfinite(kappa)):
         raise GeardynInputError("kappa", kappa, "must be a positive number")
-    train = system.train
+    train = system.base_train          # the file's train; the system's variant is applied again on top
     gears = tuple(dataclasses.replace(g, inertia=g.inertia * kappa) for g in train.gears)
-    new = DimensionlessSystem(dataclasses.replace(train, gears=gears))
+    new = DimensionlessSystem(dataclasses.replace(train, gears=gears), variant=system.variant)
     # carry over the parameters that do not depend on the masses (clearances, TE, phase)
     new = new.with_params(**{k: v for k, v in system.params.items()
                              if k == "omega" or k.startswith(("b_", "e_m", "eps_n", "psi_n"))})
@@ -121,20 +121,20 @@ def assumption_variants(system: DimensionlessSystem) -> list[Variant]:
 
 
 def _scaled_masses(system, factor):
-    train = system.train
+    train = system.base_train
     gears = tuple(dataclasses.replace(g, mass=g.mass * factor) for g in train.gears)
-    new = DimensionlessSystem(dataclasses.replace(train, gears=gears))
+    new = DimensionlessSystem(dataclasses.replace(train, gears=gears), variant=system.variant)
     return new.with_params(**{f"xi_{g.name}{a}": 0.1 for g in train.gears if not g.bearing.rigid for a in "xy"})
 
 
 def _with_split(system, share):
     """Output loads 2 and 3 take `share` of the input line force each, gear 4 the rest."""
-    train = system.train
+    train = system.base_train
     line_force = next(g.torque / g.base_radius for g in train.gears if g.role == "input")
     shares = {"2": share, "3": share, "4": 1 - 2 * share}
     gears = tuple(dataclasses.replace(g, torque=shares[g.name] * line_force * g.base_radius) if g.name in shares else g
                   for g in train.gears)
-    new = DimensionlessSystem(dataclasses.replace(train, gears=gears))
+    new = DimensionlessSystem(dataclasses.replace(train, gears=gears), variant=system.variant)
     return new.with_params(**{k: v for k, v in system.params.items() if not k.startswith("f_m")})
 
 
