@@ -229,14 +229,14 @@ def test_locomotive_paper_preset_states_its_values():
     line = derived.train.gear("1").torque / derived.train.gear("1").base_radius
     for g, g0 in zip(paper.train.gears, derived.train.gears):
         assert g.inertia == pytest.approx(g.mass * g.base_radius**2, rel=1e-12)       # the mass identity
-        assert g.mass / g0.mass == pytest.approx(1.2695, rel=1e-12)
+        assert g.mass / g0.mass == pytest.approx(1.2045, rel=1e-12)
         assert g.base_radius == pytest.approx(g0.base_radius, rel=1e-12)
         assert f"{g.name}: {g.mass:.4f} kg" in assumptions
         if g.role == "output":
             assert f"gear {g.name} {100 * g.torque / g.base_radius / line:.2f} %" in assumptions
-    # zeta reading: C = 2 zeta sqrt(K M) with zeta = 0.1
+    # xi reading: xi_ix = C/(2 M omega_n) = 0.1 (Table 1 read with the symbol of Eq. 11)
     for g in paper.train.gears:
-        assert g.bearing.damping_x == pytest.approx(0.2 * math.sqrt(g.bearing.stiffness_x * g.mass), rel=1e-9)
+        assert paper[f"xi_{g.name}x"] == pytest.approx(0.1, rel=1e-9) and paper[f"xi_{g.name}y"] == pytest.approx(0.1)
     # Table 1 values are the derived preset's
     for m, m0 in zip(paper.train.meshes, derived.train.meshes):
         assert (m.mean_stiffness, m.stiffness_variation, m.damping_ratio, m.backlash, m.te_amplitude) == \
