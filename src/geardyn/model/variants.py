@@ -452,6 +452,9 @@ def eq11_compiled(system, corrections=(), reduced: CompiledSystem | None = None)
     from geardyn.model.reduced import reduce
 
     red = reduced if reduced is not None else reduce(system._compile_full(), system)
+    if tuple(red.harmonics) != (1, 1):
+        raise GeardynInputError("variant", "eq11", "Eq. 11 is printed for one harmonic of stiffness and "
+                                f"transmission error; this system has {red.harmonics}")
     labels = list(red.coordinate_labels)
     n, nm = len(labels), red.n_mesh
     rows = eq11_rows(system, corrections)
@@ -547,6 +550,8 @@ def compiled_rhs(cs: CompiledSystem, z: np.ndarray, tau: float = 0.0) -> np.ndar
     >>> compiled_rhs(cs, np.zeros(2)).shape
     (2,)
     """
+    if tuple(cs.harmonics) != (1, 1):
+        raise GeardynInputError("harmonics", cs.harmonics, "compiled_rhs evaluates the one-harmonic tables only")
     n = cs.n_coord
     p, v = z[:n], z[n:]
     omega = cs.column[cs.layout.omega]
