@@ -38,6 +38,11 @@ KEYS_BEFORE = {("locomotive", "full"): "1b37da681ce82aaf1553",
                ("locomotive", "reduced"): "9fec0fbed0b2b145ea22",
                ("single-pair", "full"): "7b028c0c1ac0fb19ab59",
                ("single-pair", "reduced"): "b881861c43923bffe717"}
+#: sha256 of the presets' parameter columns, as main computed them then (the same commit)
+COLUMNS_BEFORE = {("locomotive", "full"): "02c03c273f490253b9ba",
+                  ("locomotive", "reduced"): "d8faee3df4592dbf7aca",
+                  ("single-pair", "full"): "3f0315430b49a207cb20",
+                  ("single-pair", "reduced"): "b653f856e71eacdf0379"}
 
 
 @pytest.mark.parametrize("name,form", sorted(KEYS_BEFORE))
@@ -45,6 +50,9 @@ def test_one_harmonic_generates_exactly_the_previous_source(name, form):
     cs = geardyn.load(name).compile(form)
     assert cs.harmonics == (1, 1) and cs.form == form
     assert generate(cs).key == KEYS_BEFORE[(name, form)]
+    import hashlib
+
+    assert hashlib.sha256(cs.column.tobytes()).hexdigest()[:20] == COLUMNS_BEFORE[(name, form)]
 
 
 def _single_pair_table(**mesh):
@@ -339,3 +347,26 @@ def test_orbits_maps_and_probe_columns_take_the_series():
             block = columns[probe.layout.block(name), 0]
             assert np.array_equal(block[: cs.n_mesh], cs.column[cs.layout.block(name)])
             assert not block[cs.n_mesh:].any()
+
+
+def test_the_harmonic_count_is_part_of_the_kernel_key():
+    """Systems that differ only in their harmonic counts never share a kernel."""
+    from geardyn.integrate import structure_key
+
+    classic = geardyn.load("single-pair").compile("reduced")
+    keys = {structure_key(geardyn.load("single-pair").with_harmonics(stiffness=k, te=e).compile("reduced"))
+            for k, e in ((1, 1), (2, 1), (1, 2), (3, 3))}
+    assert len(keys) == 4 and structure_key(classic) in keys
+
+
+def test_the_attractor_census_takes_the_series():
+    """Zero extra harmonics: the census finds the classic model's two coexisting attractors."""
+    from geardyn.analysis import basins as B
+
+    issue = dict(xi_n2=0.05, eps_n2=0, f_m1=0.05, f_m2=0.05, e_m2=0.05, b=1)
+    classic = geardyn.load("single-pair").with_params(**issue)
+    general = classic.with_harmonics(te=3)
+    a = B.attractors(classic, 0.75, samples=24, seed=3)
+    b = B.attractors(general, 0.75, samples=24, seed=3)
+    assert sorted(b["motion"].values[:, 0]) == sorted(a["motion"].values[:, 0]) == ["1-0-0", "1-1-0"]
+    np.testing.assert_allclose(np.sort(b["fraction"].values), np.sort(a["fraction"].values), atol=1e-12)
