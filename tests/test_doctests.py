@@ -11,7 +11,7 @@ MODULES = ["geardyn.schema", "geardyn.options", "geardyn.model.states", "geardyn
            "geardyn.plots.bifurcation", "geardyn.plots.phase", "geardyn.plots.maps",
            "geardyn.analysis.hysteresis", "geardyn.analysis.simulate", "geardyn.sweeps.bifurcation",
            "geardyn.sweeps.parameter_map", "geardyn.report.render", "geardyn.model.excitation", "geardyn.analysis.runup",
-           "geardyn.plots.runup", "geardyn.units", "geardyn.matlab"]
+           "geardyn.plots.runup", "geardyn.model.variants", "geardyn.units", "geardyn.matlab"]
 
 
 @pytest.mark.parametrize("name", MODULES)

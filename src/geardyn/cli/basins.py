@@ -9,7 +9,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, cli_executor,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, app, cli_executor,
                                 console, engineering_axis, err_console, load_point, progress_bar)
 
 
@@ -89,6 +89,7 @@ def _write(ds, output: Path):
 
 @app.command("basins")
 def basins_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                   variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                    omega: float = typer.Option(None, "--omega", help="mesh frequency (default: the system's)"),
                    set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
                    rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
@@ -170,7 +171,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     given = parameter
     if parameter in ENGINEERING_ALIASES:
         parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
-    s = load_point(system, set_, also={"--param": parameter} if parameter else None, omega=omega, rpm=rpm, gear=gear,
+    s = load_point(system, set_, variant=variant, also={"--param": parameter} if parameter else None, omega=omega, rpm=rpm, gear=gear,
                    torque=torque, backlash_um=backlash_um)
     if omega is not None:
         s = s.with_params(omega=omega)

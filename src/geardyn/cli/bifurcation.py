@@ -8,7 +8,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, UNITS_HELP,
                                 app, cli_executor, console, engineering_axis, load_point, progress_bar,
                                 save_engineering, solver_config)
 from geardyn.sizes import check_memory, sweep_bytes
@@ -52,6 +52,7 @@ def summary(ds, console_=console):
 
 @app.command()
 def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                 parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to sweep, or rpm "
                                               "(speed of --gear) or backlash_um (half backlash, um): --start/--stop "
                                               "are then in those units"),
@@ -108,7 +109,7 @@ def bifurcation(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     given = parameter
     if parameter in ENGINEERING_ALIASES:
         parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
-    s = load_point(system, set_, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
+    s = load_point(system, set_, variant=variant, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
                    backlash_um=backlash_um)
     check_memory(sweep_bytes(s, config, num * len(DIRECTIONS[direction])), "--num", num)
     _, values = engineering_axis(s, given, np.linspace(start, stop, num), gear, "--start/--stop")

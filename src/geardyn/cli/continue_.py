@@ -8,7 +8,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP, app,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, UNITS_HELP, app,
                                 console, engineering_axis, load_point, save_engineering)
 
 
@@ -39,6 +39,7 @@ def summary(ds, console_=console):
 
 @app.command("continue")
 def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+              variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
               parameter: str = typer.Option("omega", "--param", help="dimensionless parameter to continue in, or "
                                             "rpm (speed of --gear) or backlash_um: --start/--stop are then in "
                                             "those units"),
@@ -81,7 +82,7 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
     given = parameter
     if parameter in ENGINEERING_ALIASES:
         parameter = ENGINEERING_PARAMETERS[ENGINEERING_ALIASES[parameter]]
-    s = load_point(system, set_, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
+    s = load_point(system, set_, variant=variant, also={"--param": parameter}, rpm=rpm, gear=gear, torque=torque,
                    backlash_um=backlash_um)
     if given != parameter:
         start_, stop_ = (float(v) for v in engineering_axis(s, given, [start, stop], gear, "--start/--stop")[1])

@@ -6,7 +6,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, console,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, app, console,
                                 load_point)
 from geardyn.model.describe import (derived_rows, dimensionless_rows, engineering_units, harmonic_rows,
                                     physical_rows, scaling_rows)
@@ -23,6 +23,7 @@ def _table(title, rows, fmt="{:.6g}"):
 
 @app.command()
 def info(system: str = typer.Argument("locomotive", help=SYSTEM_HELP),
+         variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
          set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
          rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
          gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
@@ -30,7 +31,7 @@ def info(system: str = typer.Argument("locomotive", help=SYSTEM_HELP),
          backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP)):
     """Print the physical and dimensionless parameters, natural frequencies, static loads,
     and the engineering units (mesh frequency per 1000 rpm, the operating point in rpm, N m, um)."""
-    s = load_point(system, set_, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
+    s = load_point(system, set_, variant=variant, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
     t = s.train
     console.print(f"[bold]{s.name}[/bold]: {t.description}")
     console.print(_table("Physical parameters (SI)", physical_rows(s)))

@@ -10,7 +10,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, UNITS_HELP,
                                 app, console, engineering_axis, err_console, load_point, save_engineering,
                                 solver_config)
 from geardyn.errors import ClusterLostError
@@ -162,6 +162,7 @@ def _plots(ds, plot: Path, units=None) -> list[str]:
 
 @app.command("map")
 def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+                variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
                 set_: list[str] = typer.Option(None, "--set", help=SET_HELP),
                 rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
                 gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
@@ -242,7 +243,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
         raise GeardynInputError("--plot", str(plot), "must end in .png, .svg or .pdf (or have no suffix: PNG)")
     config = solver_config(transient_min=transient_min, transient_max=transient_max, chunk=chunk,
                            record_min=record_min, max_period=max_period, samples=samples, resolution=resolution)
-    s = load_point(system, set_, also={"--x": x, "--y": y}, rpm=rpm, gear=gear, torque=torque,
+    s = load_point(system, set_, variant=variant, also={"--x": x, "--y": y}, rpm=rpm, gear=gear, torque=torque,
                    backlash_um=backlash_um)
     nx, ny = (_axis_size(name, given, which) for name, given, which in ((x_given, x_range, "x"),
                                                                       (y_given, y_range, "y")))

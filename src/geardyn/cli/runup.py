@@ -8,12 +8,13 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, app, console, load_point,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, app, console, load_point,
                                 progress_bar)
 
 
 @app.command()
 def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+          variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
           start: float = typer.Option(None, "--start", help="dimensionless mesh frequency at the start of the ramp "
                                       "(default 0.1)"),
           stop: float = typer.Option(None, "--stop", help="at its end (below --start: a run-down; default 3.1)"),
@@ -53,7 +54,7 @@ def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP)
         if value is not None and twin is not None:
             raise GeardynInputError(name, value, f"conflicts with --{name[6:]} ({twin}): give each end once, "
                                     "in rpm or as omega")
-    s = load_point(system, set_, also={"--start/--stop": "omega"}, torque=torque, backlash_um=backlash_um, gear=gear)
+    s = load_point(system, set_, variant=variant, also={"--start/--stop": "omega"}, torque=torque, backlash_um=backlash_um, gear=gear)
     from geardyn.units import omega_from_rpm
 
     start = float(omega_from_rpm(s, rpm_start, gear, field="--rpm-start")) if rpm_start is not None else \

@@ -7,13 +7,14 @@ from pathlib import Path
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, UNITS_HELP,
                                 app, console, load_point, save_engineering)
 from geardyn.sizes import check_memory, simulate_bytes
 
 
 @app.command()
 def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+             variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
              omega: float = typer.Option(None, "--omega", help="dimensionless mesh frequency (default: the system's)"),
              rpm: float = typer.Option(None, "--rpm", help=RPM_HELP),
              gear: str = typer.Option(None, "--gear", help=GEAR_HELP),
@@ -48,7 +49,7 @@ def simulate(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HE
         from geardyn.matlab import check_mat_path
 
         check_mat_path(mat, overwrite=overwrite)
-    s = load_point(system, set_, omega=omega, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
+    s = load_point(system, set_, variant=variant, omega=omega, rpm=rpm, gear=gear, torque=torque, backlash_um=backlash_um)
     check_memory(simulate_bytes(s, periods, samples_per_period), "--periods", periods)
     ds = run(s, omega, transient=transient, periods=periods, method=method, steps_per_period=steps_per_period,
              samples_per_period=samples_per_period, form=form, rtol=rtol, atol=atol)

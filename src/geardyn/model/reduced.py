@@ -92,7 +92,7 @@ def to_reduced(state: np.ndarray, system, tau: float) -> np.ndarray:
     n = A.shape[0]
     q, qd = state[:n], state[n:]
     omega = system["omega"]
-    cs = system.compile("full")
+    cs = system._compile_full()      # the state map is the derived form's, whatever the variant
     e, rate = transmission_error(cs, cs.column, tau)
     z, zd = A @ q, A @ qd
     nt, nm = len(trans), len(e)
