@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     out = {}
     loco = geardyn.load("locomotive").with_params(omega=0.75)
     orbit = geardyn.periodic_orbit(loco)                       # also compiles/warms the kernels
-    y = orbit["state"].values
+    y = orbit["orbit_state"].values
     for parallel in (False, True):
         shooter = orbits.Shooter(loco, 1, {"parallel": parallel})
         col = shooter.compiled.column

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 import geardyn
 from geardyn.analysis.branches import (bifurcation_curve, continuation, period_doubling_branch, sigma_split,
@@ -92,13 +92,41 @@ def test_continuation_in_a_torque_keeps_the_balance(single_pair):
     assert x_mean == pytest.approx(1.0 + 0.12, abs=2e-2)
 
 
+def _grazing_e(w, xi=0.05, f_m=0.1):
+    """The closed form solved for e: the grazing amplitude e(w) of the contact orbit."""
+    return f_m * np.hypot(1 - w**2, 2 * xi * w) / w**2
+
+
 def test_two_parameter_grazing_curve_matches_the_closed_form(single_pair):
     system = single_pair.with_params(eps_n2=0.0)
     ds = continuation(system, "omega", 0.6, 0.72, events=("grazing",))
     curve = bifurcation_curve(system, ds, 0, parameters=("omega", "e_m2"), values=[0.1, 0.105, 0.11, 0.12])
-    assert curve["event_kind"].item() == "grazing"
-    exact = [grazing_omega(e, 0.05, 0.1) for e in curve["e_m2"].values]
+    assert str(curve["curve_event_kind"].values) == "grazing" and curve.attrs["event_surface"] == "12 drive"
+    e = curve["e_m2"].values
+    assert e[0] == pytest.approx(0.1, abs=1e-12) and e[-1] == 0.12 and curve.sizes["point"] >= 4
+    exact = [grazing_omega(v, 0.05, 0.1) for v in e]
     assert np.abs(curve["omega"].values - exact).max() < 1e-8
+    assert "reached e_m2 = 0.12" in curve.attrs["stop_reason"]
+
+
+def test_two_parameter_curve_passes_its_turning_point(single_pair):
+    """e(w) has a minimum near resonance (~2 xi f_m at w = 1): the grazing curve in (omega, e_m2)
+    turns there. Followed in e_m2 alone the two grazings merge and the curve ends; by arclength
+    in the plane it goes round the turn, onto the branch above resonance."""
+    system = single_pair.with_params(eps_n2=0.0)
+    ds = continuation(system, "omega", 0.6, 0.72, events=("grazing",))
+    curve = bifurcation_curve(system, ds, 0, parameters=("omega", "e_m2"), values=[0.005, 0.1],
+                              first_range=(0.5, 1.3))
+    w, e = curve["omega"].values, curve["e_m2"].values
+    assert (w < 0.9).any() and (w > 1.1).any()            # both sides of the turn
+    assert np.abs(e - _grazing_e(w)).max() < 1e-8          # every point on the closed form
+    k = int(np.argmin(e))
+    assert 0 < k < e.size - 1                              # the turn is inside the curve ...
+    w_turn = minimize_scalar(_grazing_e, bounds=(0.9, 1.1), method="bounded", options={"xatol": 1e-10}).x
+    assert w[k - 1] < w_turn < w[k + 1] or w[k + 1] < w_turn < w[k - 1]      # ... and brackets the true one
+    assert e.min() > _grazing_e(w_turn) - 1e-10
+    assert np.all(np.diff(curve["arclength"].values) > 0)
+    assert "left the range" in curve.attrs["stop_reason"]
 
 
 def test_results_can_be_written(single_pair, tmp_path):

@@ -70,7 +70,8 @@ def test_boundary_curve_over_a_motion_map(single_pair, tmp_path):
     ax = fig.axes[0]
     drawn = [line for line in ax.get_lines() if np.allclose(line.get_xdata(), curve["omega"].values)]
     assert len(drawn) == 2                           # white halo and the curve itself
-    np.testing.assert_allclose(drawn[1].get_ydata(), [0.1, 0.11])
+    np.testing.assert_allclose(drawn[1].get_ydata(), curve["e_m2"].values)
+    assert drawn[1].get_ydata()[0] == pytest.approx(0.1) and drawn[1].get_ydata()[-1] == pytest.approx(0.11)
     assert (tmp_path / "map.png").stat().st_size > 10_000
 
 

@@ -28,8 +28,8 @@ def test_single_pair_linear_limit_is_the_harmonic_response(single_pair):
     ds = periodic_orbit(single_pair, omega=w, eps_n2=0.0, e_m2=e)
     X = e * w**2 / (1 - w**2 + 2j * xi * w)
     assert ds["converged"] and ds["residual"] < 1e-12
-    assert ds["state"].values[0] == pytest.approx(b + f_m + X.real, abs=1e-10)
-    assert ds["state"].values[1] == pytest.approx(-w * X.imag, abs=1e-10)
+    assert ds["orbit_state"].values[0] == pytest.approx(b + f_m + X.real, abs=1e-10)
+    assert ds["orbit_state"].values[1] == pytest.approx(-w * X.imag, abs=1e-10)
     lam = -xi + 1j * math.sqrt(1 - xi**2)
     T = 2 * math.pi / w
     mu = ds["multipliers"].values
@@ -56,8 +56,8 @@ def test_locomotive_linear_limit_multipliers_and_orbit(linear_locomotive):
     assert np.abs(mu).max() < 1 and bool(ds["stable"])
     amp = exact_response(model, w)
     mean = hand_static_deformation(linear_locomotive)
-    x0 = ds["state"].sel(coordinate=["x12", "x13", "x14"]).values
-    v0 = ds["state"].sel(coordinate=["dx12", "dx13", "dx14"]).values
+    x0 = ds["orbit_state"].sel(state=["x12", "x13", "x14"]).values
+    v0 = ds["orbit_state"].sel(state=["dx12/dtau", "dx13/dtau", "dx14/dtau"]).values
     np.testing.assert_allclose(x0, mean + amp.real, atol=1e-8)
     np.testing.assert_allclose(v0, -w * amp.imag, atol=1e-8)
     # no clearance anywhere: no distance is defined
@@ -103,7 +103,7 @@ def test_issue_example_is_a_stable_period_one_orbit_and_monodromy_matches_scipy(
     mu = ds["multipliers"].values
     assert abs(mu.imag).max() == 0
     np.testing.assert_allclose(mu.real, [-0.9247, -0.7211], atol=5e-4)
-    y = ds["state"].values
+    y = ds["orbit_state"].values
     image, M = _scipy_map_and_monodromy(y, 1.55, 0.05, 0.2, 0.1, 0.1, 1.0)
     np.testing.assert_allclose(image, y, atol=1e-8)               # a fixed point for SciPy too
     np.testing.assert_allclose(ds["monodromy"].values, M, atol=1e-6)
@@ -134,7 +134,7 @@ def test_locomotive_impacting_orbit_monodromy(locomotive):
     sign, logdet = np.linalg.slogdet(M)
     assert sign > 0 and logdet == pytest.approx(trace * 2 * math.pi / w, rel=1e-7)
     shooter = Shooter(locomotive.with_params(omega=w), 1, {"fd_step": 1e-5})
-    _, M2, _ = monodromy_fd(shooter, ds["state"].values, shooter.compiled.column)
+    _, M2, _ = monodromy_fd(shooter, ds["orbit_state"].values, shooter.compiled.column)
     np.testing.assert_allclose(M2, M, atol=1e-6)
 
 
@@ -150,14 +150,14 @@ def test_period_four_orbit_of_the_locomotive(locomotive):
     assert ds4["motion"].values[0] == "4-4-0"
     # a period-4 orbit is a fixed point of the 4-fold map, not of the 1-fold one
     shooter = Shooter(locomotive.with_params(omega=1.05), 1)
-    assert np.abs(shooter.residual(ds4["state"].values, shooter.compiled.column)).max() > 1e-2
+    assert np.abs(shooter.residual(ds4["orbit_state"].values, shooter.compiled.column)).max() > 1e-2
 
 
 def test_guess_from_a_result_converges_at_once(single_pair):
     ds = periodic_orbit(single_pair, omega=1.55, **ISSUE_PAIR)
     again = periodic_orbit(single_pair, omega=1.55, guess=ds, **ISSUE_PAIR)
     assert int(again["newton_iterations"]) == 0
-    np.testing.assert_array_equal(again["state"].values, ds["state"].values)
+    np.testing.assert_array_equal(again["orbit_state"].values, ds["orbit_state"].values)
 
 
 @pytest.mark.parametrize("kwargs, field", [
@@ -192,7 +192,7 @@ def test_engine_monodromy_matches_central_differences(single_pair, locomotive, w
     ds = periodic_orbit(system)
     assert (ds["impacts_drive"].values > 0).all()
     shooter = Shooter(system, 1)
-    y, col = ds["state"].values, shooter.compiled.column
+    y, col = ds["orbit_state"].values, shooter.compiled.column
     image, M, _ = orbits.monodromy(shooter, y, col)
     image_fd, M_fd, _ = monodromy_fd(shooter, y, col)
     np.testing.assert_allclose(M, M_fd, atol=1e-6)

@@ -35,7 +35,7 @@ def test_an_unstable_orbit_is_not_taken(locomotive):
     """omega = 1.05: the period-1 orbit exists but is unstable; the settled motion is period 4."""
     system = locomotive.with_params(omega=1.05)
     orbit1 = geardyn.periodic_orbit(system, period=1)
-    v = verify_point(system, orbit1["state"].values, [1])
+    v = verify_point(system, orbit1["orbit_state"].values, [1])
     assert not v["verified"]
 
 

@@ -40,6 +40,12 @@ STATE = "state"
 TAU = "tau"
 CROSSING = "crossing"
 INTERVAL = "interval"
+# periodic orbits and branches (periodic_orbit, continuation, bifurcation_curve)
+POINT = "point"
+EVENT = "event"
+MULTIPLIER = "multiplier"
+SURFACE = "surface"
+STATE_IN = "state_in"
 
 #: the directions of a continuation sweep, and what each ``direction`` argument runs
 DIRECTIONS = {"up": ("up",), "down": ("down",), "both": ("up", "down")}
@@ -426,15 +432,94 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in [
 POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,))
 
 
-def attrs(name: str, **extra) -> dict:
-    """``long_name`` and ``units`` of a variable of :data:`VARIABLES` (empty units dropped).
+#: the periodic-orbit products: ``o`` periodic_orbit (no lead dims), ``c`` continuation
+#: and ``k`` bifurcation_curve (lead dim ``point``). ``<parameter>`` is the variable named
+#: after the continued parameter (``<p1>``, ``<p2>``: the curve's two parameters).
+ORBIT_VARIABLES: dict[str, Variable] = {v.name: v for v in [
+    _V("<parameter>", (POINT,), "1", "value of the continued parameter", "c"),
+    _V("<p1>", (POINT,), "1", "first parameter (the branch's) at the located event; NaN where not found", "k"),
+    _V("<p2>", (POINT,), "1", "second parameter", "k"),
+    _V("arclength", (POINT,), "1", "pseudo-arclength along the branch (state and parameter) or the curve (the plane)", "ck"),
+    _V("found", (POINT,), "flag", "the event was located at this point of the curve", "k"),
+    _V("orbit_state", (LEAD, STATE), "b_c, b_c/tau", "state of the orbit on sigma_n (tau = 0): positions, then "
+       "velocities (reduced form)", "ock"),
+    _V("multipliers", (LEAD, MULTIPLIER), "1", "Floquet multipliers (complex), largest modulus first", "ock"),
+    _V("multiplier_modulus", (MULTIPLIER,), "1", "modulus of the multipliers", "o"),
+    _V("monodromy", (STATE, STATE_IN), "1", "monodromy matrix d state(n T) / d state(0) of the n-fold map", "o"),
+    _V("stable", (LEAD,), "flag", "every multiplier inside the unit circle", "oc"),
+    _V("n_unstable", (LEAD,), "1", "multipliers outside the unit circle", "c"),
+    _V("converged", (), "flag", "Newton converged to the tolerance", "o"),
+    _V("residual", (LEAD,), "b_c, b_c/tau", "largest abs(Phi(y) - y) at the returned state", "oc"),
+    _V("newton_iterations", (), "1", "Newton iterations taken", "o"),
+    _V("period", (), "forcing periods", "least period of the orbit", "o"),
+    _V("shooting_period", (), "forcing periods", "n of the n-fold stroboscopic map solved", "o"),
+    _V("motion", (LEAD, PAIR), "", "motion n-p-q of the orbit", "oc"),
+    _V("motion_nti", (LEAD, PAIR), "", "motion nT-I of the orbit", "oc"),
+    _V("impacts_drive", (LEAD, PAIR), "1", "drive-flank impacts per least period", "o"),
+    _V("impacts_back", (LEAD, PAIR), "1", "back-flank impacts per least period", "o"),
+    _V("x_min", (LEAD, PAIR), "b_c", "smallest mesh deformation over the orbit", "oc"),
+    _V("x_max", (LEAD, PAIR), "b_c", "largest mesh deformation over the orbit", "oc"),
+    _V("kv_max", (LEAD, PAIR), "Km_j b_c", "K_vmax: largest drive-flank load over the orbit", "oc"),
+    _V("backlash", (LEAD, PAIR), "b_c", "dimensionless backlash b_nj", "c"),
+    _V("x", (PAIR, TAU), "b_c", "mesh deformation x_j over the n periods", "o"),
+    _V("v", (PAIR, TAU), "b_c/tau", "dx_j/dtau over the n periods", "o"),
+    _V("kv", (PAIR, TAU), "Km_j b_c", "dynamic load coefficient K_v over the n periods", "o"),
+    _V("clearance_distance", (LEAD, SURFACE), "b_c", "signed distance of the nearest turning point to each clearance "
+       "surface (negative: the orbit crosses it)", "oc"),
+    _V("clearance_tau", (SURFACE,), "1/omega_n", "time of that turning point", "o"),
+    _V("surface_element", (SURFACE,), "", "mesh or bearing coordinate of the surface", "o"),
+    _V("surface_kind", (SURFACE,), "", "mesh or bearing", "o"),
+    _V("surface_gap", (SURFACE,), "b_c", "clearance of the surface", "o"),
+    _V("event_kind", (EVENT,), "", "SN, PD, NS or grazing", "c"),
+    _V("event_value", (EVENT,), "1", "value of the parameter at the located event", "c"),
+    _V("event_surface", (EVENT,), "", "clearance surface of a grazing (empty otherwise)", "c"),
+    _V("event_multipliers", (EVENT, MULTIPLIER), "1", "Floquet multipliers at the event", "c"),
+    _V("event_state", (EVENT, STATE), "b_c, b_c/tau", "orbit state on sigma_n at the event", "c"),
+    _V("event_arclength", (EVENT,), "1", "pseudo-arclength of the event on the branch", "c"),
+    _V("sigma_split", (LEAD,), "b_c, b_c/tau", "largest abs(Phi_{n/2}(y) - y): distance of sigma_n points half the period "
+       "apart (a branch switched at a period doubling)", ""),
+    _V("curve_event_kind", (), "", "kind of the continued event", "k"),
+    _V("curve_event_surface", (), "", "surface of a continued grazing (empty otherwise)", "k"),
+]}
+ORBIT_PRODUCTS = {"periodic_orbit": "o", "continuation": "c", "bifurcation_curve": "k"}
+
+
+def _table(product: str) -> dict[str, Variable]:
+    return ORBIT_VARIABLES if product in ORBIT_PRODUCTS else VARIABLES
+
+
+def attrs(name: str, *, product: str = "simulate", **extra) -> dict:
+    """``long_name`` and ``units`` of a variable of the schema (empty units dropped).
+
+    Parameters
+    ----------
+    name : str
+        Variable name (a key of :data:`VARIABLES`, or of :data:`ORBIT_VARIABLES` for the
+        periodic-orbit products).
+    product : str
+        ``"simulate"``, ``"bifurcation"``, ``"parameter_map"`` (one table), or
+        ``"periodic_orbit"``, ``"continuation"``, ``"bifurcation_curve"`` (the other).
+    **extra
+        Further attributes, added last.
+
+    Returns
+    -------
+    dict
+        ``long_name``, ``units`` (when the variable has one) and ``scale``.
+
+    Raises
+    ------
+    KeyError
+        For a name that is not in the product's table.
 
     Examples
     --------
     >>> attrs("lyapunov")["units"]
     '1/tau'
+    >>> attrs("orbit_state", product="periodic_orbit")["scale"]
+    'b_c, b_c/tau'
     """
-    var = VARIABLES[name]
+    var = _table(product)[name]
     out = {"long_name": var.long_name}
     if var.units:
         out["units"] = var.units
@@ -447,8 +532,10 @@ def attrs(name: str, **extra) -> dict:
 def lead_dims(product: str, ds=None) -> tuple[str, ...]:
     """The lead dims of a product: () for simulate, (direction, p) for bifurcation,
     (direction, y, x) for parameter_map (names from the dataset's attributes)."""
-    if product == "simulate":
+    if product in ("simulate", "periodic_orbit"):
         return ()
+    if product in ("continuation", "bifurcation_curve"):
+        return (POINT,)
     if product == "bifurcation":
         return (DIRECTION, ds.attrs["parameter"]) if ds is not None else (DIRECTION, "<parameter>")
     if product == "parameter_map":
@@ -458,7 +545,7 @@ def lead_dims(product: str, ds=None) -> tuple[str, ...]:
     raise ValueError(product)
 
 
-_PRODUCT_LETTER = {"simulate": "s", "bifurcation": "b", "parameter_map": "m"}
+_PRODUCT_LETTER = {"simulate": "s", "bifurcation": "b", "parameter_map": "m", **ORBIT_PRODUCTS}
 
 
 def expected_dims(name: str, product: str, ds=None) -> tuple[str, ...]:
@@ -467,7 +554,7 @@ def expected_dims(name: str, product: str, ds=None) -> tuple[str, ...]:
     if name == "coexist":
         lead = tuple(d for d in lead if d != DIRECTION)
     out = []
-    for d in VARIABLES[name].dims:
+    for d in _table(product)[name].dims:
         if d == LEAD:
             out.extend(lead)
         elif d == "<y>":
@@ -491,8 +578,41 @@ def check_dataset(ds, product: str) -> list[str]:
     ['status: missing']
     """
     letter = _PRODUCT_LETTER[product]
+    table = _table(product)
     problems = []
-    for name, var in VARIABLES.items():
+    names = {}
+    for name, var in table.items():
+        if letter not in var.products:
+            continue
+        names[name] = _variable_name(name, ds)
+    for name, var in table.items():
+        if letter not in var.products:
+            continue
+        stored = names[name]
+        if stored is None or stored not in ds.variables:
+            problems.append(f"{name}: missing")
+            continue
+        dims = tuple(ds[stored].dims)
+        want = expected_dims(name, product, ds)
+        if name in ("backlash", "mesh_sign") and product not in ORBIT_PRODUCTS:
+            ok = dims[-1:] == (PAIR,) and set(dims) <= set(lead_dims(product, ds)) | {PAIR}
+        else:
+            ok = dims == want
+        if not ok:
+            problems.append(f"{name}: dims {dims}, schema {want}")
+        if var.units and ds[stored].attrs.get("units") != var.units:
+            problems.append(f"{name}: units {ds[stored].attrs.get('units')!r}, schema {var.units!r}")
+    if product in ORBIT_PRODUCTS:
+        allowed = set(names.values()) | {n for n, v in table.items() if not v.products}
+        for name in ds.data_vars:
+            if name not in allowed:
+                problems.append(f"{name}: not in the schema of {product}")
+        if DIRECTION in ds.dims:
+            problems.append("direction: an orbit or branch has no direction dimension")
+        if STATE in ds.coords and list(ds[STATE].values[:1]) and not str(ds[STATE].values[-1]).endswith("/dtau"):
+            problems.append("state: labels must end with the d<q>/dtau velocities")
+        return problems
+    for name, var in table.items():
         if letter not in var.products:
             continue
         if name not in ds.variables:
@@ -529,6 +649,16 @@ DIRECTION_ATTRS = {"long_name": "continuation direction of the sweep"}
 PAIR_ATTRS = {"long_name": "gear mesh"}
 
 
+def _variable_name(name: str, ds) -> str | None:
+    """The stored name of a schema variable (``<parameter>`` etc. from the attributes)."""
+    if name == "<parameter>":
+        return ds.attrs.get("parameter")
+    if name in ("<p1>", "<p2>"):
+        parts = str(ds.attrs.get("parameters", "")).split(",")
+        return parts[int(name[2]) - 1] if len(parts) == 2 else None
+    return name
+
+
 def markdown_table(product: str) -> str:
     """The variables table of a product, as docs/outputs.md shows it (a test compares them).
 
@@ -539,7 +669,7 @@ def markdown_table(product: str) -> str:
     """
     letter = _PRODUCT_LETTER[product]
     lines = ["| variable | dims | scale | meaning |", "|---|---|---|---|"]
-    for name, var in VARIABLES.items():
+    for name, var in _table(product).items():
         if letter not in var.products:
             continue
         dims = ", ".join(expected_dims(name, product)) or "(scalar)"

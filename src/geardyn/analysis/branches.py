@@ -34,6 +34,7 @@ import xarray as xr
 from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, check_period, newton, orbit_summary,
                                      parameter_column, set_parameter, shooting_options, sorted_multipliers,
                                      _guess_state, MONODROMY_METHOD)
+from geardyn import schema
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -462,6 +463,7 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
 
 # ---------------------------------------------------------------------- datasets
 def branch_dataset(cont: Continuer, branch: Branch) -> xr.Dataset:
+    """The `continuation` Dataset (names, dims and units from geardyn.schema)."""
     sh = cont.shooter
     cs = sh.compiled
     nm = cs.n_mesh
@@ -470,52 +472,54 @@ def branch_dataset(cont: Continuer, branch: Branch) -> xr.Dataset:
     K = len(pts)
     pairs = list(cs.mesh_labels)
     surfaces = [s.label for s in sh.surfaces]
-    labels = list(cs.coordinate_labels) + [f"d{c}" for c in cs.coordinate_labels]
+    labels = schema.state_labels(cs.coordinate_labels)
 
     def summ(p, key, size, fill=np.nan, dtype=float):
         return p.summary[key] if p.summary is not None else np.full(size, fill, dtype=dtype)
 
+    def a(name, **extra):
+        return schema.attrs(name, product="continuation", **extra)
+
+    PT, P, ST, EV, M = schema.POINT, schema.PAIR, schema.STATE, schema.EVENT, schema.MULTIPLIER
     mu = np.array([p.multipliers for p in pts])
     stable = np.abs(mu).max(axis=1) < 1
-    dim1 = {"units": "1"}
     ev = branch.events
     ev_mu = np.array([e[2].multipliers for e in ev]).reshape(len(ev), n)
+    failed = ["failed"] * nm
     data = {
-        cont.parameter: (("point",), np.array([p.p for p in pts]), {"long_name": cont.parameter, **dim1}),
-        "arclength": (("point",), np.array([p.arclength for p in pts]), {"long_name": "pseudo-arclength", **dim1}),
-        "stable": (("point",), stable),
-        "multipliers": (("point", "multiplier"), mu, {"long_name": "Floquet multipliers, largest modulus first", **dim1}),
-        "n_unstable": (("point",), (np.abs(mu) > 1).sum(axis=1), {"long_name": "multipliers outside the unit circle"}),
-        "residual": (("point",), np.array([p.residual for p in pts]), dim1),
-        "state": (("point", "coordinate"), np.array([p.y for p in pts]), dim1),
-        "x_min": (("point", "pair"), np.array([summ(p, "x_min", nm) for p in pts]),
-                  {"long_name": "smallest mesh deformation over the orbit", **dim1}),
-        "x_max": (("point", "pair"), np.array([summ(p, "x_max", nm) for p in pts]),
-                  {"long_name": "largest mesh deformation over the orbit", **dim1}),
-        "kv_max": (("point", "pair"), np.array([summ(p, "kv_max", nm) for p in pts]),
-                   {"long_name": "K_vmax: largest drive-flank load over the orbit", **dim1}),
-        "motion": (("point", "pair"), np.array([p.summary["motion"] if p.summary else ["failed"] * nm for p in pts],
-                                               dtype=object).reshape(K, nm)),
-        "backlash": (("point", "pair"), np.array([sh.gaps(cont.column(p.p))[:nm] for p in pts]),
-                     {"long_name": "dimensionless backlash b", **dim1}),
-        "clearance_distance": (("point", "surface"), np.array([summ(p, "distance", len(surfaces)) for p in pts]),
-                               {"long_name": "signed distance of the nearest turning point to each clearance "
-                                             "surface (negative: crossed)", **dim1}),
-        "event_kind": (("event",), np.array([e[0] for e in ev], dtype=object)),
-        "event_value": (("event",), np.array([e[2].p for e in ev], dtype=float),
-                        {"long_name": f"{cont.parameter} at the event", **dim1}),
-        "event_surface": (("event",), np.array([surfaces[e[1]] if e[0] == "grazing" else "" for e in ev],
-                                               dtype=object)),
-        "event_multipliers": (("event", "multiplier"), ev_mu, dim1),
-        "event_state": (("event", "coordinate"), np.array([e[2].y for e in ev]).reshape(len(ev), n), dim1),
-        "event_arclength": (("event",), np.array([e[2].arclength for e in ev], dtype=float), dim1),
+        cont.parameter: ((PT,), np.array([p.p for p in pts]), a("<parameter>", long_name=cont.parameter)),
+        "arclength": ((PT,), np.array([p.arclength for p in pts]), a("arclength")),
+        "stable": ((PT,), stable, a("stable")),
+        "multipliers": ((PT, M), mu, a("multipliers")),
+        "n_unstable": ((PT,), (np.abs(mu) > 1).sum(axis=1), a("n_unstable")),
+        "residual": ((PT,), np.array([p.residual for p in pts]), a("residual")),
+        "orbit_state": ((PT, ST), np.array([p.y for p in pts]), a("orbit_state")),
+        "x_min": ((PT, P), np.array([summ(p, "x_min", nm) for p in pts]), a("x_min")),
+        "x_max": ((PT, P), np.array([summ(p, "x_max", nm) for p in pts]), a("x_max")),
+        "kv_max": ((PT, P), np.array([summ(p, "kv_max", nm) for p in pts]), a("kv_max")),
+        "motion": ((PT, P), np.array([p.summary["motion"] if p.summary else failed for p in pts],
+                                     dtype=object).reshape(K, nm), a("motion")),
+        "motion_nti": ((PT, P), np.array([p.summary["motion_nti"] if p.summary else failed for p in pts],
+                                         dtype=object).reshape(K, nm), a("motion_nti")),
+        "backlash": ((PT, P), np.array([sh.gaps(cont.column(p.p))[:nm] for p in pts]), a("backlash")),
+        "clearance_distance": ((PT, schema.SURFACE), np.array([summ(p, "distance", len(surfaces)) for p in pts]),
+                               a("clearance_distance")),
+        "event_kind": ((EV,), np.array([e[0] for e in ev], dtype=object), a("event_kind")),
+        "event_value": ((EV,), np.array([e[2].p for e in ev], dtype=float),
+                        a("event_value", long_name=f"{cont.parameter} at the located event")),
+        "event_surface": ((EV,), np.array([surfaces[e[1]] if e[0] == "grazing" else "" for e in ev], dtype=object),
+                          a("event_surface")),
+        "event_multipliers": ((EV, M), ev_mu, a("event_multipliers")),
+        "event_state": ((EV, ST), np.array([e[2].y for e in ev]).reshape(len(ev), n), a("event_state")),
+        "event_arclength": ((EV,), np.array([e[2].arclength for e in ev], dtype=float), a("event_arclength")),
     }
-    ds = xr.Dataset(data, coords={"point": np.arange(K), "multiplier": np.arange(n), "pair": pairs,
-                                  "surface": surfaces, "coordinate": labels, "event": np.arange(len(ev))},
+    ds = xr.Dataset(data, coords={PT: np.arange(K), M: np.arange(n), P: pairs, schema.SURFACE: surfaces,
+                                  ST: labels, EV: np.arange(len(ev))},
                     attrs={**dataset_attrs(cont.system), "kind": "continuation", "parameter": cont.parameter,
                            "period": int(sh.period), "form": FORM, "stop_reason": branch.stop_reason,
                            "rtol": sh.options.rtol, "event_tolerance": cont.settings.event_tolerance,
                            "monodromy_method": MONODROMY_METHOD})
+    ds[ST].attrs = dict(schema.STATE_ATTRS)
     return ds
 
 
@@ -593,7 +597,7 @@ def sigma_split(branch: xr.Dataset, system: DimensionlessSystem, options=None) -
     shooter = Shooter(system, n // 2, options)
     out = np.empty(branch.sizes["point"])
     for i in range(out.size):
-        y = branch["state"].values[i]
+        y = branch["orbit_state"].values[i]
         col = parameter_column(system, parameter, float(branch[parameter].values[i]))
         out[i] = float(np.abs(shooter.residual(y, col)).max())
     return out
@@ -635,36 +639,144 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
 
 
 # ------------------------------------------------------------ two-parameter curves
+class _LineContinuer(Continuer):
+    """Orbits along a straight line of the (p1, p2) plane: (p1, p2) = origin + s * direction."""
+
+    def __init__(self, system, names, origin, direction, period, options, settings):
+        super().__init__(system, names[0], period, options, settings)
+        self.names = names
+        self.origin = np.asarray(origin, dtype=float)
+        self.direction = np.asarray(direction, dtype=float)
+        self.parameter = "s"
+
+    def plane(self, s: float) -> np.ndarray:
+        return self.origin + float(s) * self.direction
+
+    def column(self, s: float) -> np.ndarray:
+        key = float(s)
+        col = self._column_cache.get(key)
+        if col is None:
+            p1v, p2v = self.plane(key)
+            try:
+                col = parameter_column(set_parameter(self.system, self.names[1], p2v), self.names[0], p1v)
+            except GeardynInputError as exc:    # the line left the valid region (omega <= 0, b < 0, ...)
+                raise ShootingError(str(exc)) from None
+            if len(self._column_cache) > 64:
+                self._column_cache.clear()
+            self._column_cache[key] = col
+        return col
+
+    def dp_step(self, p: float) -> float:
+        return 1e-6 * max(1.0, float(np.abs(self.origin).max()))
+
+    def solve_fixed(self, y0: np.ndarray, p: float) -> BranchPoint | None:
+        try:
+            return super().solve_fixed(y0, p)
+        except ShootingError:
+            return None
+
+
+@dataclass
+class _CurvePoint:
+    plane: np.ndarray        # (p1, p2)
+    y: np.ndarray
+    multipliers: np.ndarray
+
+
+def _locate_on_line(system, names, origin, direction, width, period, options, tol, kind, target, y_guess):
+    """The event of `kind` (surface index `target` for a grazing) on the segment
+    origin + s direction, |s| <= width, nearest to s = 0."""
+    settings = ContinuationSettings(step=0.25 * width, min_step=1e-6 * width, max_step=0.5 * width,
+                                    max_points=40, event_tolerance=tol, events=(kind,))
+    cont = _LineContinuer(system, names, origin, direction, period, options, settings)
+    start = None
+    for s0 in (0.0, 0.3 * width, -0.3 * width):
+        start = cont.solve_fixed(y_guess, s0)
+        if start is not None:
+            break
+    if start is None:
+        return None
+    found = []
+    for sign in (1.0, -1.0):
+        first = BranchPoint(start.y, start.p, start.image, start.M, start.dp, start.residual)
+        try:
+            b = follow(cont, first, sign * width, sign, limits=(-2 * width, 2 * width))
+        except ShootingError:
+            continue
+        found += [e[2] for e in b.events if e[0] == kind and (kind != "grazing" or e[1] == target)]
+    if not found:
+        return None
+    best = min(found, key=lambda pt: abs(pt.p))
+    cont.complete(best)
+    return _CurvePoint(cont.plane(best.p), best.y.copy(), best.multipliers)
+
+
 def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: int, parameters: tuple[str, str],
-                      values, *, window: float | None = None, options=None, progress=None) -> xr.Dataset:
-    """Continue a located SN, PD, NS or grazing point in a second parameter.
+                      values, *, first_range: tuple[float, float] | None = None, step: float | None = None,
+                      min_step: float | None = None, max_points: int = 200, options=None,
+                      progress=None) -> xr.Dataset:
+    """Continue a located SN, PD, NS or grazing point in two parameters, through turns.
+
+    The curve is followed by pseudo-arclength in the plane of the two parameters: from
+    the last point ``P_k`` with unit tangent ``T_k`` the next point is predicted at
+    ``P_k + ds T_k``, and the event is located again (to the branch's event tolerance) on
+    a short orbit branch along the normal line through the prediction,
+    ``P_k + ds T_k + s N_k``. The curve may therefore turn in either parameter (a fold
+    of the curve, where the second parameter has an extremum), which following it in
+    the second parameter alone cannot pass. The tangent is the secant of the last two
+    points; ``ds`` grows after an easy step and halves when the event is not found.
 
     Parameters
     ----------
     system : DimensionlessSystem
-        The system of `branch`.
+        The system of `branch` (its value of the second parameter is the curve's start).
     branch : xarray.Dataset
         A `continuation` result holding the event.
     event : int
         Index into its events table.
     parameters : (str, str)
-        (the branch's parameter, the second parameter), e.g. ("omega", "b").
+        (the branch's parameter, the second parameter), e.g. ``("omega", "b")``.
     values : sequence of float
-        Values of the second parameter, visited in order (start next to the system's own).
-    window : float, optional
-        Half-width of the search in the first parameter around the predicted point
-        (default 0.02 max(1, |p|)).
-
-    At every value of the second parameter the event is predicted from the last two
-    curve points (secant), and located again on a short pseudo-arclength branch in the
-    first parameter around the prediction, to the branch's event tolerance. A value where
-    it is not found is NaN (flagged in `found`), and the curve goes on.
+        The range of the second parameter: the curve is followed from the event in both
+        directions until the second parameter leaves ``[min(values), max(values)]``
+        (the end points are solved on the range's edges), or `max_points` is reached.
+    first_range : (float, float), optional
+        The curve also stops when the first parameter leaves this range (default: none).
+    step : float, optional
+        Initial arclength step in the plane (default: a tenth of the range of `values`).
+    min_step : float, optional
+        Smallest step before the curve is given up (default ``1e-4 step``).
+    max_points : int
+        Points at most on each side of the start.
+    options : dict or ShootingOptions, optional
+        Integration and Newton settings (see `periodic_orbit`).
+    progress : callable, optional
+        Called with 1 after every curve point.
 
     Returns
     -------
     xarray.Dataset
-        Over `point`: both parameters, `found`, `state`, `multipliers`; attributes
-        `event_kind` and `event_surface`.
+        Over `point` (ordered along the curve): both parameters, `arclength` (in the
+        plane), `found`, `orbit_state` (point, state), `multipliers`; scalars
+        `curve_event_kind`, `curve_event_surface`; attributes `parameters`,
+        `event_kind`, `event_surface`, `stop_reason`.
+
+    Raises
+    ------
+    GeardynInputError
+        For a `branch` that is not a continuation result, an `event` that is not an index
+        of its events, unknown or equal parameters, or an empty or non-finite `values`.
+
+    Examples
+    --------
+    The grazing of the single pair with constant stiffness, followed in ``e_m2``:
+
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(eps_n2=0.0)
+    >>> branch = geardyn.continuation(pair, "omega", 0.6, 0.72, events=("grazing",))
+    >>> curve = geardyn.bifurcation_curve(pair, branch, 0, ("omega", "e_m2"), [0.1, 0.11])
+    >>> str(curve["curve_event_kind"].values), float(curve["e_m2"][-1])
+    ('grazing', 0.11)
     """
     if not isinstance(branch, xr.Dataset) or branch.attrs.get("kind") != "continuation":
         raise GeardynInputError("branch", type(branch).__name__, "must be a continuation result")
@@ -682,73 +794,114 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
     vals = np.asarray(values, dtype=float).ravel()
     if vals.size == 0 or not np.isfinite(vals).all():
         raise GeardynInputError("values", values, "must be finite numbers, at least one")
-    for v in vals:
-        set_parameter(system, p2, float(v))
+    lo, hi = float(vals.min()), float(vals.max())
+    set_parameter(system, p2, lo)
+    set_parameter(system, p2, hi)
+    if first_range is None:
+        f_lo, f_hi = -np.inf, np.inf
+    else:
+        f_lo, f_hi = (require_finite("first_range", float(v)) for v in first_range)
+        if not f_lo < f_hi:
+            raise GeardynInputError("first_range", first_range, "must be (low, high) with low < high")
+    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 1:
+        raise GeardynInputError("max_points", max_points, "must be a positive integer")
     kind = str(branch["event_kind"].values[event])
     surface_label = str(branch["event_surface"].values[event])
     period = int(branch.attrs["period"])
     options = shooting_options(options)
     tol = float(branch.attrs.get("event_tolerance", 1e-9))
-    history: list[tuple[float, float, np.ndarray]] = [(math.nan, float(branch["event_value"].values[event]),
-                                                       branch["event_state"].values[event].copy())]
-    rows = []
-    for v in vals:
-        # predictor: secant through the last two located points (in the second parameter)
-        known = [h for h in history if np.isfinite(h[1])]
-        if len(known) >= 2 and np.isfinite(known[-2][0]):
-            (a2, a1, ay), (b2, b1, by) = known[-2], known[-1]
-            f = (v - b2) / (b2 - a2) if b2 != a2 else 0.0
-            p_guess, y_guess = b1 + f * (b1 - a1), by + f * (by - ay)
-        else:
-            p_guess, y_guess = known[-1][1], known[-1][2]
-        w = window if window is not None else 0.02 * max(1.0, abs(p_guess))
-        point = _relocate(set_parameter(system, p2, float(v)), system, p1, period, options, tol, kind,
-                          surface_label, p_guess, y_guess, w)
-        if point is None:
-            rows.append((float(v), math.nan, np.full(y_guess.size, np.nan), np.full(y_guess.size, np.nan + 0j)))
-            history.append((float(v), math.nan, y_guess))
-        else:
-            rows.append((float(v), point.p, point.y, point.multipliers))
-            history.append((float(v), point.p, point.y))
-        if progress is not None:
-            progress(1)
-    cs = system.compile(FORM)
-    labels = list(cs.coordinate_labels) + [f"d{c}" for c in cs.coordinate_labels]
-    first = np.array([r[1] for r in rows])
-    ds = xr.Dataset({p2: (("point",), np.array([r[0] for r in rows]), {"units": "1"}),
-                     p1: (("point",), first, {"units": "1"}),
-                     "found": (("point",), np.isfinite(first)),
-                     "state": (("point", "coordinate"), np.array([r[2] for r in rows]), {"units": "1"}),
-                     "multipliers": (("point", "multiplier"), np.array([r[3] for r in rows]), {"units": "1"}),
-                     "event_kind": ((), kind), "event_surface": ((), surface_label)},
-                    coords={"point": np.arange(len(rows)), "coordinate": labels,
-                            "multiplier": np.arange(len(labels))},
-                    attrs={**dataset_attrs(system), "kind": "bifurcation_curve", "parameters": f"{p1},{p2}",
-                           "period": period, "event_tolerance": tol})
-    return ds
-
-
-def _relocate(system2, original, p1, period, options, tol, kind, surface_label, p_guess, y_guess, window):
-    """The event of `kind` nearest to p_guess on the p1-branch of system2."""
-    settings = ContinuationSettings(step=min(0.25 * window, 0.01), min_step=1e-7, max_step=0.5 * window,
-                                    max_points=40, event_tolerance=tol, events=(kind,))
-    cont = Continuer(system2, p1, period, options, settings)
-    surfaces = [s.label for s in cont.shooter.surfaces]
+    surfaces = [x.label for x in Shooter(system, period, options).surfaces]
     target = surfaces.index(surface_label) if kind == "grazing" else -1
-    start = None
-    # start off the predicted point, so the event lies inside an interval, not on its end
-    for offset in (-0.5, 0.5, -0.25, 0.25, 0.0):
-        start = cont.solve_fixed(y_guess, p_guess + offset * window)
-        if start is not None:
-            break
-    if start is None:
-        return None
-    found = []
-    for direction in (1.0, -1.0):
-        first = BranchPoint(start.y, start.p, start.image, start.M, start.dp, start.residual)
-        b = follow(cont, first, start.p + direction * window, direction,
-                   limits=(p_guess - 2 * window, p_guess + 2 * window))
-        found += [e[2] for e in b.events if e[0] == kind and (kind != "grazing" or e[1] == target)]
-    if not found:
-        return None
-    return min(found, key=lambda pt: abs(pt.p - p_guess))
+    p2_0 = float(system[p2])
+    span = max(hi - lo, 1e-3 * max(1.0, abs(p2_0)))
+    ds0 = require_positive("step", step) if step is not None else 0.1 * span
+    ds_min = require_positive("min_step", min_step) if min_step is not None else 1e-4 * ds0
+    start = _CurvePoint(np.array([float(branch["event_value"].values[event]), p2_0]),
+                        branch["event_state"].values[event].copy(), branch["event_multipliers"].values[event].copy())
+    locate = lambda origin, direction, width, y: _locate_on_line(  # noqa: E731
+        system, (p1, p2), origin, direction, width, period, options, tol, kind, target, y)
+
+    def inside(P):
+        return lo - 1e-12 <= P[1] <= hi + 1e-12 and f_lo <= P[0] <= f_hi
+
+    def side(sign: float) -> tuple[list[_CurvePoint], str]:
+        pts = [start]
+        eps = 1e-12 * max(1.0, abs(p2_0))
+        if (sign > 0 and p2_0 >= hi - eps) or (sign < 0 and p2_0 <= lo + eps):
+            return [], "at the edge of the range"
+        T = np.array([0.0, sign])           # the first step: the second parameter alone
+        ds = ds0
+        while len(pts) <= max_points:
+            P, y = pts[-1].plane, pts[-1].y
+            if len(pts) >= 2:
+                d = np.linalg.norm(pts[-1].plane - pts[-2].plane)
+                y_pred = y + ds * (y - pts[-2].y) / d if d > 0 else y
+            else:
+                y_pred = y
+            Q = P + ds * T
+            edge = None
+            if not lo <= Q[1] <= hi:         # the prediction leaves the range: land on its edge
+                edge = hi if Q[1] > hi else lo
+                frac = (edge - P[1]) / (Q[1] - P[1]) if Q[1] != P[1] else 0.0
+                Q = P + frac * (Q - P)
+                Q[1] = edge
+            N = np.array([1.0, 0.0]) if edge is not None else np.array([-T[1], T[0]])
+            width = max(0.5 * ds, 2 * ds_min)
+            if len(pts) == 1:                # no secant yet: search wider along the first parameter
+                width = max(width, 0.02 * max(1.0, abs(P[0])))
+            point = locate(Q, N, width, y_pred)
+            if point is not None and edge is not None:
+                point.plane[1] = edge
+            if point is None or (len(pts) >= 2 and float((point.plane - P) @ T) <= 0):
+                ds /= 2
+                if ds < ds_min:
+                    return pts[1:], f"step below min_step at ({p1}, {p2}) = ({P[0]:.8g}, {P[1]:.8g})"
+                continue
+            if not inside(point.plane):
+                return pts[1:], f"left the range at ({p1}, {p2}) = ({point.plane[0]:.8g}, {point.plane[1]:.8g})"
+            chord = point.plane - P
+            T_new = chord / np.linalg.norm(chord)
+            pts.append(point)
+            if progress is not None:
+                progress(1)
+            if edge is not None:
+                return pts[1:], f"reached {p2} = {edge:.10g}"
+            # easy step (the event near the prediction, the direction kept): longer steps
+            offset = abs(float((point.plane - Q) @ N))
+            if offset < 0.1 * width and float(T_new @ T) > 0.99:
+                ds = min(2 * ds, 4 * ds0)
+            elif offset > 0.5 * width:
+                ds = max(0.5 * ds, ds_min)
+            T = T_new
+        return pts[1:], f"max_points ({max_points}) reached"
+
+    down, why_down = side(-1.0)
+    up, why_up = side(1.0)
+    rows = down[::-1] + [start] + up
+    plane = np.array([r.plane for r in rows])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plane, axis=0), axis=1))])
+    arc -= arc[len(down)]
+    cs = system.compile(FORM)
+    labels = schema.state_labels(cs.coordinate_labels)
+
+    def a(name, **extra):
+        return schema.attrs(name, product="bifurcation_curve", **extra)
+
+    PT = schema.POINT
+    ds = xr.Dataset({p2: ((PT,), plane[:, 1], a("<p2>", long_name=p2)),
+                     p1: ((PT,), plane[:, 0], a("<p1>", long_name=f"{p1} at the located {kind}")),
+                     "arclength": ((PT,), arc, a("arclength", long_name="arclength along the curve in the plane")),
+                     "found": ((PT,), np.ones(len(rows), dtype=bool), a("found")),
+                     "orbit_state": ((PT, schema.STATE), np.array([r.y for r in rows]), a("orbit_state")),
+                     "multipliers": ((PT, schema.MULTIPLIER), np.array([r.multipliers for r in rows]),
+                                     a("multipliers")),
+                     "curve_event_kind": ((), kind, a("curve_event_kind")),
+                     "curve_event_surface": ((), surface_label, a("curve_event_surface"))},
+                    coords={PT: np.arange(len(rows)), schema.STATE: labels,
+                            schema.MULTIPLIER: np.arange(len(labels))},
+                    attrs={**dataset_attrs(system), "kind": "bifurcation_curve", "parameters": f"{p1},{p2}",
+                           "period": period, "event_tolerance": tol, "event_kind": kind,
+                           "event_surface": surface_label,
+                           "stop_reason": f"decreasing {p2}: {why_down}; increasing {p2}: {why_up}"})
+    ds[schema.STATE].attrs = dict(schema.STATE_ATTRS)
+    return ds

@@ -473,9 +473,13 @@ def _guess_state(shooter: Shooter, guess, column) -> np.ndarray:
     if guess is None:
         return settled_state(shooter.system, column, shooter.options.transient)
     if isinstance(guess, xr.Dataset):
-        if "state" not in guess:
-            raise GeardynInputError("guess", "Dataset", "must hold a `state` variable (a periodic_orbit result)")
-        guess = guess["state"].values
+        for name in ("orbit_state", "final_state"):
+            if name in guess.data_vars:
+                guess = guess[name].values
+                break
+        else:
+            raise GeardynInputError("guess", "Dataset", "must hold `orbit_state` (a periodic_orbit result) or "
+                                    "`final_state` (a simulate result)")
     g = np.asarray(guess, dtype=float).ravel()
     if g.size == n + 2:      # a full-form state: map to the reduced coordinates
         from geardyn.analysis.simulate import initial_state
@@ -565,54 +569,59 @@ def minimal_period(section_x, section_v, n: int, tolerance: float = 1e-7) -> int
 
 
 def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) -> xr.Dataset:
+    """The `periodic_orbit` Dataset (names, dims and units from geardyn.schema)."""
+    from geardyn import schema
+
     cs = shooter.compiled
     nm = cs.n_mesh
     mu = sorted_multipliers(result.monodromy)
     s = orbit_summary(shooter, result.state, column)
     run = s["run"]
     pairs = list(cs.mesh_labels)
-    labels = list(cs.coordinate_labels) + [f"d{c}" for c in cs.coordinate_labels]
-    dim1 = {"units": "1"}
+    labels = schema.state_labels(cs.coordinate_labels)
     surf = shooter.surfaces
+
+    def a(name, **extra):
+        return schema.attrs(name, product="periodic_orbit", **extra)
+
+    P, ST, SU, M = schema.PAIR, schema.STATE, schema.SURFACE, schema.MULTIPLIER
     ds = xr.Dataset(
         {
-            "state": (("coordinate",), result.state, {"long_name": "state on sigma_n (tau = 0) of the orbit", **dim1}),
-            "multipliers": (("multiplier",), mu, {"long_name": "Floquet multipliers (eigenvalues of the monodromy "
-                                                   "matrix of the n-fold map), largest modulus first", **dim1}),
-            "multiplier_modulus": (("multiplier",), np.abs(mu), dim1),
-            "monodromy": (("coordinate", "coordinate_in"), result.monodromy,
-                          {"long_name": "d state(n T) / d state(0)", **dim1}),
-            "stable": ((), bool(np.abs(mu).max() < 1) if result.converged else False),
-            "converged": ((), bool(result.converged)),
-            "residual": ((), result.residual, {"long_name": "max |Phi(y) - y| at the returned state", **dim1}),
-            "newton_iterations": ((), int(result.iterations)),
-            "period": ((), int(s["minimal_period"]), {"long_name": "least period of the orbit (forcing periods)"}),
-            "shooting_period": ((), int(shooter.period), {"long_name": "n of the n-fold map solved"}),
-            "motion": (("pair",), np.array(s["motion"], dtype=object)),
-            "motion_nti": (("pair",), np.array(s["motion_nti"], dtype=object)),
-            "impacts_drive": (("pair",), s["impacts_drive"], {"long_name": "drive-flank impacts per least period"}),
-            "impacts_back": (("pair",), s["impacts_back"], {"long_name": "back-flank impacts per least period"}),
-            "x_min": (("pair",), s["x_min"], {"long_name": "smallest mesh deformation over the orbit", **dim1}),
-            "x_max": (("pair",), s["x_max"], {"long_name": "largest mesh deformation over the orbit", **dim1}),
-            "kv_max": (("pair",), s["kv_max"], {"long_name": "K_vmax: largest drive-flank load over the orbit", **dim1}),
-            "x": (("pair", "tau"), run.series_x[:, :nm, 0].T, {"long_name": "mesh deformation x_j", **dim1}),
-            "v": (("pair", "tau"), run.series_v[:, :nm, 0].T, {"long_name": "dx_j/dtau", **dim1}),
-            "kv": (("pair", "tau"), run.series_kv[:, :nm, 0].T, {"long_name": "dynamic load coefficient K_v", **dim1}),
-            "clearance_distance": (("surface",), s["distance"],
-                                   {"long_name": "signed distance of the nearest turning point to the surface "
-                                                 "(negative: the orbit crosses it there)", **dim1}),
-            "clearance_tau": (("surface",), s["distance_tau"], {"long_name": "time of that turning point", **dim1}),
-            "surface_element": (("surface",), np.array([x.element for x in surf], dtype=object)),
-            "surface_kind": (("surface",), np.array([x.kind for x in surf], dtype=object)),
-            "surface_gap": (("surface",), shooter.gaps(column)[[x.row for x in surf]] if surf else np.zeros(0), dim1),
+            "orbit_state": ((ST,), result.state, a("orbit_state")),
+            "multipliers": ((M,), mu, a("multipliers")),
+            "multiplier_modulus": ((M,), np.abs(mu), a("multiplier_modulus")),
+            "monodromy": ((ST, schema.STATE_IN), result.monodromy, a("monodromy")),
+            "stable": ((), bool(np.abs(mu).max() < 1) if result.converged else False, a("stable")),
+            "converged": ((), bool(result.converged), a("converged")),
+            "residual": ((), result.residual, a("residual")),
+            "newton_iterations": ((), int(result.iterations), a("newton_iterations")),
+            "period": ((), int(s["minimal_period"]), a("period")),
+            "shooting_period": ((), int(shooter.period), a("shooting_period")),
+            "motion": ((P,), np.array(s["motion"], dtype=object), a("motion")),
+            "motion_nti": ((P,), np.array(s["motion_nti"], dtype=object), a("motion_nti")),
+            "impacts_drive": ((P,), s["impacts_drive"], a("impacts_drive")),
+            "impacts_back": ((P,), s["impacts_back"], a("impacts_back")),
+            "x_min": ((P,), s["x_min"], a("x_min")),
+            "x_max": ((P,), s["x_max"], a("x_max")),
+            "kv_max": ((P,), s["kv_max"], a("kv_max")),
+            "x": ((P, schema.TAU), run.series_x[:, :nm, 0].T, a("x")),
+            "v": ((P, schema.TAU), run.series_v[:, :nm, 0].T, a("v")),
+            "kv": ((P, schema.TAU), run.series_kv[:, :nm, 0].T, a("kv")),
+            "clearance_distance": ((SU,), s["distance"], a("clearance_distance")),
+            "clearance_tau": ((SU,), s["distance_tau"], a("clearance_tau")),
+            "surface_element": ((SU,), np.array([x.element for x in surf], dtype=object), a("surface_element")),
+            "surface_kind": ((SU,), np.array([x.kind for x in surf], dtype=object), a("surface_kind")),
+            "surface_gap": ((SU,), shooter.gaps(column)[[x.row for x in surf]] if surf else np.zeros(0),
+                            a("surface_gap")),
         },
-        coords={"coordinate": labels, "coordinate_in": labels, "multiplier": np.arange(mu.size), "pair": pairs,
-                "tau": run.series_tau[:, 0], "surface": [x.label for x in surf]},
+        coords={ST: labels, schema.STATE_IN: labels, M: np.arange(mu.size), P: pairs,
+                schema.TAU: run.series_tau[:, 0], SU: [x.label for x in surf]},
         attrs={**dataset_attrs(shooter.system), "omega": float(column[0]), "form": FORM,
                "kind": "periodic_orbit", "rtol": shooter.options.rtol, "atol": shooter.options.atol,
                "monodromy_method": MONODROMY_METHOD},
     )
-    ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
+    ds[ST].attrs = dict(schema.STATE_ATTRS)
+    ds[schema.TAU].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
     return ds
 
 

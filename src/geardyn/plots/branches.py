@@ -28,7 +28,7 @@ BRANCH_COLORS = ("#000000", "#1f4fd6", "#d62728", "#2ca02c", "#9467bd")
 
 def _values(branch: xr.Dataset, quantity: str, pair: str) -> np.ndarray:
     if quantity == "section":
-        return branch["state"].sel(coordinate=f"x{pair}").values
+        return branch["orbit_state"].sel(state=f"x{pair}").values
     return branch[quantity].sel(pair=pair).values
 
 
@@ -55,7 +55,7 @@ def _with_events(b: xr.Dataset, param: str, quantity: str, pair: str):
         se = float(b["event_arclength"].values[k])
         i = int(np.searchsorted(np.asarray(s), se))
         if quantity == "section":
-            ye = float(b["event_state"].sel(coordinate=f"x{pair}").values[k])
+            ye = float(b["event_state"].sel(state=f"x{pair}").values[k])
         else:
             ye = float(np.interp(se, b["arclength"].values, _values(b, quantity, pair)))
         s.insert(i, se)
@@ -141,7 +141,7 @@ def _draw_events(ax, b, param, pair, quantity, labels, seen_kinds):
         # the event's ordinate: interpolated along the branch in arclength
         s = float(b["event_arclength"].values[k])
         if quantity == "section":
-            y = float(b["event_state"].sel(coordinate=f"x{pair}").values[k])
+            y = float(b["event_state"].sel(state=f"x{pair}").values[k])
         else:
             y = float(np.interp(s, s_pts, y_pts))
         p = float(b["event_value"].values[k])
@@ -183,10 +183,10 @@ def draw_boundary_curves(ax, curves: Sequence[xr.Dataset], x_parameter: str, y_p
         if x_parameter not in c or y_parameter not in c:
             raise GeardynInputError("curves", c.attrs.get("parameters"),
                                     f"must be curves in ({x_parameter}, {y_parameter})")
-        kind = str(c["event_kind"].values)
+        kind = str(c.attrs["event_kind"])
         m, col, _ = EVENT_MARKERS.get(kind, ("o", "#000000", kind))
         ok = c["found"].values
-        text = kind + (f" {c['event_surface'].values}" if kind == "grazing" else "")
+        text = kind + (f" {c.attrs['event_surface']}" if kind == "grazing" else "")
         ax.plot(c[x_parameter].values[ok], c[y_parameter].values[ok], color="white", lw=2.4, zorder=6)
         ax.plot(c[x_parameter].values[ok], c[y_parameter].values[ok], color="black" if kind != "grazing" else col,
                 lw=1.2, ls="-" if kind != "PD" else (0, (3, 1.5)), zorder=7, label=text if label else None)
