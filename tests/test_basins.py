@@ -257,9 +257,11 @@ def test_plots_write_files(pair, inside, tmp_path):
     P.basin_image(img, tmp_path / "img.png")
     P.census_plot(inside, tmp_path / "census.svg")
     frac = B.basin_fractions(pair, "omega", [0.7, 0.75, 0.8], samples=32, sweep=True)
-    events = xr.Dataset({"event_kind": ("event", np.array(["SN", "grazing", "PD"], dtype=object)),
-                         "event_value": ("event", [0.708, 0.7821, 0.79])})
-    assert P.branch_events(events) == ([0.708], [0.7821])
+    events = geardyn.continuation(pair, "omega", 0.7, 0.9, step=0.02)       # a real branch: its SN and grazing
+    kinds, values = events["event_kind"].values.tolist(), events["event_value"].values.tolist()
+    assert "SN" in kinds and "grazing" in kinds
+    assert P.branch_events(events) == (sorted(v for k, v in zip(kinds, values) if k == "SN"),
+                                       sorted(v for k, v in zip(kinds, values) if k == "grazing"))
     P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], branches=[events])
     for name in ("img.png", "census.svg", "frac.pdf"):
         assert (tmp_path / name).stat().st_size > 1000

@@ -1,10 +1,10 @@
-"""Figures of geardyn.plots: single runs from simulate itself; sweeps and maps on small synthetic
-datasets with controlled regimes (every figure also renders from real producer outputs in
-test_plots_producers.py)."""
+"""Figures of geardyn.plots, drawn from real producer outputs: a single run of simulate,
+locomotive sweeps of bifurcation and parameter_map at small sizes (every figure also
+renders from the single pair's outputs in test_plots_producers.py). The assertions read
+the expected regions, colours and labels from the same datasets."""
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
@@ -12,6 +12,8 @@ import xarray as xr
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 
+import geardyn
+from geardyn import schema
 from geardyn.errors import GeardynInputError
 from geardyn.plots import (
     IMPACT_COLORS,
@@ -30,158 +32,41 @@ from geardyn.plots import (
 from geardyn.plots._common import parse_motion
 
 PAIRS = ["12", "13", "14"]
+#: short settling: enough for the regimes these tests look at, cheap on 2 cores
+OPTS = geardyn.SolverOptions(transient_max=64, max_period=8, record_min=8, samples=8)
 
 
-# ----------------------------------------------------------------- synthetic data
-
-def _regime(w: float) -> tuple[str, int, int]:
-    """(n-p-q motion, period, impact state) of a made-up sweep over omega."""
-    if w < 0.9:
-        return "1-0-0", 1, 0
-    if w < 1.3:
-        return "1-1-0", 1, 1
-    if w < 1.6:
-        return "chaos", 0, 1
-    if w < 2.0:
-        return "2-2-0", 2, 1
-    if w < 2.4:
-        return "1-1-1", 1, 2
-    return "1-1-0", 1, 1
-
-
-def make_bifurcation(n_param: int = 40, n_sample: int = 8, seed: int = 0) -> xr.Dataset:
-    rng = np.random.default_rng(seed)
-    omega = np.linspace(0.5, 3.1, n_param)
-    dirs = ["up", "down"]
-    nd, npair = len(dirs), len(PAIRS)
-    px = np.full((nd, n_param, npair, n_sample), np.nan)
-    period = np.zeros((nd, n_param, npair), dtype=int)
-    imp = np.zeros((nd, n_param, npair), dtype=int)
-    motion = np.empty((nd, n_param, npair), dtype=object)
-    nti = np.empty((nd, n_param, npair), dtype=object)
-    drive = np.zeros((nd, n_param, npair), dtype=int)
-    back = np.zeros((nd, n_param, npair), dtype=int)
-    kv = np.zeros((nd, n_param, npair))
-    for d in range(nd):
-        for i, w in enumerate(omega):
-            mot, per, state = _regime(w)
-            if d == 1 and 0.9 <= w < 1.0:  # down sweep keeps the impact motion longer
-                mot, per, state = "1-1-0", 1, 1
-            for k in range(npair):
-                sign = 1.0 if k == 0 else -1.0
-                base = sign * (1.3 + 0.4 * np.sin(w)) * (1 + 0.1 * k)
-                if per == 0:
-                    px[d, i, k] = base + rng.normal(0, 0.4, n_sample)
-                else:
-                    px[d, i, k, :per] = base + 0.3 * np.arange(per)
-                period[d, i, k] = per
-                imp[d, i, k] = state
-                motion[d, i, k] = mot
-                if per:
-                    _, p, q = (int(c) for c in mot.split("-"))
-                    drive[d, i, k], back[d, i, k] = p, q
-                    nti[d, i, k] = f"{per}T-{state}"
-                else:
-                    nti[d, i, k] = "chaos"
-                kv[d, i, k] = 0.6 + 0.8 * state + 0.1 * k + 0.05 * np.cos(3 * w)
-    status = np.full((nd, n_param), "ok", dtype=object)
-    status[0, -1] = "diverged"
-    px[0, -1] = np.nan
-    kv[0, -1] = np.nan
-    return xr.Dataset(
-        {
-            "poincare_x": (("direction", "omega", "pair", "sample"), px),
-            "period": (("direction", "omega", "pair"), period),
-            "impacts_drive": (("direction", "omega", "pair"), drive),
-            "impacts_back": (("direction", "omega", "pair"), back),
-            "impact_state": (("direction", "omega", "pair"), imp),
-            "motion": (("direction", "omega", "pair"), motion.astype(str)),
-            "motion_nti": (("direction", "omega", "pair"), nti.astype(str)),
-            "lyapunov": (("direction", "omega"), rng.normal(-0.1, 0.05, (nd, n_param))),
-            "kv_max": (("direction", "omega", "pair"), kv),
-            "status": (("direction", "omega"), status.astype(str)),
-            "backlash": (("pair",), np.ones(npair)),
-            "coexistence_start": (("interval",), np.array([0.9, 1.7])),
-            "coexistence_end": (("interval",), np.array([1.0, 1.75])),
-            "coexistence_pair": (("interval",), np.array(["12", "13"])),
-            "coexistence_up": (("interval",), np.array(["1-0-0", "2-2-0"])),
-            "coexistence_down": (("interval",), np.array(["1-1-0", "2-1-0"])),
-        },
-        coords={"direction": dirs, "omega": omega, "pair": PAIRS,
-                "sample": np.arange(n_sample)},
-        attrs={"parameter": "omega", "system": "synthetic"},
-    )
-
-
-def _map_label(w: float, b: float) -> tuple[str, int, int]:
-    """(nT-I, period, impact state) of a made-up (omega, b) plane."""
-    if w < 0.8:
-        return "1T-0", 1, 0
-    if b < 0.3 and w < 1.5:
-        return "1T-2", 1, 2
-    if 1.5 <= w < 1.9 and b > 0.5:
-        return "chaos", 0, 1
-    if 1.9 <= w < 2.4:
-        return ("2T-1", 2, 1) if b > 0.4 else ("4T-2", 4, 2)
-    if w >= 2.7:
-        return "1T-0", 1, 0
-    return "1T-1", 1, 1
-
-
-def make_map(nx: int = 24, ny: int = 6, n_sample: int = 4) -> xr.Dataset:
-    omega = np.linspace(0.1, 3.1, nx)
-    b = np.linspace(0.05, 1.0, ny)
-    npair = len(PAIRS)
-    nti = np.empty((ny, nx, npair), dtype=object)
-    period = np.zeros((ny, nx, npair), dtype=int)
-    imp = np.zeros((ny, nx, npair), dtype=int)
-    kv = np.zeros((ny, nx, npair))
-    px = np.full((ny, nx, npair, n_sample), np.nan)
-    rng = np.random.default_rng(1)
-    for i, bb in enumerate(b):
-        for j, w in enumerate(omega):
-            lab, per, state = _map_label(w, bb)
-            for k in range(npair):
-                nti[i, j, k], period[i, j, k], imp[i, j, k] = lab, per, state
-                kv[i, j, k] = 0.5 + 0.7 * state + 0.2 * np.sin(w) + 0.3 * (1 - bb)
-                base = (1.0 + bb) * (1 + 0.3 * np.sin(w))
-                if per:
-                    px[i, j, k, :min(per, n_sample)] = base + 0.2 * np.arange(min(per, n_sample))
-                else:
-                    px[i, j, k] = base + rng.normal(0, 0.3, n_sample)
-    status = np.full((ny, nx), "ok", dtype="<U16")
-    return xr.Dataset(
-        {
-            "motion_nti": (("b", "omega", "pair"), nti.astype(str)),
-            "period": (("b", "omega", "pair"), period),
-            "impact_state": (("b", "omega", "pair"), imp),
-            "kv_max": (("b", "omega", "pair"), kv),
-            "poincare_x": (("b", "omega", "pair", "sample"), px),
-            "status": (("b", "omega"), status.astype(str)),
-        },
-        coords={"omega": omega, "b": b, "pair": PAIRS, "sample": np.arange(n_sample)},
-        attrs={"x_parameter": "omega", "y_parameter": "b"},
-    )
-
+# ----------------------------------------------------------------- producer data
 
 @pytest.fixture(scope="module")
-def bd() -> xr.Dataset:
-    return make_bifurcation()
+def bd(locomotive) -> xr.Dataset:
+    """Locomotive, b = 0.35, omega 0.3 .. 1.6 up and down: 1-0-0 (I = 0), 1-1-0 (I = 1),
+    1-1-1 and 2-2-2 (I = 2), long-period and QP points, and an up/down coexistence of mesh 14."""
+    ds = geardyn.bifurcation(locomotive, "omega", np.linspace(0.3, 1.6, 30), "both", options=OPTS, b=0.35)
+    sub = ds.sel(direction="up", pair="12")
+    periodic = sub["period"].values > 0
+    assert {0, 1, 2} <= set(sub["impact_state"].values[periodic].tolist())
+    assert schema.irregular(sub).any() and ds.sizes["interval"] > 0
+    return ds
 
 
 @pytest.fixture(scope="module")
 def ds(locomotive) -> xr.Dataset:
     """A real simulate output: the paper's Fig. 8 point (mesh 12 in 1-1-1)."""
-    import geardyn
-
     run = geardyn.simulate(locomotive, 1.05, b=0.35, periods=8)
     assert run["motion"].values.tolist()[0] == "1-1-1"
     return run
 
 
 @pytest.fixture(scope="module")
-def pm() -> xr.Dataset:
-    return make_map()
+def pm(locomotive) -> xr.Dataset:
+    """Locomotive map omega 0.1 .. 3.1 x b 0.05 .. 1.0 (24 x 6): 1T-0, 1T-1, 1T-2, 2T-1, 2T-2,
+    4T-1, ... and irregular cells on mesh 12."""
+    out = geardyn.parameter_map(locomotive, options=OPTS, omega=np.linspace(0.1, 3.1, 24),
+                                b=np.linspace(0.05, 1.0, 6))
+    labels = set(out["motion_nti"].sel(pair="12").values.ravel().tolist())
+    assert {"1T-0", "1T-1", "1T-2"} <= labels and schema.irregular(out.sel(pair="12")).any()
+    return out
 
 
 # ----------------------------------------------------------------------- helpers
@@ -303,20 +188,40 @@ def test_bifurcation_has_one_panel_per_mesh_and_backlash_labels(bd):
     assert {"$b$", "$-b$"} <= tick_texts
 
 
+def _regions(labels):
+    """(label, first index, length) of each run of equal labels."""
+    out = []
+    for k, lab in enumerate(labels):
+        if k and lab == labels[k - 1]:
+            out[-1][2] += 1
+        else:
+            out.append([lab, k, 1])
+    return out
+
+
 def test_motion_strip_names_wide_regions_only(bd):
-    fig = bifurcation_diagram(bd, pair="12")
-    visible = [t.get_text() for ax in fig.axes for t in ax.texts if t.get_visible()]
-    hidden = [t.get_text() for ax in fig.axes for t in ax.texts if not t.get_visible()]
-    assert "1-0-0" in visible and "1-1-1" in visible
-    assert "diverged" in hidden  # one-cell region: coloured, not labelled
+    fig = bifurcation_diagram(bd, pair="12", direction="up")
+    strip = fig.axes[1]
+    regions = _regions(bd["motion"].sel(direction="up", pair="12").values.tolist())
+    texts = strip.texts
+    assert [t.get_text() for t in texts] == [r[0] for r in regions]     # one label per region, in order
+    widest = max(range(len(regions)), key=lambda k: regions[k][2])
+    assert texts[widest].get_visible()
+    single = [k for k, r in enumerate(regions) if r[2] == 1]
+    assert single and not any(texts[k].get_visible() for k in single)   # one-cell regions: coloured only
 
 
 def test_hysteresis_annotates_each_interval_of_the_pair(bd):
-    fig = hysteresis_diagram(bd, pair="12")
-    texts = [t.get_text() for t in fig.axes[0].texts]
-    assert any("1-0-0" in t and "1-1-0" in t for t in texts)
-    assert not any("2-1-0" in t for t in texts)  # that interval belongs to pair 13
-    assert "^{\\leftrightarrow}" in fig.axes[0].get_xlabel()
+    rows = [(str(p), str(u), str(d)) for p, u, d in zip(bd["coexistence_pair"].values, bd["coexistence_up"].values,
+                                                        bd["coexistence_down"].values)]
+    for pair in PAIRS:
+        fig = hysteresis_diagram(bd, pair=pair)
+        texts = [t.get_text() for t in fig.axes[0].texts]
+        mine = [r for r in rows if r[0] == pair]
+        assert len(texts) == len(mine), (pair, texts, mine)
+        for _, up, down in mine:
+            assert any(up in t and down in t for t in texts)
+        assert "^{\\leftrightarrow}" in fig.axes[0].get_xlabel()
 
 
 def test_hysteresis_without_intervals(bd):
@@ -381,27 +286,28 @@ def test_motion_map_legend_lists_labels_present(pm):
     fig = motion_map(pm, pair="12")
     legend = fig.axes[0].get_legend()
     texts = [t.get_text() for t in legend.get_texts()]
-    present = set(np.unique(pm.motion_nti.sel(pair="12").values))
-    for label in present:
+    sub = pm.sel(direction="up", pair="12")
+    irregular = schema.irregular(sub).ravel()
+    labels = sub["motion_nti"].values.ravel()
+    for label in set(labels[~irregular].tolist()):
         assert any(label in t for t in texts), (label, texts)
-    assert any(t.startswith("irregular") for t in texts)
+    assert any(t.startswith("irregular") for t in texts) == bool(irregular.any())
     colours = {t.get_text(): h.get_facecolor() for t, h in
                zip(legend.get_texts(), legend.legend_handles)}
     assert colours["1T-0"] == pytest.approx(to_rgba(IMPACT_COLORS[0]))
     assert colours["1T-1"] == pytest.approx(to_rgba(IMPACT_COLORS[1]))
     assert colours["1T-2"] == pytest.approx(to_rgba(IMPACT_COLORS[2]))
-    irregular = next(v for k, v in colours.items() if k.startswith("irregular"))
-    assert irregular == pytest.approx(to_rgba(IRREGULAR_COLOR))
+    irregular_colour = next(v for k, v in colours.items() if k.startswith("irregular"))
+    assert irregular_colour == pytest.approx(to_rgba(IRREGULAR_COLOR))
 
 
-def test_motion_map_draws_boundaries_between_different_labels(pm):
+def test_motion_map_draws_boundaries_between_different_labels(pm, locomotive):
     fig = motion_map(pm, pair="12", annotate=False)
     lines = [c for c in fig.axes[0].collections if c.__class__.__name__ == "LineCollection"]
     assert len(lines) == 1 and len(lines[0].get_segments()) > 0
-    uniform = pm.copy()
-    uniform["motion_nti"] = xr.full_like(pm.motion_nti, "1T-0")
-    uniform["period"] = xr.ones_like(pm.period)
-    uniform["impact_state"] = xr.zeros_like(pm.impact_state)   # plots read the typed motion, not the label
+    # below the first grazing every cell is 1T-0: no boundary at all
+    uniform = geardyn.parameter_map(locomotive, options=OPTS, omega=[0.1, 0.15, 0.2], b=[0.5, 1.0])
+    assert set(uniform["motion_nti"].sel(pair="12").values.ravel().tolist()) == {"1T-0"}
     fig = motion_map(uniform, pair="12", annotate=False)
     lines = [c for c in fig.axes[0].collections if c.__class__.__name__ == "LineCollection"]
     assert lines == []
@@ -418,7 +324,8 @@ def test_motion_map_shades_distinct_per_n_within_family(pm):
 
 
 def test_map_accepts_direction_dim_and_infers_axes(pm):
-    both = xr.concat([pm, pm], dim=xr.DataArray(["up", "down"], dims="direction"))
+    up = pm.sel(direction="up", drop=True)
+    both = xr.concat([up, up], dim=xr.DataArray(["up", "down"], dims="direction"))
     both.attrs = {}
     fig = motion_map(both, pair="13", direction="down")
     ax = fig.axes[0]
@@ -433,9 +340,10 @@ def test_bifurcation_diagram_of_a_map_slice(pm):
     assert fig.axes[0].get_xlabel() == r"$\omega$"
 
 
-def test_failed_runs_are_shown_apart_from_irregular_motion(pm):
-    broken = pm.copy(deep=True)
-    broken["status"][0, 0] = "diverged"
+def test_failed_runs_are_shown_apart_from_irregular_motion(single_pair):
+    """b = 0, eps_n2 = 0.9: the single pair is parametrically unstable near omega = 2 (a real divergence)."""
+    broken = geardyn.parameter_map(single_pair, options=OPTS, omega=[0.5, 2.0], b=[0.0, 0.5], eps_n2=0.9)
+    assert (broken["status"].values == "diverged").any()
     fig = motion_map(broken, pair="12")
     texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "diverged" in texts

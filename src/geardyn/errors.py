@@ -7,7 +7,32 @@ from typing import Any
 
 
 class GeardynInputError(ValueError):
-    """Invalid user input: names the field, the offending value and the rule broken."""
+    """Invalid user input: names the field, the offending value and the rule broken.
+
+    Every check of geardyn raises this one type, so the command line prints it as one
+    line (``field = value: rule``) and exits non-zero, never with a traceback. It is a
+    :class:`ValueError`.
+
+    Parameters
+    ----------
+    field : str
+        The input field (argument, option, file key) that is wrong.
+    value : object
+        The value given.
+    rule : str
+        The rule it breaks, as a sentence fragment.
+
+    Raises
+    ------
+    GeardynInputError
+        Is itself raised by the checks; constructing one raises nothing.
+
+    Examples
+    --------
+    >>> err = GeardynInputError("omega", -1.0, "must be > 0")
+    >>> str(err), err.field
+    ('omega = -1.0: must be > 0', 'omega')
+    """
 
     def __init__(self, field: str, value: Any, rule: str):
         self.field = field

@@ -40,7 +40,30 @@ METHODS = FIXED_METHODS + ADAPTIVE_METHODS
 
 
 class GeardynOptionWarning(UserWarning):
-    """An option was given that has no effect with the chosen method or verb."""
+    """An option was given that has no effect with the chosen method or verb.
+
+    Issued (``warnings.warn``) like SciPy's ``warn_extraneous``: for example ``rtol`` with a
+    fixed-step method, or ``steps_per_period`` with ``dopri5``.
+
+    Parameters
+    ----------
+    message : str
+        What was ignored and why.
+
+    Raises
+    ------
+    GeardynOptionWarning
+        Turned into an error by ``warnings.simplefilter("error", GeardynOptionWarning)``.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = SolverOptions(method="rk4", rtol=1e-6).check("simulate")
+    >>> any(issubclass(w.category, GeardynOptionWarning) for w in caught)
+    True
+    """
 
 
 #: values taken by fields left at None
@@ -289,6 +312,18 @@ class SolverConfig(SolverOptions):
 
     Its fields hold the sweep defaults as values (``SolverConfig().transient_min == 16``)
     and its former default ``lyapunov=True`` is kept.
+
+    Parameters
+    ----------
+    **fields
+        The fields of :class:`SolverOptions`.
+
+    Raises
+    ------
+    GeardynInputError
+        For a value out of its range, as :class:`SolverOptions`.
+    DeprecationWarning
+        Issued (a warning) on construction.
 
     Examples
     --------

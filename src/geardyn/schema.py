@@ -109,6 +109,16 @@ class Status(enum.IntEnum):
     largest Lyapunov exponent is negative (the transient has not died out, or the period
     is longer than the limit). Only :attr:`failed` statuses leave a point unclassified.
 
+    Parameters
+    ----------
+    value : int
+        The code (``Status(1) is Status.DIVERGED``); :meth:`from_name` reads a stored name.
+
+    Raises
+    ------
+    ValueError
+        For an unknown code (``from_name``: an unknown name).
+
     Examples
     --------
     >>> Status.from_name("max_steps") is Status.MAX_STEPS
@@ -179,12 +189,25 @@ def status_failed(names) -> np.ndarray:
 class RunFailed(RuntimeError):
     """Raised by a verb called with ``throw=True`` when a run did not complete.
 
-    Attributes
+    Parameters
     ----------
     status : Status
-        The first failure found.
+        The first failure found (kept as the attribute ``status``).
     where : str
         Which point failed (``"omega = 1.6"``, ``"direction up, omega = 2.0"``, ...).
+    count : int
+        How many points failed.
+
+    Raises
+    ------
+    RunFailed
+        Is itself raised (by :func:`raise_on_failure`); constructing one raises nothing.
+
+    Examples
+    --------
+    >>> err = RunFailed(Status.DIVERGED, "omega = 2.0")
+    >>> str(err).split(":")[0], err.status.label
+    ('run diverged at omega = 2.0', 'diverged')
     """
 
     def __init__(self, status: Status, where: str = "", count: int = 1):
@@ -220,7 +243,31 @@ def raise_on_failure(ds) -> None:
 
 # ----------------------------------------------------------------------------- motion
 class MotionKind(str, enum.Enum):
-    """What kind of motion a mesh settles on."""
+    """What kind of motion a mesh settles on.
+
+    ``PERIODIC`` (a period n <= max_period was found), ``LONG_PERIOD`` (no period, the
+    largest Lyapunov exponent negative: stable, but the period or the transient is too
+    long), ``QUASI_PERIODIC`` (no period, exponent zero within the tolerance), ``CHAOTIC``
+    (no period, exponent positive), ``APERIODIC`` (no period, no exponent computed) and
+    ``DIVERGED`` (the run failed; see the point's status).
+
+    Parameters
+    ----------
+    value : str
+        The stored word (``"periodic"``, ``"chaotic"``, ...).
+
+    Raises
+    ------
+    ValueError
+        For any other word.
+
+    Examples
+    --------
+    >>> MotionKind("chaotic") is MotionKind.CHAOTIC
+    True
+    >>> Motion(MotionKind.QUASI_PERIODIC).npq
+    'QP'
+    """
 
     PERIODIC = "periodic"              # a period n <= max_period was found
     LONG_PERIOD = "long-period"        # no period, lambda < 0: stable, period or transient too long
@@ -245,6 +292,22 @@ class Motion:
 
     For a motion without a period, ``impacts_drive`` and ``impacts_back`` are the totals
     over the recorded window.
+
+    Parameters
+    ----------
+    kind : MotionKind
+        What kind of motion.
+    period : int
+        Response period n in forcing periods (0 without one).
+    impacts_drive, impacts_back : int
+        Drive-flank (p) and back-flank (q) impacts per response period.
+    status : Status
+        Of a failed run (kind ``DIVERGED``): why it failed.
+
+    Raises
+    ------
+    GeardynInputError
+        From :meth:`from_label`, for a label that is neither ``n-p-q`` nor a motion word.
 
     Examples
     --------

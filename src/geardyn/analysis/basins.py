@@ -745,6 +745,19 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         ``period``, ``impact_state``, ``kv_max``, ``lyapunov``, ``poincare_x/v``, the
         representative orbit ``orbit_x/v``, ``fraction`` with ``fraction_low/high``; per
         start state (dim ``start``): ``start_state``, ``basin`` (attractor index, -1 diverged).
+
+    Raises
+    ------
+    GeardynInputError
+        For a bad omega, sample count, region (unknown state name, low >= high), seed,
+        tolerance, option or parameter name.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> census = geardyn.attractors(geardyn.load("single-pair"), 0.75, samples=8, confirm=0)
+    >>> int(census["basin"].size), bool(abs(float(census["fraction"].sum()) - 1) < 1e-12)
+    (8, True)
     """
     system, form, config, N, seed = _prepare(system, omega, overrides, form, options, config, samples, seed)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
@@ -805,6 +818,20 @@ def basins(system, omega: float | None = None, *, x, y, state=None, options: Sol
     xarray.Dataset
         The census of the grid (as :func:`attractors`, start states in row-major order
         over (y, x)) plus ``basin_image`` (y, x): the attractor index of every grid point.
+
+    Raises
+    ------
+    GeardynInputError
+        For a malformed axis (unknown state name, the same coordinate twice, n < 2,
+        low >= high) and as :func:`attractors`.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> image = geardyn.basins(geardyn.load("single-pair"), 0.75, x=("x12", -1, 3, 4), y=("v12", -2, 2, 3),
+    ...                        confirm=0)
+    >>> image["basin_image"].shape
+    (3, 4)
     """
     system, form, config, _, _ = _prepare(system, omega, overrides, form, options, config, 1, 0)
     _tolerances(tolerance, irregular_tolerance, confirm=confirm)
@@ -879,12 +906,45 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     With ``sweep`` an up/down continuation sweep (``bifurcation``) over the same values
     gives the coexistence interval(s), stored as ``coexistence_*``.
 
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    parameter : str
+        The parameter varied (any dimensionless name).
+    values : sequence of float
+        Its values, in order.
+    samples, region, spread, seed, state, options, config, tolerance, irregular_tolerance, confirm
+        As in :func:`attractors`, at every value.
+    sweep : bool
+        Also run the up/down continuation sweep for the coexistence interval(s).
+    sweep_options : SolverOptions, optional
+        Options of that sweep (default: the sweeps' defaults).
+    match_tolerance : float
+        Attractors at consecutive values within this relative Hausdorff distance are one branch.
+    executor, store, resume, overwrite, progress, form
+        As in :func:`attractors`.
+    **fixed : float
+        Other dimensionless parameters.
+
     Returns
     -------
     xarray.Dataset
         Dims (parameter, branch): ``fraction``, ``fraction_low/high``, ``count``,
         ``motion`` (parameter, branch, pair; "" where the branch is absent), ``kv_max``,
         ``poincare_x/v``; ``basin`` (parameter, start): the branch each start state reached.
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown parameter, empty or non-finite values, and as :func:`attractors`.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> fr = geardyn.basin_fractions(geardyn.load("single-pair"), "omega", [0.7, 0.75], samples=8, sweep=False,
+    ...                              confirm=0)
+    >>> fr.sizes["omega"], bool((abs(fr["fraction"].sum("branch") - 1) < 1e-12).all())
+    (2, True)
     """
     from geardyn.sweeps.bifurcation import bifurcation, check_values
 

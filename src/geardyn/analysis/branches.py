@@ -426,15 +426,36 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         Events are located to this in the parameter (default 1e-9).
     options : dict or ShootingOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
-    **fixed : other dimensionless parameters to set first.
+    progress : callable, optional
+        Called with 1 after every branch point.
+    **fixed : float
+        Other dimensionless parameters to set first.
 
     Returns
     -------
     xarray.Dataset
         Dimension `point`: the parameter (variable named after it), `stable`, `multipliers`,
         `x_min`, `x_max`, `kv_max` (point, pair), `motion`, `clearance_distance`
-        (point, surface), `state`, `arclength`. Dimension `event`: `event_kind`,
-        `event_value`, `event_surface`, `event_multipliers`, `event_state`.
+        (point, surface), `orbit_state`, `arclength`. Dimension `event`: `event_kind`,
+        `event_value`, `event_surface`, `event_multipliers`, `event_state`. Names and
+        units from geardyn.schema (product "continuation").
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown parameter, equal or invalid start and stop, a bad period, step,
+        event kind or option.
+    ShootingError
+        When no periodic orbit is found at `start`.
+
+    Examples
+    --------
+    The single pair's S-shaped branch: a grazing, then two saddle-nodes (folds).
+
+    >>> import geardyn
+    >>> branch = geardyn.continuation(geardyn.load("single-pair"), "omega", 0.58, 0.8, step=0.02)
+    >>> branch["event_kind"].values.tolist(), branch["event_value"].values.round(4).tolist()
+    (['grazing', 'SN', 'SN'], [0.7411, 0.7557, 0.6177])
     """
     if fixed:
         system = system.with_params(**fixed)
@@ -550,11 +571,36 @@ def period_doubling_branch(system: DimensionlessSystem, branch: xr.Dataset, even
         A `continuation` result; `event` indexes its events table (must be "PD").
     stop : float
         The doubled branch is followed until the parameter passes `stop`.
+    step, min_step, max_step, max_points, events, event_tolerance, options, progress
+        As in `continuation`.
 
     The doubled branch leaves the PD point along the eigenvector v of the multiplier -1,
     at constant parameter (a pitchfork of the 2n-fold map), so the first predictor is
-    (y_PD + ds v, p_PD). The result has `sigma_split` per point: the distance between
-    the orbit's sigma_n points n periods apart, which grows like sqrt(|p - p_PD|).
+    (y_PD + ds v, p_PD). `sigma_split(result, system)` gives per point the distance
+    between the orbit's sigma_n points n periods apart, which grows like
+    sqrt(|p - p_PD|).
+
+    Returns
+    -------
+    xarray.Dataset
+        A `continuation` result of period 2n, with the attribute `switched_from`.
+
+    Raises
+    ------
+    GeardynInputError
+        For a `branch` that is not a continuation result or an `event` that is not the
+        index of one of its PD events.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(xi_n2=0.05, eps_n2=0.2, e_m2=0.1, b=1)
+    >>> branch = geardyn.continuation(pair, "omega", 1.55, 1.62)
+    >>> [round(float(v), 6) for k, v in zip(branch["event_kind"].values, branch["event_value"].values) if k == "PD"]
+    [1.598249]
+    >>> doubled = geardyn.period_doubling_branch(pair, branch, 0, stop=1.62)
+    >>> doubled.attrs["period"], bool(doubled["stable"].values[-1])
+    (2, True)
     """
     if not isinstance(branch, xr.Dataset) or branch.attrs.get("kind") != "continuation":
         raise GeardynInputError("branch", type(branch).__name__, "must be a continuation result")
@@ -607,9 +653,45 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
             levels: int = 3, options=None, **kwargs) -> tuple[list[xr.Dataset], xr.Dataset]:
     """Follow a period-doubling cascade n -> 2n -> 4n ... between start and stop.
 
-    Returns (branches, table): the branches in order, and a Dataset over `level` with the
-    PD values `pd_value` and the ratios `ratio[k] = (p_k - p_{k-1}) / (p_{k+1} - p_k)` of
-    successive PD intervals (Feigenbaum's delta in the limit).
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    parameter : str
+        The continued parameter.
+    start, stop : float
+        The first branch (period `period`) runs from `start` to `stop`; every doubled
+        branch from its PD to `stop`.
+    period : int
+        Period of the first branch.
+    levels : int
+        PD points to locate at most.
+    options : dict or ShootingOptions, optional
+        As in `continuation`.
+    **kwargs
+        Further `continuation` settings (step, max_points, ...).
+
+    Returns
+    -------
+    (list of xarray.Dataset, xarray.Dataset)
+        The branches in order, and a Dataset over `level` with the PD values
+        `pd_value`, the periods that double `pd_period` and the ratios
+        `ratio[k] = (p_k - p_{k-1}) / (p_{k+1} - p_k)` of successive PD intervals
+        (Feigenbaum's delta in the limit; NaN at the ends).
+
+    Raises
+    ------
+    GeardynInputError
+        For `levels` that is not a positive integer, or bad `continuation` input.
+    ShootingError
+        When no orbit is found at `start`.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(xi_n2=0.05, eps_n2=0.2, e_m2=0.15, b=1)
+    >>> branches, table = geardyn.cascade(pair, "omega", 1.9, 1.75, levels=1)
+    >>> table["pd_value"].values.round(6).tolist(), table["pd_period"].values.tolist()
+    ([1.806756], [1])
     """
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 1:
         raise GeardynInputError("levels", levels, "must be a positive integer")

@@ -504,19 +504,39 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     period : int
         n: the orbit is a fixed point of the n-fold stroboscopic map sigma_n -> sigma_n.
     guess : array, Dataset or None
-        Reduced state at tau = 0 (or a full-form state, or a previous result); None
-        settles a fixed-step simulation of `options.transient` periods first.
+        Reduced state at tau = 0, a full-form state, a previous `periodic_orbit` result
+        (its `orbit_state`) or a `simulate` result (its `final_state`); None settles a
+        fixed-step simulation of `options.transient` periods first.
     options : dict or ShootingOptions, optional
-    **overrides : dimensionless parameters by name.
+        Integration (rtol, atol), Newton (tolerance, max_iterations) and settling
+        (transient) settings.
+    **overrides : float
+        Dimensionless parameters by name.
 
     Returns
     -------
     xarray.Dataset
-        `state` (coordinate), `multipliers` (complex, largest modulus first), `stable`,
+        `orbit_state` (state), `multipliers` (complex, largest modulus first), `stable`,
         `residual`, `converged`, `motion` per pair, the orbit series `x`, `v`, `kv`
         (pair, tau), `x_min`, `x_max`, `kv_max` per pair, and per clearance surface
         `clearance_distance` (signed: negative where the orbit crosses it) with
-        `clearance_tau` where it occurs. See docs/orbits.md.
+        `clearance_tau` where it occurs; names and units from geardyn.schema
+        (product "periodic_orbit"). See docs/orbits.md.
+
+    Raises
+    ------
+    GeardynInputError
+        For a bad omega, period, guess, option or parameter name.
+    ShootingError
+        When the settling simulation or a map integration fails (divergence, step
+        underflow).
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> orbit = geardyn.periodic_orbit(geardyn.load("single-pair"), omega=0.75)
+    >>> str(orbit["motion"].values[0]), bool(orbit["stable"]), bool(orbit["residual"] < 1e-9)
+    ('1-1-0', True, True)
     """
     if omega is not None:
         overrides["omega"] = omega

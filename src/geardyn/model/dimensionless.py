@@ -44,7 +44,29 @@ class ParameterInfo:
 class DimensionlessSystem:
     """A gear train in the paper's dimensionless form, with named parameters.
 
-    Instances are immutable: `with_params` returns a new system.
+    Instances are immutable: :meth:`with_params` returns a new system. Parameters are
+    read by name (``system["omega"]``); ``parameter_names()`` lists them.
+
+    Parameters
+    ----------
+    train : GearTrain
+        The physical train (SI units).
+    values : dict, optional
+        Dimensionless parameter values replacing those computed from the train.
+
+    Raises
+    ------
+    GeardynInputError
+        For values that break the torque balance or an unknown reference mesh.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair")
+    >>> pair.mesh_labels, round(pair["b"], 6)
+    (('12',), 1.0)
+    >>> pair.with_params(b=0.5)["b"]
+    0.5
     """
 
     def __init__(self, train: GearTrain, values: dict[str, float] | None = None):

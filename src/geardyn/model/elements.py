@@ -24,12 +24,34 @@ from geardyn.errors import (
 
 @dataclass(frozen=True)
 class Bearing:
-    """Linear spring-damper support with a radial clearance, per axis.
+    """Linear spring-damper support with a radial clearance, per axis (SI units).
 
-    stiffness_x, stiffness_y : N/m
-    damping_x, damping_y     : N s/m (viscous, acts on the full velocity)
-    clearance                : m, half of the radial clearance (B_i of Eq. 2)
-    rigid                    : the gear centre does not move (no X, Y coordinates)
+    Parameters
+    ----------
+    stiffness_x, stiffness_y : float
+        N/m.
+    damping_x, damping_y : float
+        N s/m (viscous, acts on the full velocity).
+    clearance : float
+        m, half of the radial clearance (B_i of Eq. 2).
+    rigid : bool
+        The gear centre does not move (no X, Y coordinates).
+    name : str
+        Label in messages.
+
+    Raises
+    ------
+    GeardynInputError
+        For a non-positive stiffness (unless rigid), a negative damping or clearance.
+
+    Examples
+    --------
+    >>> Bearing(stiffness_x=1e8, stiffness_y=1e8, clearance=1e-5).clearance
+    1e-05
+    >>> Bearing(stiffness_x=-1.0)
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: bearing.stiffness_x = -1.0: must be > 0
     """
 
     stiffness_x: float = 0.0
@@ -63,16 +85,40 @@ class Bearing:
 
 @dataclass(frozen=True)
 class Gear:
-    """A gear body.
+    """A gear body (SI units).
 
-    mass        : kg
-    inertia     : kg m^2 (polar moment of inertia about the shaft)
-    base_radius : m (Rb)
-    torque      : N m, applied in the gear's own sense of rotation (input > 0 drives,
-                  a load torque resisting the motion is given as a positive number and
-                  enters with the sign set by `role`)
-    role        : "input" (torque +T) or "output" (torque -T)
-    teeth       : tooth number (optional; gives shaft speeds in rpm)
+    Parameters
+    ----------
+    name : str
+        Unique name in the train.
+    mass : float
+        kg.
+    inertia : float
+        kg m^2, polar moment of inertia about the shaft.
+    base_radius : float
+        m (Rb).
+    torque : float
+        N m, applied in the gear's own sense of rotation (an input drives with a positive
+        torque; a load torque resisting the motion is also given as a positive number and
+        enters with the sign set by `role`).
+    role : {"input", "output"}
+        Torque +T (input) or -T (output).
+    bearing : Bearing
+        Its support.
+    teeth : int, optional
+        Tooth number (gives shaft speeds in rpm).
+
+    Raises
+    ------
+    GeardynInputError
+        For a non-positive mass, inertia or base radius, a negative torque, an unknown
+        role, a bearing that is not a Bearing or a tooth number that is not positive.
+
+    Examples
+    --------
+    >>> g = Gear("1", mass=2.0, inertia=1e-3, base_radius=0.05, torque=10.0, role="input")
+    >>> g.signed_torque
+    10.0
     """
 
     name: str
@@ -107,15 +153,43 @@ class Gear:
 
 @dataclass(frozen=True)
 class Mesh:
-    """A spur-gear mesh between gear_a (driving side) and gear_b.
+    """A spur-gear mesh between gear_a (driving side) and gear_b (SI units).
 
-    mean_stiffness     : N/m, Km
-    stiffness_variation: relative amplitude Ka of K(t) = Km (1 + Ka cos(Omega t + psi))
-    damping_ratio      : C = 2 damping_ratio sqrt(Km M_ab)  (paper: C_mj)
-    backlash           : m, half of the total backlash (B of Eq. 8)
-    te_amplitude       : m, amplitude E of the transmission error
-    phase              : rad, psi of stiffness and transmission error
-    projection         : (nx, ny, r) of the deformation (see module docstring)
+    Parameters
+    ----------
+    name : str
+        Mesh label (its digits label the results' ``pair`` dimension).
+    gear_a, gear_b : str
+        Names of the two gears.
+    mean_stiffness : float
+        N/m, Km.
+    stiffness_variation : float
+        Relative amplitude Ka of K(t) = Km (1 + Ka cos(Omega t + psi)).
+    damping_ratio : float
+        C = 2 damping_ratio sqrt(Km M_ab) (paper: C_mj).
+    backlash : float
+        m, half of the total backlash (B of Eq. 8).
+    te_amplitude : float
+        m, amplitude E of the transmission error.
+    phase : float
+        rad, psi of stiffness and transmission error.
+    projection : tuple of float
+        (nx, ny, r) of the deformation (see the module docstring).
+    key : str, optional
+        Short label; the train falls back to the name when keys clash.
+
+    Raises
+    ------
+    GeardynInputError
+        For a non-positive stiffness, a variation outside [0, 1), a negative damping ratio,
+        backlash or transmission error, a non-finite phase, a malformed projection, or
+        equal gears.
+
+    Examples
+    --------
+    >>> m = Mesh("12", "1", "2", mean_stiffness=1e8, stiffness_variation=0.2, backlash=1e-4)
+    >>> m.mean_stiffness, m.backlash
+    (100000000.0, 0.0001)
     """
 
     name: str

@@ -276,12 +276,63 @@ def as_system(system, field: str = "system") -> DimensionlessSystem:
 
 
 def load_train(name_or_path: str | Path) -> tuple[GearTrain, dict[str, float]]:
+    """The physical gear train of a preset or file, and the file's parameter overrides.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A preset name or a TOML file.
+
+    Returns
+    -------
+    (GearTrain, dict)
+        The train in SI units and the ``[parameters]`` overrides of the file (may be empty).
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown preset, a missing or malformed file or a bad field value.
+
+    Examples
+    --------
+    >>> train, overrides = load_train("single-pair")
+    >>> train.name, type(overrides).__name__
+    ('single-pair', 'dict')
+    """
     data, where = read_table(name_or_path)
     return train_from_table(data, where)
 
 
 def load(name_or_path: str | Path = "locomotive", **overrides: float) -> DimensionlessSystem:
-    """The system of a preset name ('locomotive', 'single-pair') or a gear-train file."""
+    """The dimensionless system of a preset or of a gear-train file.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A preset name (``"locomotive"``, ``"single-pair"``) or a TOML file.
+    **overrides : float
+        Dimensionless parameters by name, set after the file's own overrides.
+
+    Returns
+    -------
+    DimensionlessSystem
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown preset, a missing or malformed file, a bad field value or an
+        unknown parameter name.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> geardyn.load("single-pair", omega=0.8)["omega"]
+    0.8
+    >>> geardyn.load("no-such-preset")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: ...
+    """
     train, file_overrides = load_train(name_or_path)
     system = DimensionlessSystem(train)
     if file_overrides:

@@ -39,10 +39,39 @@ class Coordinate:
 
 @dataclass(frozen=True)
 class GearTrain:
-    """A train of gears on bearings, coupled by meshes.
+    """A train of gears on bearings, coupled by meshes (SI units).
 
-    nominal_length : m, b_c of the paper's scaling
-    reference_mesh : name of the mesh whose Km and equivalent mass define omega_n
+    Parameters
+    ----------
+    gears : sequence of Gear
+        At least two, with unique names.
+    meshes : sequence of Mesh
+        At least one; each names two gears of the train.
+    nominal_length : float
+        m, b_c of the paper's scaling.
+    reference_mesh : str, optional
+        Name of the mesh whose Km and equivalent mass define omega_n (default the first).
+    name, description : str
+        Labels.
+    assumptions : tuple of str
+        Assumptions made where the source gives no value (reported by ``geardyn info``).
+
+    Raises
+    ------
+    GeardynInputError
+        For duplicate gear or mesh names, a mesh naming an unknown gear, an unknown
+        reference mesh, no input gear or a non-positive nominal length.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> train = geardyn.load("single-pair").train
+    >>> [g.name for g in train.gears], [m.name for m in train.meshes]
+    (['1', '2'], ['12'])
+    >>> GearTrain(train.gears, train.meshes, nominal_length=-1.0)
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: nominal_length = -1.0: must be > 0
     """
 
     gears: tuple[Gear, ...]

@@ -199,13 +199,61 @@ def motion_classes(sub: Any) -> Any:
 
 
 def nti_color(n: int, impact: int) -> str:
+    """The shade of period n within the colour family of impact state I.
+
+    Parameters
+    ----------
+    n : int
+        Response period.
+    impact : int
+        Impact state I: 0 red family, 1 black, 2 blue.
+
+    Returns
+    -------
+    str
+        A colour; every n of a family gets its own shade.
+
+    Raises
+    ------
+    KeyError
+        For an impact state other than 0, 1 or 2.
+
+    Examples
+    --------
+    >>> nti_color(1, 0) == IMPACT_COLORS[0], nti_color(2, 0) != nti_color(1, 0)
+    (True, True)
+    """
     shades = _FAMILY_SHADES[int(impact)]
     idx = _N_ORDER.index(n) if n in _N_ORDER else len(_N_ORDER) + n
     return shades[idx % len(shades)]
 
 
 def motion_color(label: str, period: Any = None) -> str:
-    """The colour of a stored motion label: impact family shade, or grey when irregular."""
+    """The colour of a stored motion label: impact family shade, or grey when irregular.
+
+    Parameters
+    ----------
+    label : str
+        An ``n-p-q`` or ``nT-I`` label, or a motion word (``chaos``, ``QP``, ...).
+    period : int, optional
+        The response period stored with it (a period above ``schema.LONG_PERIOD`` is irregular).
+
+    Returns
+    -------
+    str
+        A colour of the impact state's family (0 red, 1 black, 2 blue), or
+        ``IRREGULAR_COLOR``.
+
+    Raises
+    ------
+    GeardynInputError
+        Not raised for unknown labels: they are drawn as irregular.
+
+    Examples
+    --------
+    >>> motion_color("chaos") == IRREGULAR_COLOR, motion_color("1-1-0") == nti_color(1, 1)
+    (True, True)
+    """
     if is_irregular(label, period):
         return IRREGULAR_COLOR
     n, impact = parse_motion(label)  # type: ignore[misc]
@@ -453,6 +501,20 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
     -------
     Figure
         The same figure.
+
+    Raises
+    ------
+    Nothing of its own: axes without a recorded role are left as they are, and a NaN
+    ``rpm_per_omega`` leaves the speed axis out.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> from geardyn.plots import phase_diagram
+    >>> run = geardyn.simulate(geardyn.load("single-pair"), 0.75, transient=20, periods=2)
+    >>> fig = engineering_axes(phase_diagram(run), float("nan"), 10.0, 1000.0)
+    >>> len(fig.axes) >= 1
+    True
     """
     rpm, um, newton = rpm_per_omega, um_per_x, newton_per_kv
     flat = [ax for ax in fig.axes if ax.name == "rectilinear" and ax.get_visible()

@@ -27,7 +27,30 @@ def _mix(color: str, towards: str, t: float) -> str:
 
 
 def family_shade(impact: int | None, k: int) -> str:
-    """k-th shade of an impact-state family (None: irregular)."""
+    """The k-th shade of an impact-state family (None: the irregular greys).
+
+    Parameters
+    ----------
+    impact : int or None
+        Impact state I (0 red, 1 black, 2 blue), or None for irregular motion.
+    k : int
+        Index of the shade within the family (cycles).
+
+    Returns
+    -------
+    str
+        A hex colour.
+
+    Raises
+    ------
+    KeyError
+        For an impact state other than 0, 1, 2 or None.
+
+    Examples
+    --------
+    >>> family_shade(0, 0) == family_shade(0, 0), family_shade(0, 0) != family_shade(0, 1)
+    (True, True)
+    """
     t = _SHADE_STEPS[k % len(_SHADE_STEPS)]
     if impact is None:               # greys lighter than the I = 1 family
         return _mix(IRREGULAR_COLOR, "#ffffff", 0.6 * t) if k % 2 == 0 else _mix(IRREGULAR_COLOR, "#8f8f8f", 0.5 * t)
@@ -47,7 +70,32 @@ def _pair_index(ds, pair) -> int:
 
 
 def attractor_colors(ds, pair=None) -> list[str]:
-    """One colour per attractor of a census: its impact-state family on `pair`, one shade each."""
+    """One colour per attractor of a census: its impact-state family on `pair`, one shade each.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        An :func:`geardyn.attractors` or :func:`geardyn.basins` result.
+    pair : str, optional
+        Mesh label (default: the first mesh).
+
+    Returns
+    -------
+    list of str
+        Hex colours, in the order of the ``attractor`` dimension.
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown pair.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> census = geardyn.attractors(geardyn.load("single-pair"), 0.75, samples=8, confirm=0)
+    >>> len(attractor_colors(census)) == census.sizes["attractor"]
+    True
+    """
     j = _pair_index(ds, pair)
     used: dict[Any, int] = {}
     colors = []
@@ -71,6 +119,36 @@ def basin_image(ds, path=None, *, pair=None, ax=None, show_points: bool = True):
     names each attractor by its motion on `pair` (default the first mesh) with its basin
     fraction. When the grid axes are x and x' of that mesh, the attractors' sigma_n points
     are drawn on top.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A :func:`geardyn.basins` result.
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    pair : str, optional
+        Mesh whose motion names the attractors.
+    ax : matplotlib Axes, optional
+        Draw into it instead of a new figure.
+    show_points : bool
+        Draw the attractors' sigma_n points.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        For a dataset without a basin image, an unknown pair or an unsupported suffix.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> image = geardyn.basins(geardyn.load("single-pair"), 0.75, x=("x12", -1, 3, 4), y=("v12", -2, 2, 3),
+    ...                        confirm=0)
+    >>> basin_image(image).axes[0].get_xlabel()
+    '$x_{12}$'
     """
     target = check_path(path)
     if "basin_image" not in ds:
@@ -126,7 +204,33 @@ def _edges(c: np.ndarray) -> np.ndarray:
 
 def branch_colors(ds, pair=None) -> list[str]:
     """One colour per branch of a basin_fractions dataset: the impact family of its most
-    frequent motion on `pair`, one shade per branch."""
+    frequent motion on `pair`, one shade per branch.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A :func:`geardyn.basin_fractions` result.
+    pair : str, optional
+        Mesh label (default: the first mesh).
+
+    Returns
+    -------
+    list of str
+        Hex colours, in the order of the ``branch`` dimension.
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown pair.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> fr = geardyn.basin_fractions(geardyn.load("single-pair"), "omega", [0.7, 0.75], samples=8, sweep=False,
+    ...                              confirm=0)
+    >>> len(branch_colors(fr)) == fr.sizes["branch"]
+    True
+    """
     j = _pair_index(ds, pair)
     used: dict[Any, int] = {}
     colors = []
@@ -146,8 +250,32 @@ def branch_colors(ds, pair=None) -> list[str]:
 
 
 def branch_events(branches) -> tuple[list[float], list[float]]:
-    """(fold values, grazing values) of one or several continuation datasets
-    (`geardyn.continuation`: events `SN` are folds, `grazing` grazings)."""
+    """(fold values, grazing values) of one or several continuation datasets.
+
+    Parameters
+    ----------
+    branches : xarray.Dataset, sequence of them, or None
+        :func:`geardyn.continuation` results: their ``SN`` events are folds, their
+        ``grazing`` events grazings.
+
+    Returns
+    -------
+    (list of float, list of float)
+        The fold and the grazing values, each sorted.
+
+    Raises
+    ------
+    GeardynInputError
+        For a dataset without an events table.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> branch = geardyn.continuation(geardyn.load("single-pair"), "omega", 0.58, 0.8, step=0.02)
+    >>> folds, grazings = branch_events(branch)
+    >>> [round(v, 4) for v in folds], [round(v, 4) for v in grazings]
+    ([0.6177, 0.7557], [0.7411])
+    """
     if branches is None:
         return [], []
     if hasattr(branches, "data_vars"):
@@ -175,6 +303,38 @@ def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = ()
     mesh are hatched, and fold / grazing points are marked when given: as values, or as
     the SN and grazing events of continuation datasets (`branches`, from
     :func:`geardyn.continuation`) inside the plotted range.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A :func:`geardyn.basin_fractions` result.
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    pair : str, optional
+        Mesh label (default: the first mesh).
+    folds, grazings : sequence of float
+        Parameter values to mark.
+    branches : xarray.Dataset or sequence, optional
+        Continuation results whose SN and grazing events are marked.
+    ax : matplotlib Axes, optional
+        Draw into it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown pair, branches without events or an unsupported suffix.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> fr = geardyn.basin_fractions(geardyn.load("single-pair"), "omega", [0.7, 0.75], samples=8, sweep=False,
+    ...                              confirm=0)
+    >>> "omega" in basin_fraction_plot(fr, folds=[0.72]).axes[0].get_xlabel()
+    True
     """
     target = check_path(path)
     extra_folds, extra_grazings = branch_events(branches)
@@ -246,7 +406,35 @@ def _line(ls: str, label: str):
 
 def census_plot(ds, path=None, *, pair=None, ax=None):
     """Start states of a random census projected on (x, x') of `pair`, coloured by the
-    attractor they reached, with each attractor's sigma_n points on top."""
+    attractor they reached, with each attractor's sigma_n points on top.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        An :func:`geardyn.attractors` result.
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    pair : str, optional
+        Mesh label (default: the first mesh).
+    ax : matplotlib Axes, optional
+        Draw into it.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown pair or an unsupported suffix.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> census = geardyn.attractors(geardyn.load("single-pair"), 0.75, samples=8, confirm=0)
+    >>> census_plot(census).axes[0].get_xlabel()
+    '$x_{12}$ at start'
+    """
     target = check_path(path)
     if "basin" not in ds or "attractor" not in ds.dims:
         raise GeardynInputError("dataset", sorted(ds.data_vars)[:8], "must be a census (geardyn.attractors)")

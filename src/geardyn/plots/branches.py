@@ -74,12 +74,37 @@ def branch_diagram(branches: xr.Dataset | Sequence[xr.Dataset], pair: Any = None
     ----------
     branches : Dataset or list of Datasets
         `continuation` (or `period_doubling_branch`) results in the same parameter.
-    pair : mesh label (default: the first mesh).
-    quantity : "section" (x_j on sigma_n, comparable with a sweep's Poincare points),
-        "x_max", "x_min" or "kv_max".
-    sweep : a `bifurcation` Dataset of the same parameter, drawn underneath as grey points
+    pair : str, optional
+        Mesh label (default: the first mesh).
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    quantity : {"section", "x_max", "x_min", "kv_max"}
+        "section" is x_j on sigma_n, comparable with a sweep's Poincare points.
+    sweep : xarray.Dataset, optional
+        A `bifurcation` Dataset of the same parameter, drawn underneath as grey points
         (its `poincare_x`, or its `kv_max` for quantity "kv_max").
-    labels : write each event's kind and parameter value next to its marker.
+    labels : bool
+        Write each event's kind and parameter value next to its marker.
+    width, height : float
+        Figure size in inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        For datasets that are not continuation results, branches in different
+        parameters, an unknown pair or quantity, or an unsupported suffix.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> branch = geardyn.continuation(geardyn.load("single-pair"), "omega", 0.58, 0.8, step=0.02)
+    >>> fig = branch_diagram(branch)
+    >>> sorted({line.get_linestyle() for line in fig.axes[0].get_lines() if len(line.get_xdata()) > 1})
+    ['-', '--']
     """
     target = check_path(path)
     items = [branches] if isinstance(branches, xr.Dataset) else list(branches)
@@ -176,7 +201,40 @@ def _draw_sweep(ax, sweep, param, pair, quantity):
 # -------------------------------------------------------------- boundary curves
 def draw_boundary_curves(ax, curves: Sequence[xr.Dataset], x_parameter: str, y_parameter: str,
                          label: bool = True) -> None:
-    """Draw `bifurcation_curve` results on an axes whose axes are the two parameters."""
+    """Draw `bifurcation_curve` results on an axes whose axes are the two parameters.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Axes with the first parameter on x and the second on y (or the other way round).
+    curves : sequence of xarray.Dataset
+        `bifurcation_curve` results.
+    x_parameter, y_parameter : str
+        The parameters on the axes' x and y.
+    label : bool
+        Give each curve a legend label (its event kind, and surface for a grazing).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    GeardynInputError
+        For a dataset that is not a bifurcation_curve result or not in these parameters.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(eps_n2=0.0)
+    >>> branch = geardyn.continuation(pair, "omega", 0.6, 0.72, events=("grazing",))
+    >>> curve = geardyn.bifurcation_curve(pair, branch, 0, ("omega", "e_m2"), [0.1, 0.11])
+    >>> from matplotlib.figure import Figure
+    >>> ax = Figure().add_subplot()
+    >>> draw_boundary_curves(ax, [curve], "omega", "e_m2")
+    >>> len(ax.get_lines())
+    2
+    """
     for c in curves:
         if not isinstance(c, xr.Dataset) or c.attrs.get("kind") != "bifurcation_curve":
             raise GeardynInputError("curves", type(c).__name__, "must be bifurcation_curve results")
@@ -194,7 +252,42 @@ def draw_boundary_curves(ax, curves: Sequence[xr.Dataset], x_parameter: str, y_p
 
 def motion_map_with_curves(pm: xr.Dataset, curves: Sequence[xr.Dataset], pair: Any = "12", path: Any = None,
                            **kwargs) -> Figure:
-    """`plots.motion_map` with boundary curves (`bifurcation_curve` results) drawn over it."""
+    """`plots.motion_map` with boundary curves (`bifurcation_curve` results) drawn over it.
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A `parameter_map` result in the curves' two parameters.
+    curves : sequence of xarray.Dataset
+        `bifurcation_curve` results.
+    pair : str
+        Mesh label.
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    **kwargs
+        Passed to `plots.motion_map`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        As `plots.motion_map` and `draw_boundary_curves`.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(eps_n2=0.0)
+    >>> branch = geardyn.continuation(pair, "omega", 0.6, 0.72, events=("grazing",))
+    >>> curve = geardyn.bifurcation_curve(pair, branch, 0, ("omega", "e_m2"), [0.1, 0.11])
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(pair, options=opts, omega=[0.68, 0.72], e_m2=[0.1, 0.11])
+    >>> fig = motion_map_with_curves(pm, [curve], pair="12")
+    >>> fig.axes[0].get_ylabel()
+    'e_m2'
+    """
     from geardyn.plots.maps import map_axes, motion_map
 
     target = check_path(path)

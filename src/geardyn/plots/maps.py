@@ -52,8 +52,34 @@ LONG_PERIOD_COLOR = "#9c9c9c"
 
 
 def map_axes(pm: Any, variable: str = "motion_nti") -> tuple[str, str]:
-    """(x, y) parameter names: attrs x_parameter / y_parameter, else the two remaining
-    dims of ``variable`` in (y, x) order."""
+    """The (x, y) parameter names of a parameter map.
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A `parameter_map` result (or a slice of one).
+    variable : str
+        The variable whose dims name the axes when the attributes do not.
+
+    Returns
+    -------
+    (str, str)
+        The attributes ``x_parameter`` / ``y_parameter``, else the two remaining dims of
+        `variable` in (y, x) order.
+
+    Raises
+    ------
+    GeardynInputError
+        When the axes cannot be told, or a named parameter is not a dimension.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(geardyn.load("single-pair"), options=opts, omega=[0.6, 0.8], b=[0.8, 1.0])
+    >>> map_axes(pm)
+    ('omega', 'b')
+    """
     xp, yp = pm.attrs.get("x_parameter"), pm.attrs.get("y_parameter")
     if not (xp and yp):
         source = variable if variable in pm else next(iter(pm.data_vars))
