@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, check_period, newton, orbit_summary,
+from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, check_period, newton, orbit_summary,
                                      parameter_column, set_parameter, shooting_options, sorted_multipliers,
                                      _guess_state, MONODROMY_METHOD)
 from geardyn import schema
@@ -59,6 +59,17 @@ class BranchPoint:
 
     def u(self) -> np.ndarray:
         return np.append(self.y, self.p)
+
+
+#: compute a corrected point's orbit summary beside its variational equations (2 cores)
+_OVERLAP_SUMMARY = True
+
+
+def _summary_or_none(shooter, y, column):
+    try:
+        return orbit_summary(shooter, y, column)
+    except ShootingError:
+        return None
 
 
 @dataclass
@@ -126,24 +137,31 @@ class Continuer:
             t = -t
         return t
 
-    def correct(self, u_pred: np.ndarray, t: np.ndarray, base: BranchPoint | None = None) -> BranchPoint | None:
+    def correct(self, u_pred: np.ndarray, t: np.ndarray, base: BranchPoint | None = None,
+                exact: bool = True, start: np.ndarray | None = None) -> BranchPoint | None:
         """Newton on [Phi - y; t.(u - u_pred)] from u_pred.
 
         With `base` (a nearby corrected point), its monodromy serves as a chord Jacobian:
         the iterations then cost one map each instead of a finite-difference ensemble, and
         the Jacobian is refreshed only when the residual stops falling fast. The point
-        returned always carries the monodromy evaluated at itself.
+        returned carries the monodromy evaluated at itself; with ``exact=False`` (and a
+        base) it may carry the chord's instead (``point.exact`` False), for trial points
+        whose test function needs no monodromy (a grazing's distance). `start` is the first
+        iterate when a better one than `u_pred` is known (the constraint plane stays
+        ``t . (u - u_pred) = 0``).
         """
         n = u_pred.size - 1
-        u = u_pred.copy()
+        u = u_pred.copy() if start is None else np.array(start, dtype=float)
         tol = self.shooter.options.tolerance
         J = None if base is None else self._augmented(base.M, base.dp, t)
         fresh = None
         r_prev = np.inf
         refreshes = 0
+        last = None             # (du, G) of the previous chord step: Broyden's update of J
         for k in range(3 * self.settings.max_corrector):
             try:
                 if J is None:
+                    last = None
                     refreshes += 1
                     if refreshes > self.settings.max_corrector:
                         return None
@@ -160,14 +178,37 @@ class Continuer:
             F = image - u[:n]
             r = float(np.abs(F).max())
             g = float(t @ (u - u_pred))
+            G = np.append(F, g)
+            if fresh is None and last is not None:
+                # Broyden's rank-one update of the chord Jacobian from the step just taken:
+                # the chord converges superlinearly instead of linearly (fewer maps per point)
+                du_last, G_last = last
+                J = J + np.outer(G - G_last - J @ du_last, du_last) / float(du_last @ du_last)
             if r <= tol * (1 + np.abs(u[:n]).max()) and abs(g) <= 1e-10 * (1 + np.abs(u).max()):
-                if fresh is None:
+                chord = fresh is None and not exact and base is not None
+                summary = None
+                if fresh is None and not chord and _OVERLAP_SUMMARY:
+                    # the point's orbit summary (extremes, distances, motion) on the other core
+                    # while this one integrates its variational equations
+                    summary = _side_pool().submit(_summary_or_none, self.shooter, u[:n].copy(), self.column(u[n]))
+                    try:
+                        fresh = self.evaluate(u[:n], u[n])
+                    except ShootingError:
+                        summary.result()
+                        return None
+                elif fresh is None and not chord:
                     try:
                         fresh = self.evaluate(u[:n], u[n])
                     except ShootingError:
                         return None
-                image, M, dp = fresh
+                if chord:
+                    M, dp = base.M, base.dp
+                else:
+                    image, M, dp = fresh
                 point = BranchPoint(u[:n].copy(), float(u[n]), image, M, dp, float(np.abs(image - u[:n]).max()))
+                point.exact = not chord
+                if summary is not None:
+                    point.summary = summary.result()
                 point.iterations = k
                 point.refreshes = refreshes
                 return point
@@ -177,11 +218,12 @@ class Continuer:
                 continue
             r_prev = r
             try:
-                du = np.linalg.solve(J, -np.append(F, g))
+                du = np.linalg.solve(J, -G)
             except np.linalg.LinAlgError:
                 return None
             if not np.isfinite(du).all() or np.abs(du).max() > 10 * (1 + np.abs(u).max()):
                 return None
+            last = (du, G)
             u = u + du
             if self.parameter == "omega" and u[n] <= 0:
                 return None
@@ -245,48 +287,90 @@ class Continuer:
                 found.append(("grazing", int(k)))
         return found
 
+    def _exact(self, point: BranchPoint | None) -> BranchPoint | None:
+        """The point with its own monodromy (a chord trial point gets it evaluated now)."""
+        if point is None or getattr(point, "exact", True):
+            return point
+        try:
+            point.image, point.M, point.dp = self.evaluate(point.y, point.p)
+        except ShootingError:
+            return None
+        point.residual = float(np.abs(point.image - point.y).max())
+        point.multipliers = None
+        point.exact = True
+        return point
+
     def test_value(self, point: BranchPoint, kind: str, surface: int) -> float:
         t = self.tests(point)
         return float(t["grazing"][surface]) if kind == "grazing" else float(t[kind])
 
     def locate(self, a: BranchPoint, b: BranchPoint, kind: str, surface: int) -> BranchPoint | None:
-        """The event between a and b on the branch, to event_tolerance in the parameter."""
+        """The event between a and b on the branch, to event_tolerance in the parameter.
+
+        Regula falsi with the Anderson-Bjorck weights on the test function along the
+        arclength s of the tangent at a, with a corrector at every trial point (order about
+        1.7, always bracketing)."""
         t = a.tangent
         ua = a.u()
         span = float(t @ (b.u() - ua))
-        fa, fb = self.test_value(a, kind, surface), self.test_value(b, kind, surface)
-        sa, sb = 0.0, span
-        pa, pb = a.p, b.p
-        best, side = None, 0
+        # (s, f, p, corrected point) of the bracket: 1 the latest trial, 0 the other end
+        s0, f0, p0, A0 = 0.0, self.test_value(a, kind, surface), a.p, a
+        s1, f1, p1, A1 = span, self.test_value(b, kind, surface), b.p, b
+        best = None
         tol = self.settings.event_tolerance
+        # a grazing's test function is the orbit's distance to the surface: the trial points
+        # need no monodromy of their own (evaluated once, at the located point)
+        exact = kind != "grazing"
+
+        def trial(s):
+            # first iterate: the chord between the bracket's corrected points (much nearer the
+            # branch than the tangent line); chord Jacobian: the nearer bracket end with its own M
+            w = (s - s0) / (s1 - s0) if s1 != s0 else 0.0
+            start = A0.u() + w * (A1.u() - A0.u())
+            near = [q for q in ((A0, abs(s - s0)), (A1, abs(s - s1))) if getattr(q[0], "exact", True)]
+            base = min(near, key=lambda q: q[1])[0] if near else a
+            return self.correct(ua + s * t, t, base=base, exact=exact, start=start)
+
+        scale = min(abs(f0), abs(f1))
+        raw0 = f0                       # the test function at the kept end, unweighted
         for _ in range(60):
-            s = sb - fb * (sb - sa) / (fb - fa) if fb != fa else 0.5 * (sa + sb)
-            if not (min(sa, sb) < s < max(sa, sb)):
-                s = 0.5 * (sa + sb)
-            point = self.correct(ua + s * t, t, base=a)
+            s = s1 - f1 * (s1 - s0) / (f1 - f0) if f1 != f0 else 0.5 * (s0 + s1)
+            if not (min(s0, s1) < s < max(s0, s1)):
+                s = 0.5 * (s0 + s1)
+            previous = best
+            point = trial(s)
             if point is None:
-                s = 0.5 * (sa + sb)
-                point = self.correct(ua + s * t, t, base=a)
+                s = 0.5 * (s0 + s1)
+                point = trial(s)
                 if point is None:
-                    return best
+                    return self._exact(best)
             fs = self.test_value(point, kind, surface)
             best = point
             if not np.isfinite(fs):
                 return None
+            if fs == 0:
+                break
+            if np.sign(fs) != np.sign(f1):
+                s0, f0, p0, A0, raw0 = s1, f1, p1, A1, f1
+            else:                        # the other end is kept: weigh it down (Anderson-Bjorck)
+                m = 1.0 - fs / f1
+                f0 *= m if m > 0 else 0.5
+            s_last = s1 if previous is not None else None
+            s1, f1, p1, A1 = s, fs, point.p, point
             # near a fold p(s) is flat: bracket the arclength too, so that p is known to tol
             # there as well (p - p* ~ (s - s*)^2)
-            if fs == 0 or (abs(pb - pa) <= tol and abs(sb - sa) <= 0.1 * math.sqrt(tol)):
+            if abs(p1 - p0) <= tol and abs(s1 - s0) <= 0.1 * math.sqrt(tol):
                 break
-            if np.sign(fs) == np.sign(fb):
-                sb, fb, pb = s, fs, point.p
-                if side == -1:
-                    fa /= 2
-                side = -1
-            else:
-                sa, fa, pa = s, fs, point.p
-                if side == 1:
-                    fb /= 2
-                side = 1
+            # superlinear convergence: the last step bounds the error; stop once it is far below
+            # the tolerance in both p and s (the far end of the bracket may lag behind)
+            if previous is not None and s_last is not None and abs(point.p - previous.p) <= tol \
+                    and abs(s - s_last) <= 0.1 * math.sqrt(tol) and abs(fs) <= 1e-9 * max(scale, 1e-300):
+                break
+            # a grazing's distance jumps where the nearest turning point changes: the bracket
+            # shrinks but neither end's value does; that is no grazing
+            if kind == "grazing" and abs(s1 - s0) <= 1e-2 * abs(span) and min(abs(raw0), abs(f1)) > 0.1 * scale:
+                return None
+        best = self._exact(best)
         if best is not None:
             best.arclength = a.arclength + float(t @ (best.u() - ua))
             self.complete(best)
@@ -347,7 +431,12 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
     while len(branch.points) < st.max_points:
         t = current.tangent
         # from a branch point the chord Jacobian is singular: start the first step afresh
-        nxt = cont.correct(current.u() + ds * t, t, base=None if (skip_first and current is first) else current)
+        u_pred = current.u() + ds * t
+        nxt = cont.correct(u_pred, t, base=None if (skip_first and current is first) else current)
+        # a correction longer than the step itself landed on another part of the branch (or
+        # another branch) along the constraint plane: retry shorter
+        if nxt is not None and np.linalg.norm(nxt.u() - u_pred) > ds and ds > st.min_step * 4:
+            nxt = None
         if nxt is None:
             ds /= 2
             if ds < st.min_step:

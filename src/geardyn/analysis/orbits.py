@@ -22,6 +22,7 @@ Two small functions isolate what the engine will provide (issue 8):
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -181,7 +182,8 @@ class Shooter:
         P = self.period if n_periods is None else n_periods
         run = run_adaptive(self.probed, probe_columns(self.compiled, column[:, None]), y[:, None], P,
                            rtol=o.rtol, atol=o.atol, locate_events=True, samples_per_period=o.samples_per_period,
-                           crossing_capacity=64 * P * (self.compiled.n_mesh + 1) + 64, parallel=o.parallel)
+                           crossing_capacity=64 * P * (self.compiled.n_mesh + 1) + 64, parallel=o.parallel,
+                           extremes=ENGINE_EXTREMES)
         _check_status(run, "orbit")
         return run
 
@@ -256,6 +258,8 @@ def _engine_option(name: str) -> bool:
 
 #: the engine's variational equations (issue 8: run_adaptive(monodromy=True)) when present
 ENGINE_MONODROMY = _engine_option("monodromy")
+#: the engine's located extremes of every probe row (run_adaptive(extremes=True)) when present
+ENGINE_EXTREMES = _engine_option("extremes")
 
 
 def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
@@ -269,23 +273,45 @@ def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_col
     """
     if not ENGINE_MONODROMY:
         return monodromy_fd(shooter, y, column, parameter_columns)
-    states, columns = y[:, None], column[:, None]
-    if parameter_columns is not None:
-        c_plus, c_minus, _ = parameter_columns
-        states = np.repeat(states, 3, axis=1)
-        columns = np.concatenate([columns, c_plus[:, None], c_minus[:, None]], axis=1)
     o = shooter.options
+    side = None
+    if parameter_columns is not None:
+        # the two parameter members need no variational equations: a plain map of two members
+        # (carrying the n x n tangent along would triple the cost), run on the other core while
+        # this thread integrates the variational equations (the kernels release the GIL)
+        c_plus, c_minus, h = parameter_columns
+        side = _side_pool().submit(shooter.map, np.repeat(y[:, None], 2, axis=1), np.stack([c_plus, c_minus], axis=1))
     try:
-        run = run_adaptive(shooter.compiled, np.ascontiguousarray(columns), np.ascontiguousarray(states),
+        run = run_adaptive(shooter.compiled, np.ascontiguousarray(column[:, None]), np.ascontiguousarray(y[:, None]),
                            shooter.period, rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel,
                            monodromy=True)
     except ZeroDivisionError:
+        if side is not None:
+            side.exception()
         raise ShootingError("the integration failed (division by zero in the step control)") from None
+    finally:
+        pm = side.result() if side is not None else None
     _check_status(run, "shooting")
     dp = None
-    if parameter_columns is not None:
-        dp = (run.state[:, 1] - run.state[:, 2]) / (2 * parameter_columns[2])
+    if pm is not None:
+        _check_status(pm, "shooting")
+        dp = (pm.state[:, 0] - pm.state[:, 1]) / (2 * h)
     return run.state[:, 0].copy(), np.array(run.monodromy[:, :, 0]), dp
+
+
+_SIDE_POOL = None
+_SIDE_LOCK = threading.Lock()
+
+
+def _side_pool():
+    """One worker thread for the integrations that run beside the variational equations."""
+    global _SIDE_POOL
+    with _SIDE_LOCK:
+        if _SIDE_POOL is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _SIDE_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="geardyn-orbits")
+    return _SIDE_POOL
 
 
 def monodromy_fd(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
@@ -322,7 +348,31 @@ def orbit_extremes(shooter: Shooter, y: np.ndarray, column: np.ndarray):
     tau = run.series_tau[:, 0]
     x = run.series_x[:, :, 0]
     v = run.series_v[:, :, 0]
-    return run, [_turning_points(tau, x[:, r], v[:, r]) for r in range(x.shape[1])]
+    rows = [_turning_points(tau, x[:, r], v[:, r]) for r in range(x.shape[1])]
+    if run.mesh_x_min is not None:
+        rows = [_with_engine_extremes(row, run, r) for r, row in enumerate(rows)]
+    return run, rows
+
+
+def _with_engine_extremes(row, run, r: int):
+    """A row's turning points with its overall minimum and maximum taken from the engine
+    (`run_adaptive(extremes=True)`: located on the step's continuous extension) instead of
+    the sampled Hermite refinement."""
+    t, x, kind = (np.array(a) for a in row)
+    for value, when, k in ((float(run.mesh_x_max[r, 0]), float(run.mesh_x_max_tau[r, 0]), 1),
+                           (float(run.mesh_x_min[r, 0]), float(run.mesh_x_min_tau[r, 0]), -1)):
+        if not np.isfinite(value):
+            continue
+        same = np.flatnonzero(kind == k)
+        if same.size:
+            i = same[np.argmax(x[same])] if k == 1 else same[np.argmin(x[same])]
+            # the sampled turning point of the overall extreme is replaced (a kink or a
+            # monotone run has none: the engine's value is added)
+            if (k == 1 and value >= x[i] - 1e-6 * (1 + abs(value))) or (k == -1 and value <= x[i] + 1e-6 * (1 + abs(value))):
+                t[i], x[i] = when, value
+                continue
+        t, x, kind = np.append(t, when), np.append(x, value), np.append(kind, k)
+    return t, x, kind
 
 
 def _turning_points(tau, x, v):
@@ -556,9 +606,12 @@ def orbit_summary(shooter: Shooter, y: np.ndarray, column: np.ndarray) -> dict:
     nm = cs.n_mesh
     run, rows = orbit_extremes(shooter, y, column)
     dist, dist_tau = clearance_distances(shooter, rows, column)
-    x = run.series_x[:, :nm, 0]
-    x_min = np.array([min(x[:, j].min(), rows[j][1].min() if rows[j][1].size else np.inf) for j in range(nm)])
-    x_max = np.array([max(x[:, j].max(), rows[j][1].max() if rows[j][1].size else -np.inf) for j in range(nm)])
+    if run.mesh_x_min is not None:          # the engine's located extremes
+        x_min, x_max = run.mesh_x_min[:nm, 0].copy(), run.mesh_x_max[:nm, 0].copy()
+    else:
+        x = run.series_x[:, :nm, 0]
+        x_min = np.array([min(x[:, j].min(), rows[j][1].min() if rows[j][1].size else np.inf) for j in range(nm)])
+        x_max = np.array([max(x[:, j].max(), rows[j][1].max() if rows[j][1].size else -np.inf) for j in range(nm)])
     from geardyn.analysis.attractor import drive_flank_extremes
 
     kv_hi, kv_lo = drive_flank_extremes(run.kv_max[:, :nm, 0].max(axis=0), run.kv_min[:, :nm, 0].min(axis=0),
