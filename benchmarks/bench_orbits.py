@@ -136,14 +136,20 @@ def main(argv=None) -> int:
           f"geardyn step); max |M_scipy - M_geardyn| = {out['scipy_vs_geardyn_monodromy_max_diff']:.2e}, "
           f"SciPy |Phi(y) - y| = {out['scipy_fixed_point_residual']:.1e}")
     if args.branch:
+        import os
+
         base = geardyn.load("locomotive")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         b = continuation(base, "omega", 0.1, 1.0, step=0.02, max_step=0.2)
         out["locomotive_branch_s"] = time.perf_counter() - t0
+        # CPU time of the process (both threads): what the branch costs on an idle machine
+        out["locomotive_branch_cpu_s"] = time.process_time() - c0
+        out["load_average"] = os.getloadavg()[0]
         out["locomotive_branch_points"] = int(b.sizes["point"])
         out["locomotive_branch_events"] = [f"{k} {v:.9g} {s}".strip() for k, v, s in
                                            zip(b["event_kind"].values, b["event_value"].values, b["event_surface"].values)]
-        print(f"locomotive period-1 branch 0.1 .. 1.0: {out['locomotive_branch_s']:.1f} s, "
+        print(f"locomotive period-1 branch 0.1 .. 1.0: {out['locomotive_branch_s']:.1f} s wall, "
+              f"{out['locomotive_branch_cpu_s']:.1f} s CPU (load average {out['load_average']:.1f}), "
               f"{b.sizes['point']} points, {b.sizes['event']} events")
         for line in out["locomotive_branch_events"]:
             print("   ", line)
