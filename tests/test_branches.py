@@ -129,6 +129,19 @@ def test_two_parameter_curve_passes_its_turning_point(single_pair):
     assert "left the range" in curve.attrs["stop_reason"]
 
 
+def test_saddle_node_curve_keeps_a_multiplier_at_one(single_pair):
+    """An SN followed in a second parameter (the continuation path along each normal line):
+    every point of the curve is a fold, one multiplier +1, and the fold moves with e_m2."""
+    ds = continuation(single_pair, "omega", 0.58, 0.8, step=0.02, events=("SN",))
+    k = int(np.flatnonzero(ds["event_kind"].values == "SN")[0])
+    curve = bifurcation_curve(single_pair, ds, k, parameters=("omega", "e_m2"), values=[0.1, 0.11])
+    assert str(curve["curve_event_kind"].values) == "SN" and curve.sizes["point"] >= 2
+    mu = curve["multipliers"].values
+    assert np.abs(mu - 1).min(axis=1).max() < 1e-5
+    w = curve["omega"].values
+    assert np.abs(np.diff(w)).max() > 1e-4                   # the fold moves
+
+
 def test_results_can_be_written(single_pair, tmp_path):
     ds = continuation(single_pair, "omega", 0.6, 0.62, step=0.01)
     out = storable(ds)

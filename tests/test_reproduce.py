@@ -29,7 +29,11 @@ def test_every_figure_and_dataset_exists(reproduced):
         path = out / f"{name}.png"
         assert path.exists() and path.stat().st_size > 10_000, name
     data = sorted(p.name for p in (out / "data").glob("*.nc"))
-    assert len(data) == 16       # Figs. 2, 3, 5/6, 8, nine of Fig. 4, three of Fig. 7
+    # Figs. 2, 3, 5/6, 8, nine of Fig. 4, three of Fig. 7; the Fig. 3 branch, the cascade, the curves
+    assert len(data) >= 18 and {"fig3_branch.nc", "cascade.nc"} <= set(data)
+    branch = xr.open_dataset(out / "data" / "fig3_branch.nc")
+    assert branch.attrs["kind"] == "continuation" and "SN" in branch["event_kind"].values.astype(str)
+    assert any(name.startswith("fig5_curve_") for name in data)
     ds = xr.open_dataset(out / "data" / "fig2_bifurcation.nc")
     assert set(ds["direction"].values) == {"up", "down"} and ds.attrs["system"] == "locomotive"
 

@@ -854,9 +854,51 @@ class _CurvePoint:
     multipliers: np.ndarray
 
 
+def _secant_on_line(cont, kind, target, width, y_guess, tol):
+    """The event on the line by the secant method on its test function, each trial an orbit
+    solved by Newton at fixed s (warm-started from the last): a few maps per trial, no branch.
+    Only for test functions with a regular orbit at the event (grazing, PD: M - I regular);
+    None when it does not converge (the caller falls back on continuation along the line)."""
+    def value(s, y):
+        point = cont.solve_fixed(y, s)
+        if point is None:
+            return None, None
+        return cont.test_value(point, kind, target), point
+
+    f0, p0 = value(0.0, y_guess)
+    if p0 is None:
+        return None
+    h = 0.05 * width
+    f1, p1 = value(h, p0.y)
+    if p1 is None:
+        return None
+    s0, s1 = 0.0, h
+    for _ in range(12):
+        if not (np.isfinite(f0) and np.isfinite(f1)) or f1 == f0:
+            return None
+        s2 = s1 - f1 * (s1 - s0) / (f1 - f0)
+        if abs(s2) > width:
+            return None
+        f2, p2 = value(s2, p1.y)
+        if p2 is None:
+            return None
+        if abs(s2 - s1) <= tol and abs(f2) <= 1e-9 * (1 + abs(f0)):
+            return p2
+        s0, f0, s1, f1, p1 = s1, f1, s2, f2, p2
+    return None
+
+
 def _locate_on_line(system, names, origin, direction, width, period, options, tol, kind, target, y_guess):
     """The event of `kind` (surface index `target` for a grazing) on the segment
     origin + s direction, |s| <= width, nearest to s = 0."""
+    if kind in ("grazing", "PD"):
+        quick = ContinuationSettings(step=0.25 * width, min_step=1e-6 * width, max_step=0.5 * width,
+                                     max_points=40, event_tolerance=tol, events=(kind,))
+        line = _LineContinuer(system, names, origin, direction, period, options, quick)
+        point = _secant_on_line(line, kind, target, width, y_guess, tol)
+        if point is not None:
+            line.complete(point)
+            return _CurvePoint(line.plane(point.p), point.y.copy(), point.multipliers)
     settings = ContinuationSettings(step=0.25 * width, min_step=1e-6 * width, max_step=0.5 * width,
                                     max_points=40, event_tolerance=tol, events=(kind,))
     cont = _LineContinuer(system, names, origin, direction, period, options, settings)

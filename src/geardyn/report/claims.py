@@ -380,7 +380,10 @@ def measure_grazing(study, claim) -> Measurement:
     g, jump = study.grazing, study.grazing_jump
     if not math.isfinite(g):
         return Measurement("no grazing of mesh 12 found", conditions={"grazing found": False})
-    text = (f"first grazing of 12: omega = {g:.4f} ({study.units_text(g)}); motions {jump['below']} -> "
+    located = bool(study.located("grazing", "12 drive")) if hasattr(study, "located") else False
+    how = (f"located on the period-1 branch (the sweeps bracket it at {study.grazing_sweep:.4f})" if located
+           else "bracketed by the sweeps (no grazing located on the branch)")
+    text = (f"first grazing of 12: omega = {g:.6f} ({study.units_text(g)}), {how}; motions {jump['below']} -> "
             f"{jump['above']}; x12 sigma_n max {jump['x_below']:.3g} -> {jump['x_above']:.3g} "
             f"({jump['x_below'] * study.um:.3g} -> {jump['x_above'] * study.um:.3g} um); K_vmax "
             f"{jump['kv_below']:.3g} -> {jump['kv_above']:.3g} ({jump['kv_below'] * study.newton:.0f} -> "
@@ -395,7 +398,37 @@ def measure_grazing(study, claim) -> Measurement:
                                                    "K_vmax jumps": jumped})
 
 
+def fold_interval(study) -> tuple[float, float] | None:
+    """The hysteresis zone of the Fig. 3 branch: between its first two located saddle-nodes."""
+    folds = study.located("SN") if hasattr(study, "located") else []
+    if len(folds) < 2:
+        return None
+    return (min(folds[:2]), max(folds[:2]))
+
+
 def measure_hysteresis(study, claim) -> Measurement:
+    zone = fold_interval(study)
+    if zone is not None:
+        sweep = _sweep_coexistence(study, claim)
+        folds = study.located("SN")
+        text = (f"the period-1 branch folds at the located saddle-nodes omega = {zone[0]:.6f} and {zone[1]:.6f}: "
+                f"two stable period-1 orbits coexist in {study.interval_text(zone)}"
+                + (f" ({len(folds)} saddle-nodes on the branch)" if len(folds) > 2 else "")
+                + f"; up/down sweeps: {sweep}")
+        return Measurement(text, intervals=[zone], value=0.5 * (zone[0] + zone[1]))
+    return _measure_hysteresis_sweep(study, claim)
+
+
+def _sweep_coexistence(study, claim) -> str:
+    bd = study.fig3
+    n = bd.sizes.get("interval", 0)
+    rows = [(float(a), float(b), str(u), str(d)) for a, b, u, d, p in zip(
+        bd["coexistence_start"].values, bd["coexistence_end"].values, bd["coexistence_up"].values,
+        bd["coexistence_down"].values, bd["coexistence_pair"].values) if str(p) == "12"][:n]
+    return "; ".join(f"{r[2]}/{r[3]} in {fmt_interval(r[:2])}" for r in rows) or "no coexistence of 12"
+
+
+def _measure_hysteresis_sweep(study, claim) -> Measurement:
     bd = study.fig3
     n = bd.sizes.get("interval", 0)
     start, end = bd["coexistence_start"].values, bd["coexistence_end"].values
@@ -453,6 +486,30 @@ def measure_motion(study, claim) -> Measurement:
 
 
 def measure_cascade(study, claim) -> Measurement:
+    table = getattr(study, "cascade", None)
+    if table is not None and table.sizes.get("level", 0) >= 1:
+        return _measure_cascade_located(study, claim, table)
+    return _measure_cascade_sweep(study, claim)
+
+
+def _measure_cascade_located(study, claim, table) -> Measurement:
+    """The inverse cascade from the located period doublings: followed down from the top of
+    the sweep, the period-1 orbit doubles at pd[0], its doubled orbit at pd[1], ..."""
+    pd = table["pd_value"].values
+    n = table["pd_period"].values
+    end_at = claim.paper["omega"]
+    end = label_at(study.fig2, end_at)
+    steps = "; ".join(f"period {int(a)} -> {2 * int(a)} at omega = {v:.6f}" for a, v in zip(n, pd))
+    ratios = [r for r in table["ratio"].values if np.isfinite(r)]
+    text = (f"located period doublings, followed down from omega = {table.attrs.get('start', end_at):g}: {steps}"
+            + (f"; interval ratio {', '.join(f'{r:.3g}' for r in ratios)}" if ratios else "")
+            + f"; at {end_at:g} the sweep gives {end}")
+    halving = pd.size >= 2 and bool(np.all(np.diff(pd) < 0)) and bool(np.all(n[1:] == 2 * n[:-1]))
+    return Measurement(text, value=end_at if end == claim.paper["motion"] else float(pd[0]),
+                       here=end == claim.paper["motion"], conditions={"period halving": halving})
+
+
+def _measure_cascade_sweep(study, claim) -> Measurement:
     vals, labels, sub = motion_along(study.fig2, "12")
     start, end_at = claim.region["from"], claim.paper["omega"]
     periods = []
@@ -561,6 +618,17 @@ def measure_jump_independent(study, claim) -> Measurement:
     step = grid_step(xs)
     text = (f"first impacting omega of 12 per b row (b >= {claim.region['b_min']:g}): "
             + ", ".join(f"b={b:.3g}: {f:.3g}" for b, f in firsts) + f"; spread {spread:.3g}")
+    curve = next((c for c in getattr(study, "curves", []) if c.attrs.get("event_kind") == "grazing"
+                  and c.attrs.get("event_surface") == "12 drive"), None)
+    if curve is not None:
+        keep = curve["b"].values >= claim.region["b_min"]
+        if keep.sum() >= 2:
+            w = curve["omega"].values[keep]
+            located = float(w.max() - w.min())
+            text = (f"located grazing curve of 12 in (omega, b), {int(keep.sum())} points for b >= "
+                    f"{claim.region['b_min']:g}: omega from {w.min():.6f} to {w.max():.6f}, spread {located:.3g}; "
+                    + text)
+            return Measurement(text, value=located, step=step, conditions={"impacts": True})
     return Measurement(text, value=spread, step=step, conditions={"impacts": True})
 
 

@@ -12,6 +12,9 @@ CAPTIONS = {
     "fig2_bifurcation": "Figure 2(a-c). Global bifurcation diagrams of gear pairs 12, 13 and 14.",
     "fig2d_kvmax": "Figure 2(d). Maximum dynamic load coefficient K_vmax of gear pairs 12, 13 and 14.",
     "fig3_hysteresis": "Figure 3. Transitions between 1-0-0 motion and 1-1-0 motion (up and down sweeps).",
+    "fig3_branch": "Figure 3 (continued). The whole period-1 branch through the same window (continuation): "
+                   "stable solid, unstable dashed, the located grazings, saddle-nodes and period doublings "
+                   "marked, over the up/down sweep points (grey).",
     "fig4_phase": "Figure 4. Phase diagrams with Poincare points of gear pair 12: (a) omega=0.5, 1-0-0; (b) 0.7164 "
                   "grazing; (c) 0.75, 1-1-0; (d) 1.6 chaos; (e) 1.89, 2-2-0; (f) 2.05, 4-4-0; (g) 2.8 chaos; "
                   "(h) 2.856, 16-12-0; (i) 3.1, 1-1-0.",
@@ -50,10 +53,19 @@ def make_figures(study, out: Path, fmt: str = "png") -> dict[str, Path]:
     emit("fig2d_kvmax", plots.kv_max_diagram(study.fig2))
     window = study.fig3.sel(omega=slice(study.fig3.attrs.get("window_start", None), None))
     emit("fig3_hysteresis", plots.hysteresis_diagram(window, pair="12"))
+    if study.branch is not None:
+        from geardyn.plots.branches import branch_diagram
+
+        emit("fig3_branch", branch_diagram(study.branch, pair="12", sweep=window))
     emit("fig4_phase", plots.phase_grid([study.fig4[w] for w in sorted(study.fig4)], pair="12", ncols=3))
     emit("fig5a_stack", plots.bifurcation_stack(study.maps, pair="12"))
+    from geardyn.plots.branches import motion_map_with_curves
+
     for pair, letter in (("12", "b"), ("13", "c"), ("14", "d")):
-        emit(f"fig5{letter}_motion_{pair}", plots.motion_map(study.maps, pair=pair))
+        # the boundary curves (bifurcation_curve of the located grazing of 12 and the saddle-nodes)
+        # over the brute-force domains; the curves are the whole system's, drawn on every mesh's map
+        emit(f"fig5{letter}_motion_{pair}", motion_map_with_curves(study.maps, study.curves, pair=pair)
+             if study.curves else plots.motion_map(study.maps, pair=pair))
     emit("fig6_kvmax_surface", plots.kv_max_surface(study.maps, pair="12"))
     emit("fig6_kvmax_map", plots.kv_max_map(study.maps, pair="12"))
     for b, ds in study.fig7.items():

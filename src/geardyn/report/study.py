@@ -9,6 +9,9 @@ from typing import Callable
 import numpy as np
 import xarray as xr
 
+from geardyn.analysis.branches import bifurcation_curve, cascade, continuation, storable
+from geardyn.analysis.orbits import ShootingError
+from geardyn.errors import GeardynInputError
 from geardyn.options import SolverOptions
 from geardyn.analysis.simulate import simulate
 from geardyn.model.describe import engineering_units
@@ -53,6 +56,11 @@ class Study:
     fig8: xr.Dataset = None
     grazing: float = float("nan")
     grazing_jump: dict = field(default_factory=dict)
+    grazing_sweep: float = float("nan")    # the sweeps' bracket of the first grazing (first_grazing)
+    branch: xr.Dataset = None              # the period-1 branch through the Fig. 3 window, events located
+    cascade: xr.Dataset = None             # located PDs of the period-1, 2, ... orbits down from the top omega
+    cascade_branches: list = field(default_factory=list)
+    curves: list = field(default_factory=list)   # bifurcation_curve results in (omega, b) for the maps
 
     @property
     def units(self) -> dict:
@@ -93,13 +101,27 @@ class Study:
                "fig8_response": self.fig8}
         out.update({f"fig4_omega_{w:g}": ds for w, ds in self.fig4.items()})
         out.update({f"fig7_b_{b:g}": ds for b, ds in self.fig7.items()})
+        if self.branch is not None:
+            out["fig3_branch"] = storable(self.branch)
+        if self.cascade is not None:
+            out["cascade"] = self.cascade
+        for k, c in enumerate(self.curves):
+            out[f"fig5_curve_{k}"] = storable(c)
         return {k: v for k, v in out.items() if v is not None}
+
+    def located(self, kind: str, surface: str | None = None) -> list[float]:
+        """Parameter values of the located events of `kind` on the Fig. 3 branch, in branch order."""
+        b = self.branch
+        if b is None:
+            return []
+        return [float(v) for k, v, s in zip(b["event_kind"].values, b["event_value"].values, b["event_surface"].values)
+                if str(k) == kind and (surface is None or str(s) == surface)]
 
 
 def steps(res: Resolution, with_maps: bool = True) -> int:
     """Units of work (parameter points) of a study, for the progress bar."""
     n = 2 * res.sweep_points + 2 * (res.fine_points + 35) + len(FIG7_BACKLASH) * res.sweep_points
-    n += len(FIG4_OMEGAS) + 1 + 40   # simulations and the grazing bisection
+    n += len(FIG4_OMEGAS) + 1 + 40 + 30   # simulations, the grazing bisection, branches and curves
     if with_maps:
         n += res.map_omega * res.map_b
     return n
@@ -111,12 +133,18 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     study = Study(system, res)
     omegas = np.linspace(0.1, 3.1, res.sweep_points)
     study.fig2 = bifurcation(system, "omega", omegas, "both", options=cfg, executor=executor, progress=progress)
-    study.grazing = first_grazing(system, "12")
+    study.grazing_sweep = first_grazing(system, "12")
     progress(40)
-    # the Fig. 3 window is centred on the computed grazing; without one, on the first impact of
-    # mesh 12 in the Fig. 2 up sweep (never on the paper's value)
-    g = study.grazing if math.isfinite(study.grazing) else _first_impact(study.fig2, "12")
+    # the Fig. 3 window is centred on the sweeps' bracket of the grazing; without one, on the first
+    # impact of mesh 12 in the Fig. 2 up sweep (never on the paper's value)
+    g = study.grazing_sweep if math.isfinite(study.grazing_sweep) else _first_impact(study.fig2, "12")
     fine = np.linspace(max(0.05, g - 0.04), g + 0.16, res.fine_points)
+    # the period-1 branch through the window, from the non-impacting orbit: the grazing and the
+    # saddle-nodes of the S-shaped branch located on it
+    study.branch = _branch(system, float(fine[0]), float(fine[-1]), res)
+    progress(10)
+    located = study.located("grazing", "12 drive")
+    study.grazing = min(located, key=lambda w: abs(w - g)) if located else study.grazing_sweep
     # a coarse lead-in from omega = 0.1 puts the up sweep on the non-impacting branch that
     # grazes (a start from the static state can land on a coexisting impacting orbit)
     lead_in = np.arange(0.1, fine[0] - 1e-9, 0.02)
@@ -129,12 +157,74 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
         progress(1)
     study.maps = _map(system, omegas=np.linspace(0.1, 3.1, res.map_omega), bs=np.linspace(0.0, 1.0, res.map_b),
                       options=cfg, executor=executor, progress=progress)
+    study.curves = _curves(system, study, res)
+    progress(10)
+    study.cascade, study.cascade_branches = _cascade(system, float(omegas[-1]), res)
+    progress(10)
     for b in FIG7_BACKLASH:
         study.fig7[b] = bifurcation(system, "omega", omegas, "up", options=cfg, executor=executor, progress=progress,
                                     b=b)
     study.fig8 = simulate(system, FIG8_OMEGA, b=FIG8_BACKLASH, transient=res.transient, periods=res.periods)
     progress(1)
     return study
+
+
+#: continuation settings of the study's branches (arclength steps in the (state, omega) norm)
+BRANCH_STEPS = {"full": dict(step=0.01, max_step=0.05), "quick": dict(step=0.02, max_step=0.1),
+                "tiny": dict(step=0.04, max_step=0.2)}
+
+
+#: boundary curves: steps over the map's range of b
+CURVE_STEPS = {"full": 12, "quick": 3, "tiny": 2}
+
+
+def _branch(system, lo: float, hi: float, res: Resolution):
+    """The period-1 branch from the settled orbit at `lo` to `hi` (None if no orbit is found there)."""
+    try:
+        return continuation(system, "omega", lo, hi, period=1, **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
+    except (ShootingError, GeardynInputError):
+        return None
+
+
+def _curves(system, study: Study, res: Resolution) -> list:
+    """The map's boundary curves: the located grazing of mesh 12 (and, at the full resolution, the
+    saddle-nodes of the Fig. 3 branch), each continued in (omega, b) over the map's b range
+    (b > 0: b = 0 has no clearance)."""
+    b = study.branch
+    if b is None or study.maps is None:
+        return []
+    bs = study.maps["b"].values
+    lo = float(bs[bs > 0].min()) if (bs > 0).any() else 0.1
+    hi = float(bs.max())
+    kinds = [str(k) for k in b["event_kind"].values]
+    surfaces = [str(s) for s in b["event_surface"].values]
+    picks = [k for k in range(len(kinds)) if kinds[k] == "grazing" and surfaces[k] == "12 drive"][:1]
+    if res.name == "full":      # the saddle-node curves end in a cusp, found only after many halvings: minutes
+        picks += [k for k in range(len(kinds)) if kinds[k] == "SN"][:2]
+    out = []
+    for k in picks:
+        step = (hi - lo) / CURVE_STEPS.get(res.name, 4)
+        try:
+            # a coarse curve (the map's own resolution is coarser still); where a curve ends (two
+            # saddle-nodes meeting in a cusp) the step is given up after a few halvings
+            curve = bifurcation_curve(system, b, k, ("omega", "b"), [lo, hi], step=step, min_step=step / 16,
+                                      max_points=4 * CURVE_STEPS.get(res.name, 4), first_range=(0.05, 3.1))
+        except (ShootingError, GeardynInputError):
+            continue
+        if curve.sizes["point"] > 1:
+            out.append(curve)
+    return out
+
+
+def _cascade(system, top: float, res: Resolution):
+    """Period doublings of the period-1 orbit and its doubled orbits, followed down from `top`."""
+    try:
+        branches, table = cascade(system, "omega", top, top - 0.6, period=1, levels=3 if res.name != "tiny" else 2,
+                                  **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
+    except (ShootingError, GeardynInputError):
+        return None, []
+    table.attrs["start"] = top
+    return table, branches
 
 
 def _first_impact(bd: xr.Dataset, pair: str) -> float:
