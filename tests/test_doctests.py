@@ -21,7 +21,8 @@ MODULES = ["geardyn.schema", "geardyn.options", "geardyn.errors", "geardyn.model
            "geardyn.plots.branches", "geardyn.plots.basins", "geardyn.analysis.hysteresis",
            "geardyn.analysis.simulate", "geardyn.analysis.orbits", "geardyn.analysis.branches",
            "geardyn.analysis.basins", "geardyn.sweeps.bifurcation", "geardyn.sweeps.parameter_map",
-           "geardyn.report.render", "geardyn.model.excitation"]
+           "geardyn.report.render", "geardyn.model.excitation",
+           "geardyn.analysis.runup", "geardyn.plots.runup"]
 
 
 @pytest.mark.parametrize("name", MODULES)
