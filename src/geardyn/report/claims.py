@@ -412,7 +412,7 @@ def measure_hysteresis(study, claim) -> Measurement:
         sweep = _sweep_coexistence(study, claim)
         folds = study.located("SN")
         text = (f"the period-1 branch folds at the located saddle-nodes omega = {zone[0]:.6f} and {zone[1]:.6f}: "
-                f"two stable period-1 orbits coexist in {study.interval_text(zone)}"
+                f"the hysteresis zone between them is {study.interval_text(zone)}"
                 + (f" ({len(folds)} saddle-nodes on the branch)" if len(folds) > 2 else "")
                 + f"; up/down sweeps: {sweep}")
         return Measurement(text, intervals=[zone], value=0.5 * (zone[0] + zone[1]))

@@ -170,8 +170,10 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
 
 
 #: continuation settings of the study's branches (arclength steps in the (state, omega) norm)
-BRANCH_STEPS = {"full": dict(step=0.01, max_step=0.05), "quick": dict(step=0.02, max_step=0.1),
+BRANCH_STEPS = {"full": dict(step=0.01, max_step=0.05), "quick": dict(step=0.02, max_step=0.2),
                 "tiny": dict(step=0.04, max_step=0.2)}
+#: period doublings of the cascade located (the quick and tiny reports stop at the period-2 orbit's)
+CASCADE_LEVELS = {"full": 3, "quick": 2, "tiny": 2}
 
 
 #: boundary curves: steps over the map's range of b
@@ -219,7 +221,7 @@ def _curves(system, study: Study, res: Resolution) -> list:
 def _cascade(system, top: float, res: Resolution):
     """Period doublings of the period-1 orbit and its doubled orbits, followed down from `top`."""
     try:
-        branches, table = cascade(system, "omega", top, top - 0.6, period=1, levels=3 if res.name != "tiny" else 2,
+        branches, table = cascade(system, "omega", top, top - 0.6, period=1, levels=CASCADE_LEVELS.get(res.name, 2),
                                   **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
     except (ShootingError, GeardynInputError):
         return None, []
