@@ -22,7 +22,7 @@ MODULES = ["geardyn.schema", "geardyn.options", "geardyn.errors", "geardyn.model
            "geardyn.analysis.simulate", "geardyn.analysis.orbits", "geardyn.analysis.branches",
            "geardyn.analysis.basins", "geardyn.sweeps.bifurcation", "geardyn.sweeps.parameter_map",
            "geardyn.report.render", "geardyn.model.excitation",
-           "geardyn.analysis.runup", "geardyn.plots.runup"]
+           "geardyn.analysis.runup", "geardyn.plots.runup", "geardyn.model.variants"]
 
 
 @pytest.mark.parametrize("name", MODULES)

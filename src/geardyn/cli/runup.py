@@ -8,11 +8,12 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import SET_HELP, SYSTEM_HELP, app, console, load_system, progress_bar
+from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, load_system, progress_bar
 
 
 @app.command()
 def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
+          variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
           start: float = typer.Option(0.1, "--start", help="dimensionless mesh frequency at the start of the ramp"),
           stop: float = typer.Option(3.1, "--stop", help="at its end (below --start: a run-down)"),
           rate: float = typer.Option(1e-4, "--rate", help="|d omega / d tau| of the ramp (> 0)"),
@@ -40,7 +41,7 @@ def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP)
         check_output(plot, "--plot", "figure", overwrite=overwrite)
     if quantity not in ("x", "kv"):
         raise GeardynInputError("--quantity", quantity, "must be 'x' or 'kv'")
-    s = load_system(system, set_)
+    s = load_system(system, set_, variant=variant)
     try:
         segments = len(ramp_schedule(start, stop, rate, periods_per_segment)[0])
     except GeardynInputError as exc:

@@ -18,10 +18,10 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.model.elements import Bearing, Gear, Mesh
 from geardyn.model.train import GearTrain
 
-PRESETS = ("locomotive", "single-pair")
+PRESETS = ("locomotive", "single-pair", "locomotive-paper")
 
 TOP_KEYS = {"name", "description", "nominal_length", "reference_mesh", "geometry", "assumptions",
-            "gears", "meshes", "dimensionless"}
+            "gears", "meshes", "dimensionless", "variant"}
 GEOMETRY_KEYS = {"module", "pressure_angle_deg", "density", "face_width"}
 GEAR_KEYS = {"name", "mass", "inertia", "base_radius", "teeth", "face_width", "torque", "load_share",
              "role", "bearing"}
@@ -390,15 +390,18 @@ def load_train(name_or_path: str | Path) -> tuple[GearTrain, dict[str, float]]:
     return train_from_table(data, where)
 
 
-def load(name_or_path: str | Path = "locomotive", **overrides: float) -> DimensionlessSystem:
+def load(name_or_path: str | Path = "locomotive", variant: str | None = None, **overrides: float) -> DimensionlessSystem:
     """The dimensionless system of a preset or of a gear-train file.
 
     Parameters
     ----------
     name_or_path : str or Path
-        A preset name (``"locomotive"``, ``"single-pair"``) or a TOML file.
+        A preset name (``"locomotive"``, ``"single-pair"``) or a gear-train TOML file.
+    variant : str, optional
+        A model variant (``geardyn.model.variants.VARIANTS``, names joined by ``+``;
+        ``"derived"`` for none); replaces the file's ``variant`` key.
     **overrides : float
-        Dimensionless parameters by name, set after the file's own overrides.
+        Dimensionless parameters by name, applied last.
 
     Returns
     -------
@@ -407,21 +410,30 @@ def load(name_or_path: str | Path = "locomotive", **overrides: float) -> Dimensi
     Raises
     ------
     GeardynInputError
-        For an unknown preset, a missing or malformed file, a bad field value or an
-        unknown parameter name.
+        For an unknown preset, a missing or malformed file, a bad field value, an
+        unknown variant or an unknown parameter name.
 
     Examples
     --------
     >>> import geardyn
     >>> geardyn.load("single-pair", omega=0.8)["omega"]
     0.8
+    >>> load("locomotive", variant="eq11-sign-fixed").variant
+    ('eq11-sign-fixed',)
     >>> geardyn.load("no-such-preset")
     Traceback (most recent call last):
     ...
     geardyn.errors.GeardynInputError: ...
     """
-    train, file_overrides = load_train(name_or_path)
-    system = DimensionlessSystem(train)
+    data, where = read_table(name_or_path)
+    train, file_overrides = train_from_table(data, where)
+    file_variant = _text(data, "variant", "")
+    try:
+        system = DimensionlessSystem(train, variant=variant if variant is not None else file_variant)
+    except GeardynInputError as exc:
+        if variant is None and file_variant is not None:
+            raise GeardynInputError(f"file {where}: variant", file_variant, exc.rule) from None
+        raise
     if file_overrides:
         system = system.with_params(**file_overrides)
     if overrides:
