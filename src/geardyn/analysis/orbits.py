@@ -22,6 +22,7 @@ Two small functions isolate what the engine will provide (issue 8):
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -181,7 +182,8 @@ class Shooter:
         P = self.period if n_periods is None else n_periods
         run = run_adaptive(self.probed, probe_columns(self.compiled, column[:, None]), y[:, None], P,
                            rtol=o.rtol, atol=o.atol, locate_events=True, samples_per_period=o.samples_per_period,
-                           crossing_capacity=64 * P * (self.compiled.n_mesh + 1) + 64, parallel=o.parallel)
+                           crossing_capacity=64 * P * (self.compiled.n_mesh + 1) + 64, parallel=o.parallel,
+                           extremes=ENGINE_EXTREMES)
         _check_status(run, "orbit")
         return run
 
@@ -258,6 +260,8 @@ def _engine_option(name: str) -> bool:
 
 #: the engine's variational equations (issue 8: run_adaptive(monodromy=True)) when present
 ENGINE_MONODROMY = _engine_option("monodromy")
+#: the engine's located extremes of every probe row (run_adaptive(extremes=True)) when present
+ENGINE_EXTREMES = _engine_option("extremes")
 
 
 def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
@@ -271,23 +275,45 @@ def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_col
     """
     if not ENGINE_MONODROMY:
         return monodromy_fd(shooter, y, column, parameter_columns)
-    states, columns = y[:, None], column[:, None]
-    if parameter_columns is not None:
-        c_plus, c_minus, _ = parameter_columns
-        states = np.repeat(states, 3, axis=1)
-        columns = np.concatenate([columns, c_plus[:, None], c_minus[:, None]], axis=1)
     o = shooter.options
+    side = None
+    if parameter_columns is not None:
+        # the two parameter members need no variational equations: a plain map of two members
+        # (carrying the n x n tangent along would triple the cost), run on the other core while
+        # this thread integrates the variational equations (the kernels release the GIL)
+        c_plus, c_minus, h = parameter_columns
+        side = _side_pool().submit(shooter.map, np.repeat(y[:, None], 2, axis=1), np.stack([c_plus, c_minus], axis=1))
     try:
-        run = run_adaptive(shooter.compiled, np.ascontiguousarray(columns), np.ascontiguousarray(states),
+        run = run_adaptive(shooter.compiled, np.ascontiguousarray(column[:, None]), np.ascontiguousarray(y[:, None]),
                            shooter.period, rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel,
                            monodromy=True)
     except ZeroDivisionError:
+        if side is not None:
+            side.exception()
         raise ShootingError("the integration failed (division by zero in the step control)") from None
+    finally:
+        pm = side.result() if side is not None else None
     _check_status(run, "shooting")
     dp = None
-    if parameter_columns is not None:
-        dp = (run.state[:, 1] - run.state[:, 2]) / (2 * parameter_columns[2])
+    if pm is not None:
+        _check_status(pm, "shooting")
+        dp = (pm.state[:, 0] - pm.state[:, 1]) / (2 * h)
     return run.state[:, 0].copy(), np.array(run.monodromy[:, :, 0]), dp
+
+
+_SIDE_POOL = None
+_SIDE_LOCK = threading.Lock()
+
+
+def _side_pool():
+    """One worker thread for the integrations that run beside the variational equations."""
+    global _SIDE_POOL
+    with _SIDE_LOCK:
+        if _SIDE_POOL is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _SIDE_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="geardyn-orbits")
+    return _SIDE_POOL
 
 
 def monodromy_fd(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):
@@ -324,7 +350,31 @@ def orbit_extremes(shooter: Shooter, y: np.ndarray, column: np.ndarray):
     tau = run.series_tau[:, 0]
     x = run.series_x[:, :, 0]
     v = run.series_v[:, :, 0]
-    return run, [_turning_points(tau, x[:, r], v[:, r]) for r in range(x.shape[1])]
+    rows = [_turning_points(tau, x[:, r], v[:, r]) for r in range(x.shape[1])]
+    if run.mesh_x_min is not None:
+        rows = [_with_engine_extremes(row, run, r) for r, row in enumerate(rows)]
+    return run, rows
+
+
+def _with_engine_extremes(row, run, r: int):
+    """A row's turning points with its overall minimum and maximum taken from the engine
+    (`run_adaptive(extremes=True)`: located on the step's continuous extension) instead of
+    the sampled Hermite refinement."""
+    t, x, kind = (np.array(a) for a in row)
+    for value, when, k in ((float(run.mesh_x_max[r, 0]), float(run.mesh_x_max_tau[r, 0]), 1),
+                           (float(run.mesh_x_min[r, 0]), float(run.mesh_x_min_tau[r, 0]), -1)):
+        if not np.isfinite(value):
+            continue
+        same = np.flatnonzero(kind == k)
+        if same.size:
+            i = same[np.argmax(x[same])] if k == 1 else same[np.argmin(x[same])]
+            # the sampled turning point of the overall extreme is replaced (a kink or a
+            # monotone run has none: the engine's value is added)
+            if (k == 1 and value >= x[i] - 1e-6 * (1 + abs(value))) or (k == -1 and value <= x[i] + 1e-6 * (1 + abs(value))):
+                t[i], x[i] = when, value
+                continue
+        t, x, kind = np.append(t, when), np.append(x, value), np.append(kind, k)
+    return t, x, kind
 
 
 def _turning_points(tau, x, v):
@@ -475,9 +525,13 @@ def _guess_state(shooter: Shooter, guess, column) -> np.ndarray:
     if guess is None:
         return settled_state(shooter.system, column, shooter.options.transient)
     if isinstance(guess, xr.Dataset):
-        if "state" not in guess:
-            raise GeardynInputError("guess", "Dataset", "must hold a `state` variable (a periodic_orbit result)")
-        guess = guess["state"].values
+        for name in ("orbit_state", "final_state"):
+            if name in guess.data_vars:
+                guess = guess[name].values
+                break
+        else:
+            raise GeardynInputError("guess", "Dataset", "must hold `orbit_state` (a periodic_orbit result) or "
+                                    "`final_state` (a simulate result)")
     g = np.asarray(guess, dtype=float).ravel()
     if g.size == n + 2:      # a full-form state: map to the reduced coordinates
         from geardyn.analysis.simulate import initial_state
@@ -502,19 +556,39 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     period : int
         n: the orbit is a fixed point of the n-fold stroboscopic map sigma_n -> sigma_n.
     guess : array, Dataset or None
-        Reduced state at tau = 0 (or a full-form state, or a previous result); None
-        settles a fixed-step simulation of `options.transient` periods first.
+        Reduced state at tau = 0, a full-form state, a previous `periodic_orbit` result
+        (its `orbit_state`) or a `simulate` result (its `final_state`); None settles a
+        fixed-step simulation of `options.transient` periods first.
     options : dict or ShootingOptions, optional
-    **overrides : dimensionless parameters by name.
+        Integration (rtol, atol), Newton (tolerance, max_iterations) and settling
+        (transient) settings.
+    **overrides : float
+        Dimensionless parameters by name.
 
     Returns
     -------
     xarray.Dataset
-        `state` (coordinate), `multipliers` (complex, largest modulus first), `stable`,
+        `orbit_state` (state), `multipliers` (complex, largest modulus first), `stable`,
         `residual`, `converged`, `motion` per pair, the orbit series `x`, `v`, `kv`
         (pair, tau), `x_min`, `x_max`, `kv_max` per pair, and per clearance surface
         `clearance_distance` (signed: negative where the orbit crosses it) with
-        `clearance_tau` where it occurs. See docs/orbits.md.
+        `clearance_tau` where it occurs; names and units from geardyn.schema
+        (product "periodic_orbit"). See docs/orbits.md.
+
+    Raises
+    ------
+    GeardynInputError
+        For a bad omega, period, guess, option or parameter name.
+    ShootingError
+        When the settling simulation or a map integration fails (divergence, step
+        underflow).
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> orbit = geardyn.periodic_orbit(geardyn.load("single-pair"), omega=0.75)
+    >>> str(orbit["motion"].values[0]), bool(orbit["stable"]), bool(orbit["residual"] < 1e-9)
+    ('1-1-0', True, True)
     """
     if omega is not None:
         overrides["omega"] = omega
@@ -534,9 +608,12 @@ def orbit_summary(shooter: Shooter, y: np.ndarray, column: np.ndarray) -> dict:
     nm = cs.n_mesh
     run, rows = orbit_extremes(shooter, y, column)
     dist, dist_tau = clearance_distances(shooter, rows, column)
-    x = run.series_x[:, :nm, 0]
-    x_min = np.array([min(x[:, j].min(), rows[j][1].min() if rows[j][1].size else np.inf) for j in range(nm)])
-    x_max = np.array([max(x[:, j].max(), rows[j][1].max() if rows[j][1].size else -np.inf) for j in range(nm)])
+    if run.mesh_x_min is not None:          # the engine's located extremes
+        x_min, x_max = run.mesh_x_min[:nm, 0].copy(), run.mesh_x_max[:nm, 0].copy()
+    else:
+        x = run.series_x[:, :nm, 0]
+        x_min = np.array([min(x[:, j].min(), rows[j][1].min() if rows[j][1].size else np.inf) for j in range(nm)])
+        x_max = np.array([max(x[:, j].max(), rows[j][1].max() if rows[j][1].size else -np.inf) for j in range(nm)])
     from geardyn.analysis.attractor import drive_flank_extremes
 
     kv_hi, kv_lo = drive_flank_extremes(run.kv_max[:, :nm, 0].max(axis=0), run.kv_min[:, :nm, 0].min(axis=0),
@@ -567,54 +644,59 @@ def minimal_period(section_x, section_v, n: int, tolerance: float = 1e-7) -> int
 
 
 def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) -> xr.Dataset:
+    """The `periodic_orbit` Dataset (names, dims and units from geardyn.schema)."""
+    from geardyn import schema
+
     cs = shooter.compiled
     nm = cs.n_mesh
     mu = sorted_multipliers(result.monodromy)
     s = orbit_summary(shooter, result.state, column)
     run = s["run"]
     pairs = list(cs.mesh_labels)
-    labels = list(cs.coordinate_labels) + [f"d{c}" for c in cs.coordinate_labels]
-    dim1 = {"units": "1"}
+    labels = schema.state_labels(cs.coordinate_labels)
     surf = shooter.surfaces
+
+    def a(name, **extra):
+        return schema.attrs(name, product="periodic_orbit", **extra)
+
+    P, ST, SU, M = schema.PAIR, schema.STATE, schema.SURFACE, schema.MULTIPLIER
     ds = xr.Dataset(
         {
-            "state": (("coordinate",), result.state, {"long_name": "state on sigma_n (tau = 0) of the orbit", **dim1}),
-            "multipliers": (("multiplier",), mu, {"long_name": "Floquet multipliers (eigenvalues of the monodromy "
-                                                   "matrix of the n-fold map), largest modulus first", **dim1}),
-            "multiplier_modulus": (("multiplier",), np.abs(mu), dim1),
-            "monodromy": (("coordinate", "coordinate_in"), result.monodromy,
-                          {"long_name": "d state(n T) / d state(0)", **dim1}),
-            "stable": ((), bool(np.abs(mu).max() < 1) if result.converged else False),
-            "converged": ((), bool(result.converged)),
-            "residual": ((), result.residual, {"long_name": "max |Phi(y) - y| at the returned state", **dim1}),
-            "newton_iterations": ((), int(result.iterations)),
-            "period": ((), int(s["minimal_period"]), {"long_name": "least period of the orbit (forcing periods)"}),
-            "shooting_period": ((), int(shooter.period), {"long_name": "n of the n-fold map solved"}),
-            "motion": (("pair",), np.array(s["motion"], dtype=object)),
-            "motion_nti": (("pair",), np.array(s["motion_nti"], dtype=object)),
-            "impacts_drive": (("pair",), s["impacts_drive"], {"long_name": "drive-flank impacts per least period"}),
-            "impacts_back": (("pair",), s["impacts_back"], {"long_name": "back-flank impacts per least period"}),
-            "x_min": (("pair",), s["x_min"], {"long_name": "smallest mesh deformation over the orbit", **dim1}),
-            "x_max": (("pair",), s["x_max"], {"long_name": "largest mesh deformation over the orbit", **dim1}),
-            "kv_max": (("pair",), s["kv_max"], {"long_name": "K_vmax: largest drive-flank load over the orbit", **dim1}),
-            "x": (("pair", "tau"), run.series_x[:, :nm, 0].T, {"long_name": "mesh deformation x_j", **dim1}),
-            "v": (("pair", "tau"), run.series_v[:, :nm, 0].T, {"long_name": "dx_j/dtau", **dim1}),
-            "kv": (("pair", "tau"), run.series_kv[:, :nm, 0].T, {"long_name": "dynamic load coefficient K_v", **dim1}),
-            "clearance_distance": (("surface",), s["distance"],
-                                   {"long_name": "signed distance of the nearest turning point to the surface "
-                                                 "(negative: the orbit crosses it there)", **dim1}),
-            "clearance_tau": (("surface",), s["distance_tau"], {"long_name": "time of that turning point", **dim1}),
-            "surface_element": (("surface",), np.array([x.element for x in surf], dtype=object)),
-            "surface_kind": (("surface",), np.array([x.kind for x in surf], dtype=object)),
-            "surface_gap": (("surface",), shooter.gaps(column)[[x.row for x in surf]] if surf else np.zeros(0), dim1),
+            "orbit_state": ((ST,), result.state, a("orbit_state")),
+            "multipliers": ((M,), mu, a("multipliers")),
+            "multiplier_modulus": ((M,), np.abs(mu), a("multiplier_modulus")),
+            "monodromy": ((ST, schema.STATE_IN), result.monodromy, a("monodromy")),
+            "stable": ((), bool(np.abs(mu).max() < 1) if result.converged else False, a("stable")),
+            "converged": ((), bool(result.converged), a("converged")),
+            "residual": ((), result.residual, a("residual")),
+            "newton_iterations": ((), int(result.iterations), a("newton_iterations")),
+            "period": ((), int(s["minimal_period"]), a("period")),
+            "shooting_period": ((), int(shooter.period), a("shooting_period")),
+            "motion": ((P,), np.array(s["motion"], dtype=object), a("motion")),
+            "motion_nti": ((P,), np.array(s["motion_nti"], dtype=object), a("motion_nti")),
+            "impacts_drive": ((P,), s["impacts_drive"], a("impacts_drive")),
+            "impacts_back": ((P,), s["impacts_back"], a("impacts_back")),
+            "x_min": ((P,), s["x_min"], a("x_min")),
+            "x_max": ((P,), s["x_max"], a("x_max")),
+            "kv_max": ((P,), s["kv_max"], a("kv_max")),
+            "x": ((P, schema.TAU), run.series_x[:, :nm, 0].T, a("x")),
+            "v": ((P, schema.TAU), run.series_v[:, :nm, 0].T, a("v")),
+            "kv": ((P, schema.TAU), run.series_kv[:, :nm, 0].T, a("kv")),
+            "clearance_distance": ((SU,), s["distance"], a("clearance_distance")),
+            "clearance_tau": ((SU,), s["distance_tau"], a("clearance_tau")),
+            "surface_element": ((SU,), np.array([x.element for x in surf], dtype=object), a("surface_element")),
+            "surface_kind": ((SU,), np.array([x.kind for x in surf], dtype=object), a("surface_kind")),
+            "surface_gap": ((SU,), shooter.gaps(column)[[x.row for x in surf]] if surf else np.zeros(0),
+                            a("surface_gap")),
         },
-        coords={"coordinate": labels, "coordinate_in": labels, "multiplier": np.arange(mu.size), "pair": pairs,
-                "tau": run.series_tau[:, 0], "surface": [x.label for x in surf]},
+        coords={ST: labels, schema.STATE_IN: labels, M: np.arange(mu.size), P: pairs,
+                schema.TAU: run.series_tau[:, 0], SU: [x.label for x in surf]},
         attrs={**dataset_attrs(shooter.system), "omega": float(column[0]), "form": FORM,
                "kind": "periodic_orbit", "rtol": shooter.options.rtol, "atol": shooter.options.atol,
                "monodromy_method": MONODROMY_METHOD},
     )
-    ds["tau"].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
+    ds[ST].attrs = dict(schema.STATE_ATTRS)
+    ds[schema.TAU].attrs = {"long_name": "dimensionless time tau = omega_n t", "units": "1"}
     return ds
 
 

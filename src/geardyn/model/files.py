@@ -363,17 +363,40 @@ def as_system(system, field: str = "system") -> DimensionlessSystem:
 
 
 def load_train(name_or_path: str | Path) -> tuple[GearTrain, dict[str, float]]:
+    """The physical gear train of a preset or file, and the file's parameter overrides.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A preset name or a TOML file.
+
+    Returns
+    -------
+    (GearTrain, dict)
+        The train in SI units and the ``[parameters]`` overrides of the file (may be empty).
+
+    Raises
+    ------
+    GeardynInputError
+        For an unknown preset, a missing or malformed file or a bad field value.
+
+    Examples
+    --------
+    >>> train, overrides = load_train("single-pair")
+    >>> train.name, type(overrides).__name__
+    ('single-pair', 'dict')
+    """
     data, where = read_table(name_or_path)
     return train_from_table(data, where)
 
 
 def load(name_or_path: str | Path = "locomotive", variant: str | None = None, **overrides: float) -> DimensionlessSystem:
-    """The system of a preset name ('locomotive', 'single-pair') or a gear-train file.
+    """The dimensionless system of a preset or of a gear-train file.
 
     Parameters
     ----------
     name_or_path : str or Path
-        A preset name or a gear-train TOML file.
+        A preset name (``"locomotive"``, ``"single-pair"``) or a gear-train TOML file.
     variant : str, optional
         A model variant (``geardyn.model.variants.VARIANTS``, names joined by ``+``;
         ``"derived"`` for none); replaces the file's ``variant`` key.
@@ -387,12 +410,20 @@ def load(name_or_path: str | Path = "locomotive", variant: str | None = None, **
     Raises
     ------
     GeardynInputError
-        For a bad file, an unknown variant or a bad parameter.
+        For an unknown preset, a missing or malformed file, a bad field value, an
+        unknown variant or an unknown parameter name.
 
     Examples
     --------
+    >>> import geardyn
+    >>> geardyn.load("single-pair", omega=0.8)["omega"]
+    0.8
     >>> load("locomotive", variant="eq11-sign-fixed").variant
     ('eq11-sign-fixed',)
+    >>> geardyn.load("no-such-preset")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: ...
     """
     data, where = read_table(name_or_path)
     train, file_overrides = train_from_table(data, where)

@@ -28,7 +28,7 @@ BRANCH_COLORS = ("#000000", "#1f4fd6", "#d62728", "#2ca02c", "#9467bd")
 
 def _values(branch: xr.Dataset, quantity: str, pair: str) -> np.ndarray:
     if quantity == "section":
-        return branch["state"].sel(coordinate=f"x{pair}").values
+        return branch["orbit_state"].sel(state=f"x{pair}").values
     return branch[quantity].sel(pair=pair).values
 
 
@@ -55,7 +55,7 @@ def _with_events(b: xr.Dataset, param: str, quantity: str, pair: str):
         se = float(b["event_arclength"].values[k])
         i = int(np.searchsorted(np.asarray(s), se))
         if quantity == "section":
-            ye = float(b["event_state"].sel(coordinate=f"x{pair}").values[k])
+            ye = float(b["event_state"].sel(state=f"x{pair}").values[k])
         else:
             ye = float(np.interp(se, b["arclength"].values, _values(b, quantity, pair)))
         s.insert(i, se)
@@ -74,12 +74,37 @@ def branch_diagram(branches: xr.Dataset | Sequence[xr.Dataset], pair: Any = None
     ----------
     branches : Dataset or list of Datasets
         `continuation` (or `period_doubling_branch`) results in the same parameter.
-    pair : mesh label (default: the first mesh).
-    quantity : "section" (x_j on sigma_n, comparable with a sweep's Poincare points),
-        "x_max", "x_min" or "kv_max".
-    sweep : a `bifurcation` Dataset of the same parameter, drawn underneath as grey points
+    pair : str, optional
+        Mesh label (default: the first mesh).
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    quantity : {"section", "x_max", "x_min", "kv_max"}
+        "section" is x_j on sigma_n, comparable with a sweep's Poincare points.
+    sweep : xarray.Dataset, optional
+        A `bifurcation` Dataset of the same parameter, drawn underneath as grey points
         (its `poincare_x`, or its `kv_max` for quantity "kv_max").
-    labels : write each event's kind and parameter value next to its marker.
+    labels : bool
+        Write each event's kind and parameter value next to its marker.
+    width, height : float
+        Figure size in inches.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        For datasets that are not continuation results, branches in different
+        parameters, an unknown pair or quantity, or an unsupported suffix.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> branch = geardyn.continuation(geardyn.load("single-pair"), "omega", 0.58, 0.8, step=0.02)
+    >>> fig = branch_diagram(branch)
+    >>> sorted({line.get_linestyle() for line in fig.axes[0].get_lines() if len(line.get_xdata()) > 1})
+    ['-', '--']
     """
     target = check_path(path)
     items = [branches] if isinstance(branches, xr.Dataset) else list(branches)
@@ -142,7 +167,7 @@ def _draw_events(ax, b, param, pair, quantity, labels, seen_kinds):
         # the event's ordinate: interpolated along the branch in arclength
         s = float(b["event_arclength"].values[k])
         if quantity == "section":
-            y = float(b["event_state"].sel(coordinate=f"x{pair}").values[k])
+            y = float(b["event_state"].sel(state=f"x{pair}").values[k])
         else:
             y = float(np.interp(s, s_pts, y_pts))
         p = float(b["event_value"].values[k])
@@ -177,17 +202,50 @@ def _draw_sweep(ax, sweep, param, pair, quantity):
 # -------------------------------------------------------------- boundary curves
 def draw_boundary_curves(ax, curves: Sequence[xr.Dataset], x_parameter: str, y_parameter: str,
                          label: bool = True) -> None:
-    """Draw `bifurcation_curve` results on an axes whose axes are the two parameters."""
+    """Draw `bifurcation_curve` results on an axes whose axes are the two parameters.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Axes with the first parameter on x and the second on y (or the other way round).
+    curves : sequence of xarray.Dataset
+        `bifurcation_curve` results.
+    x_parameter, y_parameter : str
+        The parameters on the axes' x and y.
+    label : bool
+        Give each curve a legend label (its event kind, and surface for a grazing).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    GeardynInputError
+        For a dataset that is not a bifurcation_curve result or not in these parameters.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(eps_n2=0.0)
+    >>> branch = geardyn.continuation(pair, "omega", 0.6, 0.72, events=("grazing",))
+    >>> curve = geardyn.bifurcation_curve(pair, branch, 0, ("omega", "e_m2"), [0.1, 0.11])
+    >>> from matplotlib.figure import Figure
+    >>> ax = Figure().add_subplot()
+    >>> draw_boundary_curves(ax, [curve], "omega", "e_m2")
+    >>> len(ax.get_lines())
+    2
+    """
     for c in curves:
         if not isinstance(c, xr.Dataset) or c.attrs.get("kind") != "bifurcation_curve":
             raise GeardynInputError("curves", type(c).__name__, "must be bifurcation_curve results")
         if x_parameter not in c or y_parameter not in c:
             raise GeardynInputError("curves", c.attrs.get("parameters"),
                                     f"must be curves in ({x_parameter}, {y_parameter})")
-        kind = str(c["event_kind"].values)
+        kind = str(c.attrs["event_kind"])
         m, col, _ = EVENT_MARKERS.get(kind, ("o", "#000000", kind))
         ok = c["found"].values
-        text = kind + (f" {c['event_surface'].values}" if kind == "grazing" else "")
+        text = kind + (f" {c.attrs['event_surface']}" if kind == "grazing" else "")
         ax.plot(c[x_parameter].values[ok], c[y_parameter].values[ok], color="white", lw=2.4, zorder=6)
         ax.plot(c[x_parameter].values[ok], c[y_parameter].values[ok], color="black" if kind != "grazing" else col,
                 lw=1.2, ls="-" if kind != "PD" else (0, (3, 1.5)), zorder=7, label=text if label else None)
@@ -195,7 +253,42 @@ def draw_boundary_curves(ax, curves: Sequence[xr.Dataset], x_parameter: str, y_p
 
 def motion_map_with_curves(pm: xr.Dataset, curves: Sequence[xr.Dataset], pair: Any = "12", path: Any = None,
                            **kwargs) -> Figure:
-    """`plots.motion_map` with boundary curves (`bifurcation_curve` results) drawn over it."""
+    """`plots.motion_map` with boundary curves (`bifurcation_curve` results) drawn over it.
+
+    Parameters
+    ----------
+    pm : xarray.Dataset
+        A `parameter_map` result in the curves' two parameters.
+    curves : sequence of xarray.Dataset
+        `bifurcation_curve` results.
+    pair : str
+        Mesh label.
+    path : str or Path, optional
+        Save the figure there (.png, .svg or .pdf).
+    **kwargs
+        Passed to `plots.motion_map`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    GeardynInputError
+        As `plots.motion_map` and `draw_boundary_curves`.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> pair = geardyn.load("single-pair").with_params(eps_n2=0.0)
+    >>> branch = geardyn.continuation(pair, "omega", 0.6, 0.72, events=("grazing",))
+    >>> curve = geardyn.bifurcation_curve(pair, branch, 0, ("omega", "e_m2"), [0.1, 0.11])
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> pm = geardyn.parameter_map(pair, options=opts, omega=[0.68, 0.72], e_m2=[0.1, 0.11])
+    >>> fig = motion_map_with_curves(pm, [curve], pair="12")
+    >>> fig.axes[0].get_ylabel()
+    'e_m2'
+    """
     from geardyn.plots.maps import map_axes, motion_map
 
     target = check_path(path)

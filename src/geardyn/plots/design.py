@@ -35,6 +35,11 @@ def categories(ds: Any) -> np.ndarray:
         0 safe, else the most serious reason: failed (4) > irregular (3) > back-flank
         impact (2) > overload (1).
 
+    Raises
+    ------
+    KeyError
+        `ds` lacks one of the verdict variables (not a design chart).
+
     Examples
     --------
     >>> import xarray as xr
@@ -69,6 +74,11 @@ def design_chart(ds: Any, path: Any = None, *, width: float = FULL_WIDTH, height
     -------
     Figure
         The figure.
+
+    Raises
+    ------
+    GeardynInputError
+        A `path` whose suffix is not .png, .svg or .pdf.
 
     Examples
     --------
