@@ -22,7 +22,8 @@ from geardyn.errors import GeardynInputError
 from geardyn.kernels import arguments
 from geardyn.kernels.arguments import Controls, Outputs, Problem, Workspace
 from geardyn.kernels.specialise import kernel_module
-from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, ButcherTableau
+from geardyn.kernels.stages import method_index
+from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
 from geardyn.model.compiled import CompiledSystem
 
@@ -147,9 +148,9 @@ def kernel(system: CompiledSystem):
 # ------------------------------------------------------------------ drivers
 @lru_cache(maxsize=8)
 def _method_arrays(name: str) -> dict:
-    tableau = {**FIXED_METHODS, **ADAPTIVE_METHODS}[name]
+    tableau = METHODS[name]
     stages = tableau.stages
-    return dict(a=tableau.a, b=tableau.b, c=tableau.c,
+    return dict(method=method_index(METHODS, name), b=tableau.b, c=tableau.c,
                 b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
                 dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
                 tangent_needed=tableau.tangent_stages(), fsal=tableau.fsal, error_exponent=tableau.error_exponent)
@@ -162,7 +163,7 @@ def _controls(tableau: ButcherTableau, **kw) -> Controls:
                   locate_events=False, max_steps=0, series_stride=0, samples_per_period=0, renormalise=False,
                   track_extremes=False)
     values.update(kw)
-    for name in ("n_periods", "n_steps", "fixed_steps", "max_steps", "series_stride", "samples_per_period"):
+    for name in ("method", "n_periods", "n_steps", "fixed_steps", "max_steps", "series_stride", "samples_per_period"):
         values[name] = int(values[name])
     for name in ("rtol", "atol", "h0", "error_exponent"):
         values[name] = float(values[name])

@@ -11,12 +11,13 @@ from collections import namedtuple
 #: cf: the system's structural coefficients; tau0 (M,): start times (multiples of the period)
 Problem = namedtuple("Problem", "state tangent par cf tau0")
 
-#: the method (a, b, c, b_error, dense, tangent_needed, fsal, error_exponent) and the
+#: the method (its index for the generated stage sums, b, c, b_error, dense, tangent_needed,
+#: fsal, error_exponent) and the
 #: controller: adaptive (bool); fixed steps: n_steps per period and the phase tables
 #: (n_steps, stages); adaptive: rtol, atol, h0, fixed_steps, locate_events, max_steps;
 #: both: n_periods, series_stride (fixed: every k steps), samples_per_period (adaptive),
 #: renormalise (Lyapunov: unit tangent every period), track_extremes
-Controls = namedtuple("Controls", "a b c b_error dense tangent_needed fsal error_exponent adaptive n_periods "
+Controls = namedtuple("Controls", "method b c b_error dense tangent_needed fsal error_exponent adaptive n_periods "
                                   "n_steps table_cos table_sin rtol atol h0 fixed_steps locate_events max_steps "
                                   "series_stride samples_per_period renormalise track_extremes")
 

@@ -28,6 +28,8 @@ from types import ModuleType
 import numba
 
 from geardyn.kernels.core import drive, events, observers, step
+from geardyn.kernels.stages import stage_sum_source
+from geardyn.kernels.tableau import METHODS
 from geardyn.model.codegen import GeneratedEquations
 
 #: the core's modules, in the order they are written into a specialised file
@@ -54,7 +56,8 @@ def cache_dir() -> Path:
 def module_source(equations: GeneratedEquations) -> str:
     """The whole text of one specialised kernel module, with its numba decorators."""
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
-             "import math", "import numba", "import numpy as np", "", equations.source]
+             "import math", "import numba", "import numpy as np", "", equations.source,
+             "# ---- the stage sums of every tableau (kernels/stages.py)", stage_sum_source(METHODS)]
     for module in CORE_MODULES:
         parts.append(f"# ---- {module.__name__}\n{inspect.getsource(module)}")
     return _DEF.sub(_decorate, "\n".join(parts))
@@ -63,12 +66,18 @@ def module_source(equations: GeneratedEquations) -> str:
 _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 
 
+#: small functions inlined by numba itself: a call between two compiled functions goes
+#: through a pointer with an error check, which costs more than these bodies
+INLINE = frozenset({"dead_zone"})
+
+
 def _decorate(match: re.Match) -> str:
     # no reference counting (_nrt=False): the kernels allocate nothing and only borrow the
     # caller's arrays, and counting every array view costs more than the equations. Calls
     # are left to LLVM's inliner: numba-level inlining of the whole core into the member
     # loop ran 15 % faster but tripled the compile time (45 s against 16 s, cold)
-    return f'@numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)\n{match.group(0)}'
+    inline = ', inline="always"' if match.group(1) in INLINE else ""
+    return f'@numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False{inline})\n{match.group(0)}'
 
 
 def kernel_module(equations: GeneratedEquations) -> ModuleType:

@@ -150,7 +150,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                 sw[i] = ct.table_sin[step_index, i]
             nxt = 0 if to_boundary else step_index + 1
             cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-        rk_step(y, f, step, ct.a, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
+        rk_step(ct.method, y, f, step, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
         n_rhs += stages - 1 if ct.fsal else stages
         observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
         err = 0.0
@@ -176,7 +176,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                     for iteration in range(MAX_REFINEMENTS):
                         stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
                         cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                        rk_step(y, f, step, ct.a, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
+                        rk_step(ct.method, y, f, step, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
                         n_rhs += stages - 1 if ct.fsal else stages
                         observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
                         err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
@@ -211,7 +211,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
             from_stages = not (adaptive and ct.locate_events)
             if not from_stages:
                 engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
-            tangent_step(W, step, ct.a, ct.b, ct.tangent_needed, cw, sw, Z, p, cf, KW, w_stage, W1,  # noqa: F821
+            tangent_step(ct.method, W, step, ct.b, ct.tangent_needed, cw, sw, Z, p, cf, KW, w_stage, W1,  # noqa: F821
                          ws.engaged, from_stages)
         s_step_end = s + step
         tau_step = tau_start + k * period + s

@@ -16,27 +16,10 @@ def stage_phases(omega, s0, h, c, cw, sw):
         sw[i] = math.sin(phase)
 
 
-def combine(base, h, coefficients, count, K, out):
-    """out = base + h sum_l coefficients[l] K[l] over l < count (zero coefficients skipped).
-
-    The sum runs over l for each component in stage order; the loops are arranged with the
-    components innermost so they vectorise, which does not change a bit of the result.
-    """
-    n = base.shape[0]
-    for r in range(n):
-        out[r] = 0.0
-    for l in range(count):
-        coefficient = coefficients[l]
-        if coefficient != 0.0:
-            for r in range(n):
-                out[r] += coefficient * K[l, r]
-    for r in range(n):
-        out[r] = base[r] + h * out[r]
-
-
-def rk_step(y, f, h, a, b, fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1):
+def rk_step(method, y, f, h, b, fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1):
     """y1 = y + h sum_i b_i K_i and f1 = f(y1), from f = f(y); stage states kept in Z.
 
+    method: the tableau's index for the generated stage sums (kernels/stages.py).
     cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the
     method is not FSAL; an FSAL method's last stage is f1).
     """
@@ -46,18 +29,18 @@ def rk_step(y, f, h, a, b, fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1):
         K[0, r] = f[r]
         Z[0, r] = y[r]
     for i in range(1, stages):
-        combine(y, h, a[i], i, K, Z[i])
+        stage_sum(method, i, y, h, K, Z[i])  # noqa: F821 (generated)
         rhs(Z[i], K[i], cw[i], sw[i], p, cf)  # noqa: F821 (generated)
     if fsal:
         for r in range(n):
             y1[r] = Z[stages - 1, r]
             f1[r] = K[stages - 1, r]
     else:
-        combine(y, h, b, stages, K, y1)
+        stage_sum(method, stages, y, h, K, y1)  # noqa: F821
         rhs(y1, f1, cw_end, sw_end, p, cf)  # noqa: F821
 
 
-def tangent_step(W, h, a, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged, from_stages):
+def tangent_step(method, W, h, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged, from_stages):
     """The variational equations over the same step: W1 = W + h sum_i b_i J_i W_i.
 
     W (n_tan, n): tangent vectors; stages not `needed` for the solution are skipped.
@@ -71,9 +54,9 @@ def tangent_step(W, h, a, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged,
             if needed[i]:
                 if from_stages:
                     engagement(Z[i], cw[i], sw[i], p, cf, engaged)  # noqa: F821
-                combine(W[t], h, a[i], i, KW, w_stage)
+                stage_sum(method, i, W[t], h, KW, w_stage)  # noqa: F821
                 jvp(w_stage, KW[i], engaged, cw[i], sw[i], p, cf)  # noqa: F821
-        combine(W[t], h, b, stages, KW, W1[t])
+        stage_sum(method, stages, W[t], h, KW, W1[t])  # noqa: F821
 
 
 def error_norm(y, y1, K, h, b_error, rtol, atol):
