@@ -193,17 +193,20 @@ def test_resume_refused_in_python(system, reference):
 
 
 def test_diverging_point_is_flagged_and_row_completes(system):
+    # four RK4 steps per period everywhere (min_steps=4, a resolution too coarse to raise it):
+    # h omega_max = 2 pi omega_max / (4 omega) is 13 at omega = 0.25, far beyond RK4's
+    # stability limit (2.8), and 1.7, 1.1, 0.6 at the others, well inside it
     cfg = SolverConfig(transient_max=32, transient_min=16, chunk=16, max_period=8, record_min=8, samples=16,
-                       min_steps=4, resolution=3.5)    # too coarse at omega = 1: RK4 blows up there
-    ds = parameter_map(system, config=cfg, omega=np.array([0.5, 1.0, 2.0, 6.0]), b=np.array([0.5]))
+                       min_steps=4, resolution=100.0)
+    ds = parameter_map(system, config=cfg, omega=np.array([0.25, 2.0, 3.0, 6.0]), b=np.array([0.5]))
     ds = ds.sel(direction="up")          # schema: direction is always a dimension
     status = ds["status"].values[0]
-    assert status[1] == "diverged"
-    # the others completed (omega = 2 is long-period at this resolution: not_settled, a status new in the schema)
-    assert not geardyn.schema.status_failed(status[[0, 2, 3]]).any()
+    assert status[0] == "diverged"
+    # the others completed (not_settled, a long period at this coarse step, is not a failure)
+    assert not geardyn.schema.status_failed(status[1:]).any()
     assert ds["row_done"].values.all()
-    assert np.isnan(ds["kv_max"].values[0, 1]).all() and np.isfinite(ds["kv_max"].values[0, 2:]).all()
-    assert (ds["motion"].values[0, 1] == "diverged").all()
+    assert np.isnan(ds["kv_max"].values[0, 0]).all() and np.isfinite(ds["kv_max"].values[0, 1:]).all()
+    assert (ds["motion"].values[0, 0] == "diverged").all()
 
 
 def test_axes_errors(system):

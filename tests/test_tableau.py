@@ -9,7 +9,7 @@ import pytest
 import geardyn
 from geardyn.analysis.simulate import initial_state
 from geardyn.integrate import run_fixed
-from geardyn.kernels.tableau import DOPRI5, RK4, RK38, ButcherTableau, order_defects, rooted_trees
+from geardyn.kernels.tableau import DOPRI5, METHODS, RK4, RK38, ButcherTableau, order_defects, rooted_trees
 
 
 def test_the_number_of_rooted_trees_is_the_known_sequence():
@@ -65,3 +65,24 @@ def test_the_generic_stepper_keeps_the_order_of_the_tableau(method):
               for n in (32, 64, 128)]
     for coarse, fine in zip(errors, errors[1:]):
         assert 14 < coarse / fine < 18
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_the_generated_stage_sums_are_the_tableau(name):
+    """kernels/stages.py writes each sum out with the tableau's coefficients as literals:
+    every row equals base + h sum_l a[row, l] K_l (and b for the solution), term for term."""
+    from geardyn.integrate import kernel
+    from geardyn.kernels.stages import method_index
+
+    cs = geardyn.load("single-pair").compile("reduced")
+    module = kernel(cs)
+    tableau = METHODS[name]
+    rng = np.random.default_rng(3)
+    n = 2 * cs.n_coord
+    base, K, h = rng.normal(size=n), rng.normal(size=(tableau.stages, n)), 0.137
+    rows = [np.zeros(0)] + [tableau.a[i, :i] for i in range(1, tableau.stages)] + [tableau.b]
+    for row, coefficients in enumerate(rows):
+        out = np.full(n, np.nan)
+        module.stage_sum(method_index(METHODS, name), row, base, h, K, out)
+        expected = base + h * (coefficients @ K[:len(coefficients)]) if len(coefficients) else base
+        np.testing.assert_allclose(out, expected, rtol=1e-14, atol=1e-14)
