@@ -117,6 +117,8 @@ def structure_key(system: CompiledSystem) -> str:
         digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(str(np.shape(array)).encode())
     digest.update(repr(float(system.te_in_deformation)).encode())
+    # the number of excitation harmonics shapes the generated equations
+    digest.update(repr(tuple(system.harmonics)).encode())
     key = digest.hexdigest()
     if len(_keys) > 256:
         _keys.clear()
