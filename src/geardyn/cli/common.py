@@ -41,21 +41,26 @@ def parse_sets(items: list[str] | None) -> dict[str, float]:
     return out
 
 
+def _load(system: str, variant: str | None):
+    """geardyn.load with --variant; an unknown variant is reported against the option."""
+    import geardyn
+
+    try:
+        return geardyn.load(system, variant=variant)
+    except GeardynInputError as exc:
+        if variant is not None and exc.field == "variant":
+            raise GeardynInputError("--variant", exc.value, exc.rule) from None
+        raise
+
+
 def load_system(system: str, sets: list[str] | None, also: dict[str, str] | None = None, variant: str | None = None):
     """The system with --variant and --set applied; refuses two settings of one parameter.
 
     also: other options that set parameters, label -> parameter name (``{"--omega": "omega"}``,
     ``{"--param": "b"}``): a --set of the same parameter (or one an alias covers) is refused.
     """
-    import geardyn
-
     values = parse_sets(sets)
-    try:
-        s = geardyn.load(system, variant=variant)
-    except GeardynInputError as exc:
-        if variant is not None and exc.field == "variant":
-            raise GeardynInputError("--variant", exc.value, exc.rule) from None
-        raise
+    s = _load(system, variant)
     s.check_distinct([(label, name) for label, name in (also or {}).items()]
                      + [(f"--set {name}", name) for name in values])
     return s.with_params(**values) if values else s
@@ -78,19 +83,13 @@ def load_point(system: str, sets: list[str] | None, also: dict[str, str] | None 
     --set b, --torque and --set f_m1, an rpm axis and --rpm, ...) is refused, as is an unknown
     --gear. --omega itself is only checked here, not applied (the commands pass it on).
     """
-    import geardyn
     from geardyn.units import operating_point
 
     if rpm is not None and omega is not None:
         raise GeardynInputError("--rpm", rpm, f"conflicts with --omega ({omega}): give the speed once, "
                                 "in rpm or as omega")
     values = parse_sets(sets)
-    try:
-        s = geardyn.load(system, variant=variant)
-    except GeardynInputError as exc:
-        if variant is not None and exc.field == "variant":
-            raise GeardynInputError("--variant", exc.value, exc.rule) from None
-        raise
+    s = _load(system, variant)
     given = [(label, name) for label, name in (also or {}).items()]
     if omega is not None:
         given.append(("--omega", "omega"))
