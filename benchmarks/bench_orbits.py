@@ -14,7 +14,7 @@ Measured (see benchmarks/README.md, section "Periodic orbits"):
 - with --branch: the locomotive's period-1 branch from omega = 0.1 to 1.0, every event located;
 - SciPy: the same Newton step with `solve_ivp` (DOP853, rtol 1e-11, the switching surfaces as
   terminal events and a restart on each) and a central finite-difference Jacobian, on the same
-  reduced equations (`geardyn.cli.bench.numpy_rhs`), in the same run.
+  reduced equations (the numpy oracle `tests/oracle.py`), in the same run.
 """
 
 from __future__ import annotations
@@ -32,7 +32,9 @@ from scipy.integrate import solve_ivp
 import geardyn
 from geardyn.analysis import orbits
 from geardyn.analysis.branches import continuation
-from geardyn.cli.bench import numpy_rhs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from oracle import NumpyModel  # noqa: E402
 
 
 def _best(fn, repeats):
@@ -46,7 +48,7 @@ def _best(fn, repeats):
 
 def scipy_map(compiled, y0, rtol=1e-11, atol=1e-13):
     """One forcing period with solve_ivp DOP853; a terminal event on every clearance surface."""
-    f = numpy_rhs(compiled)
+    f = NumpyModel(compiled)
     lay = compiled.layout
     nc, nm = compiled.n_coord, compiled.n_mesh
     G = np.zeros((nm, nc))
