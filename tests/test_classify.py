@@ -163,3 +163,69 @@ def test_negative_static_load_classifies_relative_to_the_loaded_flank(locomotive
         assert int(d["impacts_drive"]) == drive.sum() * n // len(drive)
         assert int(d["impacts_back"]) == 0 and int(d["impact_state"]) == 1
         assert str(d["motion"].values) == f"{n}-{int(d['impacts_drive'])}-0"
+
+
+def test_settled_periods_of_an_ensemble_equal_settled_period_member_by_member():
+    """The batched test gives every member the scalar test's answer: orbits of periods
+    1..7 still converging (so the answer depends on where the trailing window starts),
+    noise just above and below the tolerance, NaN in the window and in the last point."""
+    from geardyn.analysis.classify import settled_period, settled_periods
+
+    rng = np.random.default_rng(7)
+    K, d, tol = 48, 4, 1e-5
+    members, expected = [], []
+    for m in range(60):
+        n = int(rng.integers(1, 8))
+        orbit = rng.normal(size=(n, d))
+        decay = 10.0 ** -rng.uniform(0, 8) * np.exp(-rng.uniform(0.05, 1.0) * np.arange(K))[:, None]
+        pts = orbit[np.arange(K) % n] + decay * rng.normal(size=(K, d))
+        pts[-20:] += rng.choice([0.0, 0.3e-5, 3e-5]) * rng.normal(size=(20, d))
+        if m % 11 == 3:
+            pts[int(rng.integers(K - 16, K - 1))] = np.nan
+        if m % 17 == 5:
+            pts[-1, 0] = np.nan
+        members.append(pts)
+    P = np.stack(members, axis=1)
+    for max_period in (128, 3):
+        expected = [settled_period(P[:, m], max_period, tol) for m in range(P.shape[1])]
+        got = settled_periods(P, max_period, tol)
+        assert got.tolist() == expected
+        assert len(set(expected)) >= 4          # the cases are not all alike
+    for k in (8, 9, 12, 17):                    # short histories: few or no n can be tested
+        assert settled_periods(P[-k:], 128, tol).tolist() == [settled_period(P[-k:, m], 128, tol)
+                                                              for m in range(P.shape[1])]
+    assert not settled_periods(P[-8:], 128, tol).any()
+
+
+def test_is_irregular_of_one_motion_equals_the_array_rule():
+    """The scalar path (one motion, no arrays) and the array path give the same answer for
+    every kind, with periods around LONG_PERIOD, NaN and inf; enums, words and bytes."""
+    from geardyn.schema import LONG_PERIOD, MotionKind, is_irregular
+
+    kinds = list(MotionKind) + [k.value for k in MotionKind] + [MotionKind.PERIODIC.value.encode(), "", "1-0-0"]
+    periods = [0, 1, LONG_PERIOD, LONG_PERIOD + 1, 128, float("nan"), float("inf")]
+    cases = [(k, n) for k in kinds for n in periods]
+    array = is_irregular([k.value if isinstance(k, MotionKind) else k for k, _ in cases], [n for _, n in cases])
+    scalar = [is_irregular(k, n) for k, n in cases]
+    assert all(isinstance(s, bool) for s in scalar)
+    assert scalar == array.tolist()
+    assert sum(scalar) > 10 and not all(scalar)
+
+
+def test_detect_periods_of_many_sequences_equal_detect_period_one_by_one():
+    from geardyn.analysis.classify import detect_periods
+
+    rng = np.random.default_rng(3)
+    seqs = []
+    for m in range(40):
+        n = int(rng.integers(1, 10))
+        pts = rng.normal(size=(n, 2))[np.arange(17) % n]
+        pts += rng.choice([0.0, 0.3e-4, 3e-4]) * rng.normal(size=pts.shape)
+        if m % 9 == 4:
+            pts[int(rng.integers(0, 17)), 1] = np.nan
+        seqs.append(pts)
+    P = np.stack(seqs, axis=1)
+    for max_period in (128, 4):
+        expected = [detect_period(P[:, m], max_period) for m in range(P.shape[1])]
+        assert detect_periods(P, max_period).tolist() == expected
+        assert len(set(expected)) >= 4

@@ -383,6 +383,10 @@ class Motion:
         raise GeardynInputError("motion", text, "is not an n-p-q label or a motion word")
 
 
+_APERIODIC_WORDS = (MotionKind.LONG_PERIOD.value, MotionKind.QUASI_PERIODIC.value, MotionKind.CHAOTIC.value,
+                    MotionKind.APERIODIC.value)
+
+
 def is_irregular(kind, period) -> np.ndarray | bool:
     """The one definition of irregular motion, on scalars or arrays of (kind, period).
 
@@ -391,11 +395,13 @@ def is_irregular(kind, period) -> np.ndarray | bool:
     >>> is_irregular(["periodic", "chaotic", "periodic", "diverged"], [1, 0, 16, 0]).tolist()
     [False, True, True, False]
     """
+    if isinstance(kind, (str, bytes, enum.Enum)) and np.ndim(period) == 0:     # one motion: no arrays
+        word, n = _text(kind), float(period)
+        return word in _APERIODIC_WORDS or (word == MotionKind.PERIODIC.value and n == n and n > LONG_PERIOD)
     k = np.asarray(kind, dtype=object)
     n = np.asarray(period)
     words = np.vectorize(_text, otypes=[object])(k) if k.size else k
-    aperiodic = np.isin(words, [MotionKind.LONG_PERIOD.value, MotionKind.QUASI_PERIODIC.value,
-                                MotionKind.CHAOTIC.value, MotionKind.APERIODIC.value])
+    aperiodic = np.isin(words, list(_APERIODIC_WORDS))
     long = (words == MotionKind.PERIODIC.value) & (np.nan_to_num(n.astype(float), nan=0) > LONG_PERIOD)
     out = aperiodic | long
     return bool(out) if out.ndim == 0 else out

@@ -16,8 +16,10 @@ from dataclasses import dataclass, field, asdict
 import numpy as np
 
 from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_PERIOD,
-                                       DEFAULT_PERIOD_TOLERANCE, classify_mesh, settled_period)
+                                       DEFAULT_PERIOD_TOLERANCE, classify_mesh, detect_periods,
+                                       settled_periods)
 from geardyn.analysis.lyapunov import from_log_growth
+from geardyn.errors import GeardynInputError
 from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
@@ -113,14 +115,23 @@ def omega_max(system) -> float:
 
 
 def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndarray, fastest_mode: float,
-                  options: SolverOptions | None = None, *, form: str = "reduced") -> list[PointResult]:
+                  options: SolverOptions | None = None, *, form: str = "reduced",
+                  lyapunov_of: str = "all") -> list[PointResult]:
     """Settle and classify every member (columns (n_rows, M), states (2 n_coord, M)).
 
     fastest_mode: the fastest linear mode of each member's system (scalar or (M,)); it
     sets that member's steps per period, so a member's numbers never depend on the others.
     options: SolverOptions (the sweep fields apply); form: coordinates of `compiled`,
     which decide whether a Lyapunov exponent is computed by default.
+    lyapunov_of: ``"all"`` computes the exponent of every member (when it is computed at
+    all); ``"irregular"`` only where the classification needs it: members found periodic
+    while settling record their window without the tangent, and only those with a mesh
+    without a period there record it again with the tangent (the same window from the
+    same state, so every classification is that of ``"all"``); the periodic members'
+    ``lyapunov`` is then NaN. The tangent roughly doubles a period's cost.
     """
+    if lyapunov_of not in ("all", "irregular"):
+        raise GeardynInputError("lyapunov_of", lyapunov_of, "must be 'all' or 'irregular'")
     options = SolverOptions() if options is None else options
     columns = np.asarray(columns, dtype=float)
     states = np.asarray(states, dtype=float)
@@ -138,7 +149,7 @@ def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndar
     for N in np.unique(n_steps):
         members = np.flatnonzero(n_steps == N)
         for m, res in zip(members, _settle_group(compiled, columns[:, members], states[:, members], int(N),
-                                                 options, form)):
+                                                 options, form, lyapunov_of == "irregular")):
             results[m] = res
     return results  # type: ignore[return-value]
 
@@ -153,12 +164,12 @@ def integrate_periods(cs: CompiledSystem, columns, states, periods: int, n_steps
     return run_fixed(cs, columns, states, int(periods), n_steps, method=options.method, with_tangent=with_tangent)
 
 
-def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverOptions, form: str) -> list[PointResult]:
+def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverOptions, form: str,
+                  lazy_tangent: bool = False) -> list[PointResult]:
     M = columns.shape[1]
     nm = cs.n_mesh
     state = states.copy()
     max_period = options.max_period
-    history = [[] for _ in range(M)]          # sigma_n points (x and v of all meshes) per member
     done_transient = np.zeros(M, dtype=int)
     detected = np.zeros(M, dtype=int)
     failed = np.zeros(M, dtype=int)           # Status of members whose transient failed
@@ -171,30 +182,29 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
             options.value("early_stop")
     transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
     active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
-    for m in range(M):
-        history[m].append(_features(cs, columns[:, m], state[:, m]))
+    # sigma_n points (x and v of all meshes) of the active members, (periods, member, 2 nm): the
+    # active members have all run the same chunks, so their histories have one length
+    G = _deformation_matrix(cs)
+    history = np.stack([_features(cs, columns[:, m], state[:, m], G) for m in active])[None] if active.size \
+        else np.zeros((1, 0, 2 * nm))
     while active.size:
         periods = chunk     # whole chunks: a transient_max that is not a multiple of chunk is rounded up
         run = integrate_periods(cs, columns[:, active], state[:, active], periods, n_steps, options)
         state[:, active] = run.state
         status = member_status(run)
-        still = []
-        for i, m in enumerate(active):
-            done_transient[m] += periods
-            if status[i] != Status.OK:
-                failed[m] = status[i]
-                continue
-            pts = np.concatenate([run.section_x[1:, :, i], run.section_v[1:, :, i]], axis=1)
-            history[m].extend(pts)
-            del history[m][:-keep]
-            if early and done_transient[m] >= transient_min:
-                n = settled_period(np.array(history[m]), max_period, settle_tol)
-                if n:
-                    detected[m] = n
-                    continue
-            if done_transient[m] < transient_max:
-                still.append(m)
-        active = np.array(still, dtype=int)
+        done_transient[active] += periods
+        ok = status == Status.OK
+        failed[active[~ok]] = status[~ok]
+        points = np.concatenate([run.section_x[1:], run.section_v[1:]], axis=1).transpose(0, 2, 1)
+        history = np.concatenate([history[:, ok], points[:, ok]], axis=0)[-keep:]
+        active = active[ok]
+        going = np.ones(active.size, dtype=bool)
+        if early and active.size and done_transient[active[0]] >= transient_min:
+            n = settled_periods(history, max_period, settle_tol)
+            detected[active] = n
+            going = n == 0
+        going &= done_transient[active] < transient_max
+        active, history = active[going], history[:, going]
     results: list[PointResult | None] = [None] * M
     if options.periods is not None:
         record = np.full(M, int(options.periods))
@@ -208,25 +218,71 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     ok = failed == 0
     for R in np.unique(record[ok]):
         members = np.flatnonzero((record == R) & ok)
-        run = integrate_periods(cs, columns[:, members], state[:, members], int(R), n_steps, options,
-                                with_tangent=lyapunov)
-        status = member_status(run)
-        for i, m in enumerate(members):
-            if status[i] != Status.OK:
-                results[m] = PointResult.failed_point(Status(status[i]), nm, samples, run.state[:, i], n_steps,
-                                                      int(done_transient[m]))
-                continue
-            results[m] = _classify(run, i, columns[0, m], n_steps, options, lyapunov, int(done_transient[m]),
-                                   int(R), cs.mesh_sign)
+        plain = members[detected[members] > 0] if lyapunov and lazy_tangent else members[:0]
+        tangent = np.setdiff1d(members, plain)
+        if plain.size:                     # periodic while settling: the window without the tangent first
+            run = integrate_periods(cs, columns[:, plain], state[:, plain], int(R), n_steps, options)
+            batch = _RecordedGroup(run, options, cs.mesh_sign)
+            # a mesh without a period (lambda decides its kind) or a failed run: again with the tangent
+            needs = (batch.period == 0).any(axis=0) | (member_status(run) != Status.OK)
+            _classify_run(results, run, batch, plain[~needs], np.flatnonzero(~needs), columns, n_steps, options,
+                          False, done_transient, int(R), cs.mesh_sign, nm, samples)
+            tangent = np.union1d(tangent, plain[needs])
+        if tangent.size:
+            run = integrate_periods(cs, columns[:, tangent], state[:, tangent], int(R), n_steps, options,
+                                    with_tangent=lyapunov)
+            _classify_run(results, run, _RecordedGroup(run, options, cs.mesh_sign), tangent,
+                          np.arange(tangent.size), columns, n_steps, options, lyapunov, done_transient, int(R),
+                          cs.mesh_sign, nm, samples)
     return results  # type: ignore[return-value]
 
 
-def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray) -> np.ndarray:
-    """sigma_n features (x_j, v_j) of a state at a period start (phase 0)."""
-    n = cs.n_coord
-    G = np.zeros((cs.n_mesh, n))
+def _classify_run(results, run, batch, members, rows, columns, n_steps, options, lyapunov, done_transient, R,
+                  mesh_sign, nm, samples):
+    """results[m] for members m recorded in `run` at column rows[k]."""
+    status = member_status(run)
+    for m, i in zip(members, rows):
+        if status[i] != Status.OK:
+            results[m] = PointResult.failed_point(Status(status[i]), nm, samples, run.state[:, i], n_steps,
+                                                  int(done_transient[m]))
+            continue
+        results[m] = _classify(run, i, columns[0, m], n_steps, options, lyapunov, int(done_transient[m]), R,
+                               mesh_sign, batch)
+
+
+class _RecordedGroup:
+    """What `_classify` needs of every member of one recorded run, computed for all members
+    in array operations (the same numbers as member by member: periods by `detect_periods`,
+    extremes and sigma_n slices are exact)."""
+
+    def __init__(self, run, options: SolverOptions, mesh_sign):
+        K, nm, M = run.section_x.shape
+        sections = np.stack([run.section_x, run.section_v], axis=3).reshape(K, nm * M, 2)
+        self.period = detect_periods(sections, options.max_period, options.period_tolerance).reshape(nm, M)
+        sign = np.asarray(mesh_sign, dtype=float)[:, None]
+        self.kv_high, self.kv_low = drive_flank_extremes(run.kv_max.max(axis=0), run.kv_min.min(axis=0), sign)
+        S = options.value("samples")
+        k = min(S, K - 1)
+        self.poincare_x = np.full((M, nm, S), np.nan)
+        self.poincare_v = np.full((M, nm, S), np.nan)
+        if k > 0:
+            self.poincare_x[:, :, :k] = run.section_x[K - k:].transpose(2, 1, 0)
+            self.poincare_v[:, :, :k] = run.section_v[K - k:].transpose(2, 1, 0)
+
+
+def _deformation_matrix(cs: CompiledSystem) -> np.ndarray:
+    """G (n_mesh, n_coord): mesh deformations x = G q of the coordinates (without the TE)."""
+    G = np.zeros((cs.n_mesh, cs.n_coord))
     for j in range(cs.n_mesh):
         np.add.at(G[j], cs.G_idx[j], cs.G_val[j])
+    return G
+
+
+def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
+    """sigma_n features (x_j, v_j) of a state at a period start (phase 0)."""
+    n = cs.n_coord
+    if G is None:
+        G = _deformation_matrix(cs)
     if cs.layout.n_te_harmonics == 1:
         e = cs.te_in_deformation * column[cs.layout.block("te_amplitude")]
         pc, ps = column[cs.layout.block("phase_cos")], column[cs.layout.block("phase_sin")]
@@ -242,27 +298,18 @@ def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray) -> np.n
 
 
 def _classify(run, i, omega, n_steps, options: SolverOptions, lyapunov: bool, transient, R,
-              mesh_sign) -> PointResult:
+              mesh_sign, batch: _RecordedGroup | None = None) -> PointResult:
+    if batch is None:
+        batch = _RecordedGroup(run, options, mesh_sign)
     nm = run.section_x.shape[1]
     period_len = 2 * math.pi / omega
     lyap = from_log_growth(run.log_growth[:, i], period_len) if lyapunov else float("nan")
-    motions = []
-    for j in range(nm):
-        section = np.stack([run.section_x[:, j, i], run.section_v[:, j, i]], axis=1)
-        motions.append(classify_mesh(section, run.impacts_drive[:, j, i], run.impacts_back[:, j, i], lyap,
-                                     max_period=options.max_period, tolerance=options.period_tolerance,
-                                     lyapunov_tolerance=options.lyapunov_tolerance))
-    kv_high, kv_low = drive_flank_extremes(run.kv_max[:, :, i].max(axis=0), run.kv_min[:, :, i].min(axis=0),
-                                           mesh_sign)
-    S = options.value("samples")
-    px = np.full((nm, S), np.nan)
-    pv = np.full((nm, S), np.nan)
-    pts_x = run.section_x[1:, :, i].T
-    pts_v = run.section_v[1:, :, i].T
-    k = min(S, pts_x.shape[1])
-    px[:, :k] = pts_x[:, -k:]
-    pv[:, :k] = pts_v[:, -k:]
+    motions = [classify_mesh(None, run.impacts_drive[:, j, i], run.impacts_back[:, j, i], lyap,
+                             max_period=options.max_period, tolerance=options.period_tolerance,
+                             lyapunov_tolerance=options.lyapunov_tolerance, period=batch.period[j, i])
+               for j in range(nm)]
     return PointResult(
-        status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=kv_high, kv_min=kv_low,
-        poincare_x=px, poincare_v=pv, transient_periods=transient, record_periods=R,
-        steps_per_period=n_steps, final_state=run.state[:, i].copy())
+        status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=batch.kv_high[:, i].copy(),
+        kv_min=batch.kv_low[:, i].copy(), poincare_x=batch.poincare_x[i], poincare_v=batch.poincare_v[i],
+        transient_periods=transient, record_periods=R, steps_per_period=n_steps,
+        final_state=run.state[:, i].copy())

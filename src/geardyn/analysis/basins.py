@@ -168,6 +168,8 @@ class CensusTask:
     starts: np.ndarray
     config: SolverOptions
     index: tuple = (0, 0)
+    fastest: float | None = None       # omega_max(system), computed once for all tasks of a value
+    lyapunov_of: str = "all"           # settle_points: "irregular" when confirmation describes the attractors
 
 
 def run_task(task: CensusTask) -> dict:
@@ -175,7 +177,8 @@ def run_task(task: CensusTask) -> dict:
     compiled = task.system.compile(task.form)
     B = task.starts.shape[1]
     columns = np.repeat(compiled.column[:, None], B, axis=1)
-    results = _settle(compiled, columns, task.starts, omega_max(task.system), task.config, task.form)
+    fastest = omega_max(task.system) if task.fastest is None else task.fastest
+    results = _settle(compiled, columns, task.starts, fastest, task.config, task.form, task.lyapunov_of)
     return _records(results, option(task.config, "samples"))
 
 
@@ -368,9 +371,20 @@ def _check_config(options, config=None) -> SolverOptions:
     return config
 
 
-def _settle(compiled, columns, starts, fastest, config, form: str):
+def _settle(compiled, columns, starts, fastest, config, form: str, lyapunov_of: str = "all"):
     """settle_points with the form (it decides whether a Lyapunov exponent is computed)."""
-    return settle_points(compiled, columns, starts, fastest, config, form=form)
+    return settle_points(compiled, columns, starts, fastest, config, form=form, lyapunov_of=lyapunov_of)
+
+
+def member_lyapunov(confirm: int) -> str:
+    """Which members of a census compute a Lyapunov exponent (settle_points' ``lyapunov_of``).
+
+    With confirmation every attractor is described by its confirmed representative, which
+    computes its own exponent, so the members only need it where it decides a motion's kind
+    (meshes without a period): "irregular". Without, the first member describes the
+    attractor: "all".
+    """
+    return "irregular" if confirm else "all"
 
 
 def _check_form(form: str) -> str:
@@ -415,9 +429,10 @@ def _run(tasks: list[CensusTask], executor, progress, store_writer=None, done_re
     return records  # type: ignore[return-value]
 
 
-def _batches(system, form, starts: np.ndarray, config, value_index: int) -> list[CensusTask]:
+def _batches(system, form, starts: np.ndarray, config, value_index: int, lyapunov_of: str = "all") -> list[CensusTask]:
     N = starts.shape[1]
-    return [CensusTask(system, form, starts[:, b:b + BATCH], config, (value_index, b // BATCH))
+    fastest = omega_max(system)
+    return [CensusTask(system, form, starts[:, b:b + BATCH], config, (value_index, b // BATCH), fastest, lyapunov_of)
             for b in range(0, N, BATCH)]
 
 
@@ -524,13 +539,16 @@ def open_census(path) -> xr.Dataset:
 
 
 def _compute_records(system, form, parameter, values, starts_per_value: list[np.ndarray], config, executor,
-                     progress, store, resume, overwrite, settings_extra: dict, systems=None) -> list[dict]:
+                     progress, store, resume, overwrite, settings_extra: dict, systems=None,
+                     confirm: int = 0) -> list[dict]:
     """Member records per parameter value (each a dict of arrays over start states)."""
     systems = systems or [system]
     N = starts_per_value[0].shape[1]
+    lyapunov_of = member_lyapunov(confirm)
+    settings_extra = {**settings_extra, "member_lyapunov": lyapunov_of}
     tasks = []
     for iv, (s, starts) in enumerate(zip(systems, starts_per_value)):
-        tasks += _batches(s, form, starts, config, iv)
+        tasks += _batches(s, form, starts, config, iv, lyapunov_of)
     n_batches = -(-N // BATCH)
     writer = None
     done_records = None
@@ -766,7 +784,7 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
     starts = (low[:, None] + unit_samples(N, ref.size, seed).T * (high - low)[:, None])
     extra = {"kind": "random", "seed": seed, "tolerance": tolerance, "irregular_tolerance": irregular_tolerance}
     records, st = _compute_records(system, form, "omega", [float(system["omega"])], [starts], config, executor,
-                                   progress, store, resume, overwrite, extra)
+                                   progress, store, resume, overwrite, extra, confirm=confirm)
     ds = census_dataset(system, form, config, starts, records[0], tolerance, irregular_tolerance,
                         {"seed": seed, "sampling": "uniform in box", "spread": spread, "confirm": confirm}, confirm)
     ds["box_low"] = (("state",), low, {"long_name": "lower bound of the sampled box", "units": "1"})
@@ -850,7 +868,7 @@ def basins(system, omega: float | None = None, *, x, y, state=None, options: Sol
     extra = {"kind": "grid", "x": [xname] + _hex(xs), "y": [yname] + _hex(ys), "tolerance": tolerance,
              "irregular_tolerance": irregular_tolerance}
     records, st = _compute_records(system, form, "omega", [float(system["omega"])], [starts], config, executor,
-                                   progress, store, resume, overwrite, extra)
+                                   progress, store, resume, overwrite, extra, confirm=confirm)
     ds = census_dataset(system, form, config, starts, records[0], tolerance, irregular_tolerance,
                         {"sampling": "grid", "x_coordinate": xname, "y_coordinate": yname, "confirm": confirm},
                         confirm)
@@ -968,7 +986,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     extra = {"kind": "fractions", "seed": seed, "tolerance": tolerance, "irregular_tolerance": irregular_tolerance,
              "match_tolerance": match_tolerance, "sweep": int(bool(sweep))}
     records, st = _compute_records(system, form, parameter, vals, starts, config, executor, progress, store,
-                                   resume, overwrite, extra, systems=systems)
+                                   resume, overwrite, extra, systems=systems, confirm=confirm)
     censuses = [census_dataset(s, form, config, st_, rec, tolerance, irregular_tolerance, confirm=confirm)
                 for s, st_, rec in zip(systems, starts, records)]
     ds = _fractions_dataset(system, parameter, vals, censuses, match_tolerance, config, form)

@@ -42,6 +42,46 @@ def detect_period(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
     return 0
 
 
+def detect_periods(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
+                   tolerance: float = DEFAULT_PERIOD_TOLERANCE, min_repeats: int = 2) -> np.ndarray:
+    """:func:`detect_period` of many point sequences at once, with the same answer for each.
+
+    Parameters
+    ----------
+    points : ndarray, shape (K, M, d)
+        M sequences of K consecutive sigma_n points (oldest first), d features each.
+    max_period, tolerance, min_repeats
+        As in :func:`detect_period`.
+
+    Returns
+    -------
+    ndarray of int, shape (M,)
+        ``detect_period(points[:, m], ...)`` for every m (0: no period).
+
+    Examples
+    --------
+    >>> P = np.zeros((12, 2, 1))
+    >>> P[:, 0, 0] = np.arange(12) % 3
+    >>> P[:, 1, 0] = np.arange(12)
+    >>> detect_periods(P, tolerance=1e-9).tolist()
+    [3, 0]
+    """
+    pts = np.asarray(points, dtype=float)
+    K, M = pts.shape[0], pts.shape[1]
+    out = np.zeros(M, dtype=np.int64)
+    pending = np.isfinite(pts).all(axis=(0, 2))
+    for n in range(1, min(max_period, K // min_repeats) + 1):
+        if K - n < 1 or not pending.any():
+            break
+        members = np.flatnonzero(pending)
+        with np.errstate(invalid="ignore"):
+            repeats = np.abs(pts[n:, members] - pts[:-n, members]).max(axis=(0, 2)) <= tolerance
+        hit = members[repeats]
+        out[hit] = n
+        pending[hit] = False
+    return out
+
+
 def impact_state(p: int, q: int) -> int:
     """I = 0 no impact, 1 impacts on one flank only, 2 on both flanks."""
     return int(p > 0) + int(q > 0)
@@ -64,12 +104,14 @@ MeshMotion = Motion
 def classify_mesh(section: np.ndarray, impacts_drive: np.ndarray, impacts_back: np.ndarray,
                   lyapunov: float = np.nan, *, max_period: int = DEFAULT_MAX_PERIOD,
                   tolerance: float = DEFAULT_PERIOD_TOLERANCE,
-                  lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> Motion:
+                  lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE, period: int | None = None) -> Motion:
     """Classify one mesh from its sigma_n points and per-period impact counts.
 
     section: (K, d) sigma_n points (x, x'), impacts_*: (K-1,) or (K,) impacts in each forcing period.
+    period: ``detect_period(section, max_period, tolerance)`` when already known (e.g. from
+    :func:`detect_periods` over many meshes at once); the section is then not looked at.
     """
-    n = detect_period(section, max_period, tolerance)
+    n = detect_period(section, max_period, tolerance) if period is None else int(period)
     drive = np.asarray(impacts_drive, dtype=int)
     back = np.asarray(impacts_back, dtype=int)
     if n > 0:
@@ -128,3 +170,57 @@ def settled_period(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
         if np.isfinite(tail).all() and np.abs(tail[n:] - tail[:-n]).max() <= tolerance:
             return int(n)
     return 0
+
+
+def settled_periods(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
+                    tolerance: float = DEFAULT_PERIOD_TOLERANCE, min_compared: int = 8) -> np.ndarray:
+    """:func:`settled_period` of many members at once, with the same answer for each.
+
+    Parameters
+    ----------
+    points : ndarray, shape (K, M, d)
+        The latest K sigma_n points (oldest first) of M members, d features each.
+    max_period, tolerance, min_compared
+        As in :func:`settled_period`.
+
+    Returns
+    -------
+    ndarray of int, shape (M,)
+        The smallest repeating n of each member (0: none), equal to
+        ``settled_period(points[:, m], ...)`` for every m (the same comparisons of the
+        same numbers, taken over all members in one array operation).
+
+    Examples
+    --------
+    >>> P = np.zeros((20, 2, 1))
+    >>> P[:, 0, 0] = np.arange(20) % 2          # member 0 repeats every 2 points
+    >>> P[:, 1, 0] = np.arange(20)              # member 1 never repeats
+    >>> settled_periods(P, tolerance=1e-9).tolist()
+    [2, 0]
+    """
+    pts = np.asarray(points, dtype=float)
+    K, M = pts.shape[0], pts.shape[1]
+    out = np.zeros(M, dtype=np.int64)
+    longest = min(max_period, K - min_compared, K // 2)
+    if longest < 1 or M == 0:
+        return out
+    last = pts[-1]
+    pending = np.isfinite(last).all(axis=1)
+    # necessary condition, for every n and member at once: the last point returns after n periods
+    back = pts[K - 2::-1][:longest]                      # P[-1 - n] for n = 1 .. longest
+    candidate = (np.abs(back - last[None]).max(axis=2) <= tolerance) & pending[None, :]
+    for n in np.flatnonzero(candidate.any(axis=1)) + 1:
+        members = np.flatnonzero(candidate[n - 1] & pending)
+        if members.size == 0:
+            continue
+        window = max(2 * n, n + min_compared)
+        tail = pts[K - window:, members]
+        finite = np.isfinite(tail).all(axis=(0, 2))
+        with np.errstate(invalid="ignore"):
+            repeats = np.abs(tail[n:] - tail[:-n]).max(axis=(0, 2)) <= tolerance
+        hit = members[finite & repeats]
+        out[hit] = n
+        pending[hit] = False
+        if not pending.any():
+            break
+    return out
