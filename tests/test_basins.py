@@ -340,3 +340,34 @@ def test_attractor_count_equals_stable_orbits_of_the_continuation(pair):
     from geardyn.plots.basins import branch_events
 
     assert branch_events(branch)[0] == folds
+
+
+def test_members_without_the_tangent_classify_as_with_it(locomotive):
+    """lyapunov_of='irregular' (the census' members under confirmation) gives every member
+    the classification, sigma_n points, loads and final state of lyapunov_of='all'; only
+    the members periodic while settling lack an exponent, and the chaotic ones keep theirs."""
+    from geardyn.analysis.attractor import omega_max, settle_points
+
+    results = {}
+    for omega in (0.576, 1.6):                   # coexisting periodic attractors; chaos
+        system = locomotive.with_params(omega=omega)
+        cs = system.compile("reduced")
+        starts = np.repeat(B.reference_state(system, "reduced")[:, None], 3, axis=1)
+        starts[cs.n_coord:] += np.linspace(-1.0, 1.0, 3) * omega       # three start velocities
+        columns = np.repeat(cs.column[:, None], 3, axis=1)
+        results[omega] = [settle_points(cs, columns, starts, omega_max(system), B.census_config(), lyapunov_of=w)
+                          for w in ("all", "irregular")]
+    for omega, (full, lazy) in results.items():
+        for a, b in zip(full, lazy):
+            assert a.motions == b.motions and a.status == b.status
+            for name in ("poincare_x", "poincare_v", "kv_max", "kv_min", "final_state"):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            assert a.transient_periods == b.transient_periods and a.record_periods == b.record_periods
+            if all(m.is_periodic for m in a.motions):
+                assert a.lyapunov < 0 and np.isnan(b.lyapunov)
+            else:
+                assert b.lyapunov == a.lyapunov > 0.05
+    assert all(m.is_periodic for r in results[0.576][0] for m in r.motions)
+    assert not any(m.is_periodic for r in results[1.6][0] for m in r.motions)
+    with pytest.raises(GeardynInputError, match="lyapunov_of"):
+        settle_points(cs, columns, starts, 1.0, B.census_config(), lyapunov_of="some")
