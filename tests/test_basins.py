@@ -193,6 +193,18 @@ def test_locomotive_coexistence_point_holds_both_sweep_attractors(locomotive):
             hits.append(B.hausdorff(pts, target) / B.set_size(pts, target))
         assert hits and min(hits) < 1e-4, direction
     assert census["fraction"].sum() + census["failed_fraction"] == pytest.approx(1.0)
+    # every census attractor is where a long simulation from a start in its basin ends
+    n_steps = census.attrs["steps_per_period"]
+    for a in range(census.sizes["attractor"]):
+        m = int(np.flatnonzero(census["basin"].values == a)[-1])        # not the representative
+        assert m != int(census["representative"][a])
+        run = simulate(locomotive, omega, state=census["start_state"].values[m], transient=1500, periods=8,
+                       steps_per_period=n_steps, samples_per_period=4)
+        assert [str(v) for v in run["motion"].values] == list(census["motion"].values[a])
+        n = int(np.lcm.reduce(census["period"].values[a]))
+        end = B.member_points(run["poincare_x"].values, run["poincare_v"].values, n)
+        pts = B.member_points(census["poincare_x"].values[a], census["poincare_v"].values[a], n)
+        assert B.hausdorff(end, pts) < 1e-6 * B.set_size(end, pts)
 
 
 def test_store_resumes_to_the_same_census(pair, tmp_path):
@@ -253,22 +265,49 @@ def test_bad_input_is_one_line(pair):
 def test_plots_write_files(pair, inside, tmp_path):
     from geardyn.plots import basins as P
 
+    from matplotlib.colors import to_hex
+
     img = B.basins(pair, 0.75, x=("x12", -1, 3, 12), y=("v12", -2, 2, 10), confirm=0)
-    P.basin_image(img, tmp_path / "img.png")
+    fig = P.basin_image(img, tmp_path / "img.png")
+    # every grid cell has the colour of the attractor its start state reached
+    mesh = fig.axes[0].collections[0]
+    drawn = np.array([to_hex(c) for c in mesh.cmap(mesh.norm(np.asarray(mesh.get_array()).ravel()))])
+    colors = P.attractor_colors(img)
+    np.testing.assert_array_equal(drawn, np.array(colors)[img["basin_image"].values.ravel()])
+    assert set(drawn) == set(colors) and len(set(colors)) == img.sizes["attractor"] == 2
     P.census_plot(inside, tmp_path / "census.svg")
-    frac = B.basin_fractions(pair, "omega", [0.7, 0.75, 0.8], samples=32, sweep=True)
+    frac = B.basin_fractions(pair, "omega", [0.7, 0.75, 0.8, 0.85], samples=32, sweep=True)
     events = geardyn.continuation(pair, "omega", 0.7, 0.9, step=0.02)       # a real branch: its SN and grazing
     kinds, values = events["event_kind"].values.tolist(), events["event_value"].values.tolist()
     assert "SN" in kinds and "grazing" in kinds
     assert P.branch_events(events) == (sorted(v for k, v in zip(kinds, values) if k == "SN"),
                                        sorted(v for k, v in zip(kinds, values) if k == "grazing"))
-    P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], branches=[events])
+    fig = P.basin_fraction_plot(frac, tmp_path / "frac.pdf", folds=[0.8], branches=[events])
+    ax = fig.axes[0]
+    # the located folds (SN, dashed) and grazings (dotted) inside the range, and the given fold
+    marked = {ls: sorted(float(line.get_xdata()[0]) for line in ax.lines if line.get_linestyle() == ls)
+              for ls in ("--", ":")}
+    in_range = [(k, v) for k, v in zip(kinds, values) if 0.7 <= v <= 0.85]
+    assert marked["--"] == pytest.approx(sorted([v for k, v in in_range if k == "SN"] + [0.8]))
+    assert marked[":"] == pytest.approx(sorted(v for k, v in in_range if k == "grazing"))
+    assert len(marked["--"]) >= 2 and len(marked[":"]) >= 1
+    # the up/down sweeps' coexistence interval, hatched
+    spans = []
+    for patch in ax.patches:
+        if patch.get_hatch() == "////":
+            xs = [patch.get_x(), patch.get_x() + patch.get_width()] if hasattr(patch, "get_x") \
+                else list(patch.get_xy()[:, 0])
+            spans.append((min(xs), max(xs)))
+    assert spans == [(float(frac["coexistence_start"][0]), float(frac["coexistence_end"][0]))] == [(0.75, 0.8)]
     for name in ("img.png", "census.svg", "frac.pdf"):
         assert (tmp_path / name).stat().st_size > 1000
     colors = P.attractor_colors(inside)
     assert len(set(colors)) == inside.sizes["attractor"]
     by_motion = dict(zip(inside["motion"].values[:, 0], colors))
     assert by_motion["1-0-0"] == "#d62728" and by_motion["1-1-0"] == "#000000"
+    # the paper's families: I = 0 red, 1 black, 2 blue, irregular grey; further shades differ
+    assert [P.family_shade(i, 0) for i in (0, 1, 2, None)] == ["#d62728", "#000000", "#1f4fd6", "#c4c4c4"]
+    assert len({P.family_shade(2, k) for k in range(6)}) == 6
 
 
 def test_cli_census_image_and_fractions(tmp_path):
@@ -285,8 +324,18 @@ def test_cli_census_image_and_fractions(tmp_path):
         assert exc.value.code == 0, extra
     census = xr.open_dataset(tmp_path / "c.nc")
     assert sorted(census["motion"].values[:, 0]) == ["1-0-0", "1-1-0"]
-    assert B.open_census(tmp_path / "g.zarr")["basin_image"].shape == (5, 6)
+    stored = B.open_census(tmp_path / "g.zarr")
+    assert stored["basin_image"].shape == (5, 6)
     assert (tmp_path / "c.png").exists() and (tmp_path / "f.png").exists()
+    # the Zarr store: the same command again is refused, with --resume it finds every task done
+    grid = ["--omega", "0.75", "--grid", "x12=0:2:6", "--grid", "v12=-1:1:5", "-o", str(tmp_path / "g.zarr")]
+    with pytest.raises(SystemExit) as exc:
+        main(base + grid)
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        main(base + grid + ["--resume"])
+    assert exc.value.code == 0
+    xr.testing.assert_identical(B.open_census(tmp_path / "g.zarr"), stored)
 
 
 @pytest.mark.parametrize("args, words", [
@@ -317,6 +366,9 @@ def test_chaotic_members_form_one_irregular_attractor(locomotive):
     assert ds.sizes["attractor"] == 1 and bool(ds["irregular"][0])
     assert list(ds["motion"].values[0]) == ["chaos"] * 3 and float(ds["fraction"][0]) == 1.0
     assert 0.05 < float(ds["lyapunov"][0]) < 0.1
+    from geardyn.plots.basins import attractor_colors
+
+    assert attractor_colors(ds) == ["#c4c4c4"]                  # irregular: the paper's grey
 
 
 def _stable_orbits_at(branch, omega: float) -> int:
