@@ -234,6 +234,9 @@ def test_store_resumes_to_the_same_census(pair, tmp_path):
         B.attractors(pair, 0.75, samples=200, seed=9, store=path)
     with pytest.raises(GeardynInputError, match="other settings"):
         B.attractors(pair, 0.75, samples=200, seed=10, store=path, resume=True)
+    # without confirmation every member computes its exponent: its stored rows would differ
+    with pytest.raises(GeardynInputError, match="other settings"):
+        B.attractors(pair, 0.75, samples=200, seed=9, store=path, resume=True, confirm=0)
 
 
 def test_grouping_merges_phases_and_separates_distinct_sets():

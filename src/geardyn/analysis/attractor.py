@@ -184,9 +184,9 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
     # sigma_n points (x and v of all meshes) of the active members, (periods, member, 2 nm): the
     # active members have all run the same chunks, so their histories have one length
-    G = _deformation_matrix(cs)
-    history = np.stack([_features(cs, columns[:, m], state[:, m], G) for m in active])[None] if active.size \
-        else np.zeros((1, 0, 2 * nm))
+    G, blocks = _deformation_matrix(cs), _te_blocks(cs)
+    history = np.stack([_features(cs, columns[:, m], state[:, m], G, blocks) for m in active])[None] \
+        if active.size else np.zeros((1, 0, 2 * nm))
     while active.size:
         periods = chunk     # whole chunks: a transient_max that is not a multiple of chunk is rounded up
         run = integrate_periods(cs, columns[:, active], state[:, active], periods, n_steps, options)
@@ -278,14 +278,27 @@ def _deformation_matrix(cs: CompiledSystem) -> np.ndarray:
     return G
 
 
-def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
-    """sigma_n features (x_j, v_j) of a state at a period start (phase 0)."""
+def _te_blocks(cs: CompiledSystem):
+    """Parameter-column slices (te_amplitude, phase_cos, phase_sin) of a one-harmonic TE, else None."""
+    if cs.layout.n_te_harmonics != 1:
+        return None
+    return tuple(cs.layout.block(name) for name in ("te_amplitude", "phase_cos", "phase_sin"))
+
+
+def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray, G: np.ndarray | None = None,
+              blocks=False) -> np.ndarray:
+    """sigma_n features (x_j, v_j) of a state at a period start (phase 0).
+
+    G, blocks: `_deformation_matrix(cs)` and `_te_blocks(cs)` when already at hand."""
     n = cs.n_coord
     if G is None:
         G = _deformation_matrix(cs)
-    if cs.layout.n_te_harmonics == 1:
-        e = cs.te_in_deformation * column[cs.layout.block("te_amplitude")]
-        pc, ps = column[cs.layout.block("phase_cos")], column[cs.layout.block("phase_sin")]
+    if blocks is False:
+        blocks = _te_blocks(cs)
+    if blocks is not None:
+        amplitude, cos_block, sin_block = blocks
+        e = cs.te_in_deformation * column[amplitude]
+        pc, ps = column[cos_block], column[sin_block]
         x = G @ state[:n] - e * pc
         v = G @ state[n:] + e * column[0] * ps
         return np.concatenate([x, v])

@@ -383,6 +383,21 @@ def member_lyapunov(confirm: int) -> str:
     computes its own exponent, so the members only need it where it decides a motion's kind
     (meshes without a period): "irregular". Without, the first member describes the
     attractor: "all".
+
+    Parameters
+    ----------
+    confirm : int
+        The census' confirmation periods (0: none).
+
+    Returns
+    -------
+    str
+        ``"irregular"`` or ``"all"``.
+
+    Examples
+    --------
+    >>> member_lyapunov(512), member_lyapunov(0)
+    ('irregular', 'all')
     """
     return "irregular" if confirm else "all"
 
