@@ -341,6 +341,17 @@ def test_cli_census_image_and_fractions(tmp_path):
     xr.testing.assert_identical(B.open_census(tmp_path / "g.zarr"), stored)
 
 
+def test_cli_progress_bar_counts_start_states(capsys):
+    from geardyn.cli import main
+
+    sets = sum((["--set", f"{k}={v}"] for k, v in ISSUE.items()), [])
+    with pytest.raises(SystemExit) as exc:
+        main(["basins", "--system", "single-pair", *sets, "--omega", "0.75", "--samples", "70", "--confirm", "0"])
+    assert exc.value.code == 0
+    err = capsys.readouterr().err
+    assert "basins" in err and "70/70" in err and "start states/s" in err     # the finished bar
+
+
 @pytest.mark.parametrize("args, words", [
     (["--samples", "0"], ["samples", "positive"]),
     (["--grid", "x12=0:2:4"], ["--grid", "two axes"]),
