@@ -431,7 +431,10 @@ class Variable:
     periods); it is stored as the ``scale`` attribute, and ``units`` is ``"1"`` for every
     dimensionless number (``"1/tau"`` for rates, none for labels and flags).
     ``products`` names the verbs whose datasets hold it: ``s`` simulate, ``b``
-    bifurcation, ``m`` parameter_map.
+    bifurcation, ``m`` parameter_map. ``group`` names a set of variables that a dataset
+    holds only in one variant: ``"verified"``, the verified sweep labels
+    (``bifurcation(..., verify=True)``, ``geardyn.analysis.orbits.verify_sweep``), present
+    exactly when the dataset's attribute ``labels`` is ``"verified"``.
     """
 
     name: str
@@ -439,6 +442,7 @@ class Variable:
     scale: str
     long_name: str
     products: str = "sbm"
+    group: str = ""
 
     @property
     def units(self) -> str:
@@ -490,9 +494,22 @@ VARIABLES: dict[str, Variable] = {v.name: v for v in [
     _V("coexistence_row", (INTERVAL,), "1", "value of the row parameter y of the interval (maps only)", "m"),
     # maps
     _V("row_done", (DIRECTION, "<y>"), "", "row completely written (written after the row's data)", "m"),
+    # verified sweep labels (attribute labels = "verified": bifurcation(..., verify=True), verify_sweep)
+    _V("motion_settled", (LEAD, PAIR), "", "verified labels only: motion n-p-q of the settled simulation, before "
+       "verification", "bm", "verified"),
+    _V("verified", (LEAD,), "flag", "verified labels only: the motion variables come from a converged, stable "
+       "periodic orbit (Newton)", "bm", "verified"),
+    _V("verified_period", (LEAD,), "forcing periods", "verified labels only: least period of the verified orbit "
+       "(0: not verified)", "bm", "verified"),
+    _V("multiplier_max", (LEAD,), "1", "verified labels only: largest Floquet multiplier modulus of the verified "
+       "orbit (NaN: not verified)", "bm", "verified"),
 ]}
+#: the attribute ``labels`` of a dataset whose motion variables were verified (group "verified")
+VERIFIED_LABELS = "verified"
+#: the variables a verified sweep adds (bifurcation(..., verify=True), verify_sweep)
+VERIFIED_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.group == "verified")
 #: variables of a single run whose dims carry no lead dims (a run has none)
-POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,))
+POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,) and not v.group)
 
 
 #: the periodic-orbit products: ``o`` periodic_orbit (no lead dims), ``c`` continuation
@@ -632,7 +649,27 @@ def check_dataset(ds, product: str) -> list[str]:
 
     Every schema variable of the product must be present with the schema's dims (the
     swept dims may be added to ``backlash`` and ``mesh_sign``) and units; every data
-    variable must be in the schema.
+    variable must be in the schema. The variables of a group (:attr:`Variable.group`,
+    the verified sweep labels) are required when the dataset is of that variant
+    (attribute ``labels = "verified"``) and are not in the schema otherwise.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result.
+    product : str
+        The verb that made it: ``"simulate"``, ``"bifurcation"``, ``"parameter_map"``,
+        ``"periodic_orbit"``, ``"continuation"`` or ``"bifurcation_curve"``.
+
+    Returns
+    -------
+    list of str
+        One line per difference (``"<name>: missing"``, ``"<name>: dims ..."``, ...).
+
+    Raises
+    ------
+    KeyError
+        For an unknown product.
 
     Examples
     --------
@@ -644,12 +681,13 @@ def check_dataset(ds, product: str) -> list[str]:
     table = _table(product)
     problems = []
     names = {}
+    groups = {VERIFIED_LABELS} if ds.attrs.get("labels") == VERIFIED_LABELS else set()
     for name, var in table.items():
-        if letter not in var.products:
+        if letter not in var.products or (var.group and var.group not in groups):
             continue
         names[name] = _variable_name(name, ds)
     for name, var in table.items():
-        if letter not in var.products:
+        if name not in names:
             continue
         stored = names[name]
         if stored is None or stored not in ds.variables:
@@ -675,25 +713,12 @@ def check_dataset(ds, product: str) -> list[str]:
         if STATE in ds.coords and list(ds[STATE].values[:1]) and not str(ds[STATE].values[-1]).endswith("/dtau"):
             problems.append("state: labels must end with the d<q>/dtau velocities")
         return problems
-    for name, var in table.items():
-        if letter not in var.products:
-            continue
-        if name not in ds.variables:
-            problems.append(f"{name}: missing")
-            continue
-        dims = tuple(ds[name].dims)
-        want = expected_dims(name, product, ds)
-        if name in ("backlash", "mesh_sign"):
-            ok = dims[-1:] == (PAIR,) and set(dims) <= set(lead_dims(product, ds)) | {PAIR}
-        else:
-            ok = dims == want
-        if not ok:
-            problems.append(f"{name}: dims {dims}, schema {want}")
-        if var.units and ds[name].attrs.get("units") != var.units:
-            problems.append(f"{name}: units {ds[name].attrs.get('units')!r}, schema {var.units!r}")
     for name in ds.data_vars:
-        if name not in VARIABLES or letter not in VARIABLES[name].products:
-            problems.append(f"{name}: not in the schema of {product}")
+        if name not in names:
+            problems.append(f"{name}: not in the schema of {product}"
+                            + (f" (only with labels = {VARIABLES[name].group!r})"
+                               if name in VARIABLES and VARIABLES[name].group and letter in VARIABLES[name].products
+                               else ""))
     if product != "simulate":
         if DIRECTION not in ds.dims:
             problems.append("direction: a sweep result must have a direction dimension")

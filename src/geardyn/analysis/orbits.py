@@ -714,11 +714,13 @@ def verify_point(system: DimensionlessSystem, state: np.ndarray, settled_periods
 
     Tries every divisor d of the settled period n (lcm over the meshes), smallest first:
     a few Newton steps of the d-fold map from the settled state. The first converged,
-    stable orbit is the verified one. Returns verified (bool), period, motion (per mesh
-    or None), multiplier_max (largest |mu|, NaN if none) and residual.
+    stable orbit is the verified one. Returns verified (bool), period, motion and
+    motion_nti (per mesh, or None), impacts_drive and impacts_back (per mesh, per least
+    period, or None), multiplier_max (largest |mu|, NaN if none) and residual.
     """
     periods = [int(p) for p in np.ravel(settled_periods) if int(p) > 0]
-    out = dict(verified=False, period=0, motion=None, motion_nti=None, multiplier_max=math.nan, residual=math.nan)
+    out = dict(verified=False, period=0, motion=None, motion_nti=None, impacts_drive=None, impacts_back=None,
+               multiplier_max=math.nan, residual=math.nan)
     if not periods or not np.isfinite(state).all():
         return out
     state = np.asarray(state, dtype=float)
@@ -744,6 +746,8 @@ def verify_point(system: DimensionlessSystem, state: np.ndarray, settled_periods
         except ShootingError:
             continue
         return dict(verified=True, period=int(s["minimal_period"]), motion=s["motion"], motion_nti=s["motion_nti"],
+                    impacts_drive=np.asarray(s["impacts_drive"], dtype=int),
+                    impacts_back=np.asarray(s["impacts_back"], dtype=int),
                     multiplier_max=float(mu), residual=res.residual)
     return out
 
@@ -760,25 +764,70 @@ def _point_failed(status) -> bool:
 def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points=None, parameter: str | None = None) -> xr.Dataset:
     """Verified labels for a `bifurcation` or `parameter_map` Dataset.
 
-    Every point that did not fail is refined by `verify_point` from its `final_state`; the
-    Dataset gains `verified`, `verified_period` and `multiplier_max`, and `motion` /
-    `motion_nti` of every verified point come from its orbit (the settled labels stay in
-    `motion_settled`). `points` (the sweep's PointResults) is used for the final states
-    when the Dataset has none.
+    Every point that did not fail is refined by :func:`verify_point` from its
+    ``final_state``. The motion variables of every verified point (``motion``,
+    ``motion_nti``, ``motion_kind``, ``period``, ``impacts_drive``, ``impacts_back``,
+    ``impact_state``) come from its orbit, and the coexistence intervals and mask are
+    computed again from them. The Dataset gains the schema's verified-sweep variables
+    (``geardyn.schema.VERIFIED_VARIABLES``): ``verified``, ``verified_period``,
+    ``multiplier_max`` and the settled labels ``motion_settled``, and the attribute
+    ``labels = "verified"``; ``geardyn.schema.check_dataset`` checks them.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A result of ``bifurcation`` or ``parameter_map`` with ``final_state``, ``period``
+        and ``motion``.
+    system : DimensionlessSystem
+        The system of the sweep (the swept parameters are set from the coordinates).
+    points : numpy.ndarray of PointResult, optional
+        The sweep's point results, for the final states when the Dataset has none.
+    parameter : str, optional
+        The swept parameter (default: from the attributes).
+
+    Returns
+    -------
+    xarray.Dataset
+        A copy with verified labels (see above).
+
+    Raises
+    ------
+    GeardynInputError
+        When the Dataset has no final states and no `points` are given, or was verified
+        already.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> from geardyn import schema
+    >>> opts = geardyn.SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8)
+    >>> system = geardyn.load("single-pair")
+    >>> ds = verify_sweep(geardyn.bifurcation(system, "omega", [0.5], options=opts), system)
+    >>> bool(ds["verified"].item()), ds["motion"].values.ravel().tolist(), schema.check_dataset(ds, "bifurcation")
+    (True, ['1-0-0'], [])
     """
+    from geardyn import schema
+    from geardyn.analysis import hysteresis
+
+    if ds.attrs.get("labels") == "verified" or "motion_settled" in ds:
+        raise GeardynInputError("ds", "labels = 'verified'", "is verified already (the settled labels are kept in "
+                                "motion_settled)")
     if parameter is not None:
         names = [parameter]
     elif ds.attrs.get("kind") == "parameter_map" or "x_parameter" in ds.attrs:
         names = [ds.attrs["x_parameter"], ds.attrs["y_parameter"]]
     else:
         names = [ds.attrs["parameter"]]
-    lead = tuple(d for d in ds["motion"].dims if d != "pair")
+    P = schema.PAIR
+    lead = tuple(d for d in ds["motion"].dims if d != P)
+    dims_m = lead + (P,)
     shape = tuple(ds.sizes[d] for d in lead)
     verified = np.zeros(shape, dtype=bool)
     period = np.zeros(shape, dtype=int)
     mu_max = np.full(shape, np.nan)
-    motion = ds["motion"].transpose(*lead, "pair").values.copy()
-    motion_nti = ds["motion_nti"].transpose(*lead, "pair").values.copy()
+    per_mesh = {name: ds[name].transpose(*dims_m).values.copy()
+                for name in ("motion", "motion_nti", "motion_kind", "period", "impacts_drive", "impacts_back",
+                             "impact_state") if name in ds}
     has_states = "final_state" in ds
     for index in np.ndindex(*shape):
         sel = dict(zip(lead, index))
@@ -800,16 +849,24 @@ def verify_sweep(ds: xr.Dataset, system: DimensionlessSystem, points=None, param
             target = set_parameter(target, name, value)
         v = verify_point(target, state, point["period"].values)
         verified[index], period[index], mu_max[index] = v["verified"], v["period"], v["multiplier_max"]
-        if v["verified"]:
-            motion[index] = v["motion"]
-            motion_nti[index] = v["motion_nti"]
-    dims_m = lead + ("pair",)
+        if not v["verified"]:
+            continue
+        found = {"motion": v["motion"], "motion_nti": v["motion_nti"], "motion_kind": schema.MotionKind.PERIODIC.value,
+                 "period": v["period"], "impacts_drive": v["impacts_drive"], "impacts_back": v["impacts_back"],
+                 "impact_state": (np.asarray(v["impacts_drive"]) > 0).astype(int)
+                 + (np.asarray(v["impacts_back"]) > 0).astype(int)}
+        for name, array in per_mesh.items():
+            array[index] = found[name]
     out = ds.copy()
-    out["motion_settled"] = (ds["motion"].dims, ds["motion"].values, {"long_name": "label from the settled simulation"})
-    out["motion"] = (dims_m, motion, ds["motion"].attrs)
-    out["motion_nti"] = (dims_m, motion_nti, ds["motion_nti"].attrs)
-    out["verified"] = (lead, verified, {"long_name": "label taken from a converged, stable periodic orbit (Newton)"})
-    out["verified_period"] = (lead, period, {"long_name": "least period of the verified orbit (0: not verified)"})
-    out["multiplier_max"] = (lead, mu_max, {"long_name": "largest Floquet multiplier modulus of the verified orbit",
-                                            "units": "1"})
-    return out
+    out["motion_settled"] = (dims_m, ds["motion"].transpose(*dims_m).values, schema.attrs("motion_settled"))
+    for name, array in per_mesh.items():
+        out[name] = (dims_m, array, ds[name].attrs)
+    out["verified"] = (lead, verified, schema.attrs("verified"))
+    out["verified_period"] = (lead, period, schema.attrs("verified_period"))
+    out["multiplier_max"] = (lead, mu_max, schema.attrs("multiplier_max"))
+    out.attrs["labels"] = "verified"
+    out.attrs["verify_tolerance"] = VERIFY_OPTIONS.tolerance
+    out.attrs["verify_max_iterations"] = VERIFY_OPTIONS.max_iterations
+    tolerance = ds["coexist"].attrs.get("tolerance", schema.COEXISTENCE_TOLERANCE) if "coexist" in ds \
+        else schema.COEXISTENCE_TOLERANCE
+    return hysteresis.add_coexistence(out, tolerance)

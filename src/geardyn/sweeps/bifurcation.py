@@ -69,8 +69,10 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
         Raise :class:`~geardyn.schema.RunFailed` if any point failed (after the sweep).
     verify : bool
         Refine every settled periodic point by a few Newton steps (``orbits.verify_sweep``):
-        adds ``verified``, ``verified_period``, ``multiplier_max``; the label comes from the
-        stable orbit found (the settled one stays in ``motion_settled``). See docs/orbits.md.
+        adds ``verified``, ``verified_period``, ``multiplier_max``; the motion variables come
+        from the stable orbit found (the settled label stays in ``motion_settled``) and the
+        attribute ``labels`` is ``"verified"`` (``geardyn.schema.VERIFIED_VARIABLES``). See
+        docs/orbits.md.
     **fixed
         Other dimensionless parameters to set first.
 
