@@ -54,6 +54,16 @@ def test_objective_terms():
     assert t["grazing"] == 30.0
 
 
+def test_label_term_reads_the_labels_as_motions():
+    """Same label 0, same period 0.5, a motion without a period against chaos 0, else 1."""
+    want = {0.5: "2-2-0", 0.6: "chaos", 0.7: "1-1-0", 0.8: "3-1-0"}
+    got = {0.5: "2-1-1", 0.6: "long-period", 0.7: "1-1-0", 0.8: "failed"}
+    _, terms = objective({"labels": got}, {"labels": want})
+    assert terms["labels"] == pytest.approx(0.5 + 0.0 + 0.0 + 1.0)
+    _, terms = objective({"labels": {0.5: "4-4-0", 0.6: "2-2-0", 0.7: "diverged", 0.8: "3-1-0"}}, {"labels": want})
+    assert terms["labels"] == pytest.approx(1.0 + 1.0 + 1.0 + 0.0)
+
+
 def test_unstable_variants_are_skipped_with_the_reason(base):
     from geardyn.report.identify import searchable_variants
 

@@ -38,6 +38,7 @@ from geardyn.model.states import initial_state
 from geardyn.model.variants import linear_stability, parse_variant, unknowns_of, variant_label, with_unknowns
 from geardyn.options import SolverOptions
 from geardyn.report import paper
+from geardyn.schema import Motion, MotionKind
 
 CONFIG = SolverOptions(transient_max=128, max_period=8, record_min=8, lyapunov=False, samples=16)
 LABEL_CONFIG = SolverOptions(transient_max=192, max_period=32, lyapunov=False, samples=32)
@@ -185,16 +186,19 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
 
 def _label_distance(got: str, want: str) -> float:
     """0 for the same label, 0.5 for the same period, else 1; without Lyapunov exponents
-    (LABEL_CONFIG) a motion without a period (aperiodic, long-period, QP) counts as chaos."""
+    (LABEL_CONFIG) a motion without a period (aperiodic, long-period, QP) counts as chaos.
+
+    The labels are read as :class:`geardyn.schema.Motion` (kind and period), not parsed here.
+    """
     if got == want:
         return 0.0
-    if want == "chaos" and got in ("aperiodic", "long-period", "QP", "chaos"):
-        return 0.0
     try:
-        n_got, n_want = int(got.split("-")[0]), int(want.split("-")[0])
-    except ValueError:
+        g, w = Motion.from_label(got), Motion.from_label(want)
+    except GeardynInputError:           # "failed", "" (not computed)
         return 1.0
-    return 0.5 if n_got == n_want else 1.0
+    if w.kind is MotionKind.CHAOTIC and not g.is_periodic and g.kind is not MotionKind.DIVERGED:
+        return 0.0
+    return 0.5 if g.is_periodic and w.is_periodic and g.period == w.period else 1.0
 
 
 def objective(points: dict, targets: dict | None = None) -> tuple[float, dict]:
