@@ -358,14 +358,18 @@ def _check_seed(seed):
     return int(seed)
 
 
-def _check_config(options, config=None) -> SolverOptions:
-    """The census options: `options` (or the deprecated `config`), default census_config()."""
+def _check_config(options, config=None, form: str = "reduced") -> SolverOptions:
+    """The census options: `options` (or the deprecated `config`), default census_config().
+
+    A census settles its members as a sweep settles its points, so a field that does not
+    apply to a sweep (``samples_per_period``), or to the fixed-step method of a census
+    (``rtol``, ``atol``, ...) warns (GeardynOptionWarning, SolverOptions.check)."""
     if options is None and config is None:
         return census_config()
     config = resolve_options(options, config)
     if config.adaptive:
         raise GeardynInputError("method", option(config, "method"), "a census uses a fixed-step method (rk4, rk38)")
-    return config
+    return config.check("sweep", form, stacklevel=5)
 
 
 def _settle(compiled, columns, starts, fastest, config, form: str):
@@ -782,7 +786,7 @@ def _prepare(system, omega, overrides, form, options, config, samples, seed):
     if overrides:
         system = system.with_params(**overrides)
     require_positive("omega", system["omega"])
-    return system, _check_form(form), _check_config(options, config), _check_count("samples", samples), _check_seed(seed)
+    return system, _check_form(form), _check_config(options, config, form), _check_count("samples", samples), _check_seed(seed)
 
 
 def _axis(spec, name: str):
@@ -956,7 +960,8 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     systems = [system.with_params(**{parameter: float(v)}) for v in vals]
     for s in systems:
         require_positive("omega", s["omega"])
-    form, config = _check_form(form), _check_config(options, config)
+    form = _check_form(form)
+    config = _check_config(options, config, form)
     N, seed = _check_count("samples", samples), _check_seed(seed)
     _tolerances(tolerance, irregular_tolerance, match_tolerance, confirm)
     refs = [reference_state(s, form, state) for s in systems]

@@ -513,7 +513,7 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         Which of "SN", "PD", "NS", "grazing" to locate (default all).
     event_tolerance : float, optional
         Events are located to this in the parameter (default 1e-9).
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every branch point.
@@ -754,7 +754,7 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
         Period of the first branch.
     levels : int
         PD points to locate at most.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         As in `continuation`.
     **kwargs
         Further `continuation` settings (step, max_points, ...).
@@ -961,7 +961,7 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
         Smallest step before the curve is given up (default ``1e-4 step``).
     max_points : int
         Points at most on each side of the start.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every curve point.

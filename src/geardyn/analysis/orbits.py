@@ -75,12 +75,62 @@ class ShootingOptions:
             raise GeardynInputError("samples_per_period", self.samples_per_period, "must be >= 8")
 
 
-def shooting_options(options) -> ShootingOptions:
-    """ShootingOptions from None, a ShootingOptions or a dict of its fields."""
+#: the fields of the options object of every verb (geardyn.SolverOptions) that shooting uses
+SHOOTING_FIELDS = ("rtol", "atol", "transient", "samples_per_period")
+
+
+def shooting_options(options, stacklevel: int = 3) -> ShootingOptions:
+    """ShootingOptions from None, a ShootingOptions, a dict of its fields or a SolverOptions.
+
+    A :class:`geardyn.SolverOptions` (the options object of every verb) must name
+    ``method="dopri5"`` (the stroboscopic maps are DOP5 runs); its ``rtol``, ``atol``,
+    ``transient`` and ``samples_per_period`` apply (fields left at None keep the
+    shooting defaults), and any other field given warns (GeardynOptionWarning) and has
+    no effect. The Newton settings (``tolerance``, ``fd_step``, ``max_iterations``) are
+    ShootingOptions fields.
+
+    Parameters
+    ----------
+    options : None, ShootingOptions, dict or SolverOptions
+        The settings.
+    stacklevel : int
+        Of the warnings (the caller of the verb).
+
+    Returns
+    -------
+    ShootingOptions
+        The shooting settings.
+
+    Raises
+    ------
+    GeardynInputError
+        An unknown field, a SolverOptions with a fixed-step method, or another type.
+
+    Examples
+    --------
+    >>> from geardyn.options import SolverOptions
+    >>> shooting_options(SolverOptions(method="dopri5", rtol=1e-10)).rtol
+    1e-10
+    """
+    from geardyn.options import GeardynOptionWarning, SolverOptions
+
     if options is None:
         return ShootingOptions()
     if isinstance(options, ShootingOptions):
         return options
+    if isinstance(options, SolverOptions):
+        if options.method != "dopri5":
+            raise GeardynInputError("method", options.method, "periodic orbits are found by Newton shooting on DOP5 "
+                                    "stroboscopic maps; give SolverOptions(method='dopri5', ...) or ShootingOptions")
+        given = options.given()
+        import warnings
+
+        for name, value in given.items():
+            if name not in SHOOTING_FIELDS:
+                warnings.warn(f"{name} = {value!r} does not apply to periodic orbits (shooting uses "
+                              f"{', '.join(SHOOTING_FIELDS)}); it is ignored", GeardynOptionWarning,
+                              stacklevel=stacklevel)
+        return ShootingOptions(**{k: given[k] for k in SHOOTING_FIELDS if k in given})
     if isinstance(options, dict):
         names = {f.name for f in fields(ShootingOptions)}
         for key in options:
@@ -559,9 +609,10 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
         Reduced state at tau = 0, a full-form state, a previous `periodic_orbit` result
         (its `orbit_state`) or a `simulate` result (its `final_state`); None settles a
         fixed-step simulation of `options.transient` periods first.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         Integration (rtol, atol), Newton (tolerance, max_iterations) and settling
-        (transient) settings.
+        (transient) settings; a SolverOptions must name ``method="dopri5"``, and its
+        fields that shooting does not use warn (see :func:`shooting_options`).
     **overrides : float
         Dimensionless parameters by name.
 

@@ -105,8 +105,9 @@ def ramp_schedule(omega_start: float, omega_stop: float, rate: float, periods_pe
 
 
 def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, periods_per_segment: int = 1,
-          form: str = "reduced", settle: int = 200, samples_per_period: int = 32, resolution: float = 0.2,
-          spectrum_window: float | None = None, windows: int = 200, state=None,
+          form: str = "reduced", settle: int | None = None, samples_per_period: int | None = None,
+          resolution: float | None = None, spectrum_window: float | None = None, windows: int = 200, state=None,
+          options=None, throw: bool = False,
           progress: Callable[[int, int], None] | None = None, **overrides) -> xr.Dataset:
     """Ramp the mesh frequency from omega_start to omega_stop at `rate` and record the response.
 
@@ -123,19 +124,30 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     form : {"reduced", "full"}
         Coordinates integrated.
     settle : int
-        Forcing periods at omega_start before the ramp (the run starts on that point's
-        steady state, reached from the static equilibrium or `state`).
+        Forcing periods at omega_start before the ramp (default 200; the run starts on
+        that point's steady state, reached from the static equilibrium or `state`).
+        The same as ``options.transient``.
     samples_per_period : int
-        Series samples per forcing period (>= 4; the spectra reach (samples/2) x the
-        highest mesh frequency).
+        Series samples per forcing period (default 32, >= 4; the spectra reach
+        (samples/2) x the highest mesh frequency).
     resolution : float
-        RK4 step bound h * max(omega_max, omega) <= resolution (as in simulate).
+        Step bound h * max(omega_max, omega) <= resolution (default 0.2, as in simulate).
     spectrum_window : float, optional
         Length in tau of a spectrogram window (default: 16 periods at the lower speed).
     windows : int
         Spectrogram windows along the ramp (>= 1).
     state : array, optional
         Initial state (default: the static equilibrium).
+    options : SolverOptions, optional
+        The options object of every verb. A run-up uses ``method`` (``"rk4"`` or
+        ``"rk38"``; the adaptive ``"dopri5"`` is refused), ``steps_per_period``,
+        ``resolution``, ``min_steps``, ``transient`` (= `settle`) and
+        ``samples_per_period``; any other field given warns
+        (:class:`~geardyn.options.GeardynOptionWarning`) and has no effect. A field given
+        both here and as a keyword is refused.
+    throw : bool
+        Raise :class:`~geardyn.schema.RunFailed` when the ramp stopped on a failed
+        segment (``attrs['status']`` other than ``"ok"``) instead of returning it.
     progress : callable(done, total), optional
         Called after every segment.
     **overrides
@@ -153,7 +165,9 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     Raises
     ------
     GeardynInputError
-        Bad ramp ends, rate, segment length, sample count or parameter.
+        Bad ramp ends, rate, segment length, sample count, options or parameter.
+    RunFailed
+        With ``throw=True``, when a segment failed (diverged).
 
     Examples
     --------
@@ -169,6 +183,8 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
         system = system.with_params(**overrides)
     if form not in ("reduced", "full"):
         raise GeardynInputError("form", form, "must be 'reduced' or 'full'")
+    method, settle, samples_per_period, resolution, min_steps, fixed_steps = runup_options(
+        options, settle, samples_per_period, resolution)
     spp = require_int("samples_per_period", samples_per_period, minimum=4)
     settle = require_int("settle", settle, minimum=0)
     windows = require_int("windows", windows, minimum=1)
@@ -188,13 +204,13 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     mesh_rate_rows = cs.n_coord + cs.te_accel_coord if cs.kind == "reduced" else None
 
     def steps(w):
-        k = steps_per_period(w, fastest, res)
+        k = fixed_steps or steps_per_period(w, fastest, res, min_steps)
         return int(spp * math.ceil(k / spp))
 
     wall = time.perf_counter()
     if settle:
         column[cs.layout.omega] = float(omega_start)
-        pre = run_fixed(cs, column[:, None], y[:, None], settle, steps(float(omega_start)))
+        pre = run_fixed(cs, column[:, None], y[:, None], settle, steps(float(omega_start)), method=method)
         y = pre.state[:, 0].copy()
     nm, S = cs.n_mesh, len(omegas)
     x_max, x_min = np.full((S, nm), np.nan), np.full((S, nm), np.nan)
@@ -211,7 +227,7 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
         if mesh_rate_rows is not None:          # the physical rate q' is continuous, x' = G q' - omega e_theta
             y[mesh_rate_rows] += transmission_error(cs, column, 0.0)[1] - old_rate
         ns = steps(w)
-        run = run_fixed(cs, column[:, None], y[:, None], n, ns, series_stride=ns // spp, extremes=True)
+        run = run_fixed(cs, column[:, None], y[:, None], n, ns, method=method, series_stride=ns // spp, extremes=True)
         if run.status[0] != STATUS_OK or not np.isfinite(run.state).all():
             status = STATUS_NAMES[int(run.status[0])] if run.status[0] != STATUS_OK else STATUS_NAMES[STATUS_DIVERGED]
             break
@@ -227,9 +243,73 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
         if progress is not None:
             progress(done, S)
     wall = time.perf_counter() - wall
-    return _dataset(system, cs, form, omegas, taus, n, float(rate), float(omega_start), float(omega_stop), spp,
-                    x_max, x_min, kv_max, kv_min, imp_d, imp_b, series_tau, series_x, series_kv, status, done,
-                    spectrum_window, windows, wall)
+    ds = _dataset(system, cs, form, omegas, taus, n, float(rate), float(omega_start), float(omega_stop), spp,
+                  x_max, x_min, kv_max, kv_min, imp_d, imp_b, series_tau, series_x, series_kv, status, done,
+                  spectrum_window, windows, wall)
+    ds.attrs.update(method=method, status_message=schema.Status.from_name(status).message)
+    if throw and status != "ok":
+        raise schema.RunFailed(schema.Status.from_name(status), f"segment {done}, omega = {float(omegas[done]):.6g}")
+    return ds
+
+
+#: the SolverOptions fields a run-up uses (any other field given warns)
+RUNUP_FIELDS = ("steps_per_period", "resolution", "min_steps", "transient", "samples_per_period")
+RUNUP_DEFAULTS = {"transient": 200, "samples_per_period": 32, "resolution": 0.2}
+
+
+def runup_options(options, settle=None, samples_per_period=None, resolution=None):
+    """(method, settle, samples_per_period, resolution, min_steps, steps_per_period) of a run-up.
+
+    Parameters
+    ----------
+    options : SolverOptions or None
+        The options object; the fields of :data:`RUNUP_FIELDS` and ``method`` apply.
+    settle, samples_per_period, resolution : optional
+        The keywords of :func:`runup` (None: from `options`, else the default).
+
+    Returns
+    -------
+    tuple
+        method, settle periods, samples per period, resolution, min_steps,
+        steps_per_period (None: automatic from the resolution).
+
+    Raises
+    ------
+    GeardynInputError
+        ``options`` not a SolverOptions, the adaptive method, or a field given twice.
+
+    Examples
+    --------
+    >>> from geardyn.options import SolverOptions
+    >>> runup_options(SolverOptions(method="rk38", transient=50), samples_per_period=16)
+    ('rk38', 50, 16, 0.2, 64, None)
+    """
+    import warnings
+
+    from geardyn.integrate import MIN_STEPS_PER_PERIOD
+    from geardyn.options import GeardynOptionWarning, SolverOptions
+
+    if options is None:
+        options = SolverOptions()
+    if not isinstance(options, SolverOptions):
+        raise GeardynInputError("options", type(options).__name__, "must be a geardyn.SolverOptions")
+    if options.adaptive:
+        raise GeardynInputError("method", options.method, "a run-up integrates whole forcing periods of fixed steps; "
+                                "use method 'rk4' or 'rk38'")
+    given = options.given()
+    keywords = {"transient": ("settle", settle), "samples_per_period": ("samples_per_period", samples_per_period),
+                "resolution": ("resolution", resolution)}
+    values = {}
+    for field, (keyword, value) in keywords.items():
+        if value is not None and field in given:
+            raise GeardynInputError(keyword, value, f"is given twice (also options.{field} = {given[field]!r})")
+        values[field] = value if value is not None else given.get(field, RUNUP_DEFAULTS[field])
+    for name, value in given.items():
+        if name not in RUNUP_FIELDS:
+            warnings.warn(f"{name} = {value!r} does not apply to runup (a ramp of fixed-step segments: "
+                          f"{', '.join(RUNUP_FIELDS)}); it is ignored", GeardynOptionWarning, stacklevel=3)
+    return (options.method, values["transient"], values["samples_per_period"], values["resolution"],
+            given.get("min_steps", MIN_STEPS_PER_PERIOD), given.get("steps_per_period"))
 
 
 def spectrogram(tau: np.ndarray, values: np.ndarray, window: float, count: int, dt: float):
