@@ -225,6 +225,47 @@ def write_dataset(ds, path, *, overwrite: bool = False, field: str = "output") -
     return p
 
 
+def read_dataset(path, *, field: str = "path"):
+    """Read a dataset file (NetCDF ``.nc`` or Zarr ``.zarr``) into memory.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (``.nc``) or folder (``.zarr``).
+    field : str
+        Name of the argument in the error message (``"--branches"``, ...).
+
+    Returns
+    -------
+    xarray.Dataset
+        Loaded (the file is closed).
+
+    Raises
+    ------
+    GeardynInputError
+        When the path does not exist or cannot be read as a dataset (one line, no
+        traceback).
+
+    Examples
+    --------
+    >>> read_dataset("missing.nc", field="--branches")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: --branches = 'missing.nc': does not exist
+    """
+    import xarray as xr
+
+    p = _as_path(path, field)
+    if not p.exists():
+        raise GeardynInputError(field, str(path), "does not exist")
+    try:
+        if p.suffix.lower() == ".zarr":
+            return xr.open_zarr(str(p)).load()
+        return xr.load_dataset(p)
+    except Exception as exc:  # not a dataset file at all
+        raise GeardynInputError(field, str(path), f"cannot be read as a dataset ({type(exc).__name__})") from None
+
+
 def save_figure(fig, path, *, overwrite: bool = True, field: str = "path", **savefig_kwargs) -> Path:
     """fig.savefig to `path` atomically, its metadata naming geardyn as the creator.
 

@@ -65,17 +65,10 @@ def fractions_table(ds):
 
 
 def _open_branches(path: Path):
-    import xarray as xr
-
     from geardyn.errors import GeardynInputError
+    from geardyn.io import read_dataset
 
-    if not path.exists():
-        raise GeardynInputError("--branches", str(path), "does not exist")
-    try:
-        ds = xr.open_zarr(str(path)).load() if path.suffix == ".zarr" else xr.load_dataset(path)
-    except Exception as exc:  # not a dataset file at all
-        raise GeardynInputError("--branches", str(path), f"cannot be read as a dataset ({type(exc).__name__})") \
-            from None
+    ds = read_dataset(path, field="--branches")
     if "event_kind" not in ds or "event_value" not in ds:
         raise GeardynInputError("--branches", str(path), "is not a continuation result (geardyn continue -o)")
     return ds

@@ -1,0 +1,101 @@
+"""The layering rules of issue 9, read from the source (AST), so a violation fails:
+
+- only ``geardyn/integrate.py`` imports the kernel layer (``geardyn.kernels``);
+- datasets are written and read through ``geardyn.io`` (the stores keep their own
+  layout: ``sweeps/store.py`` and the census store of ``analysis/basins.py``);
+- model helpers live in ``model/`` (``initial_state`` is defined there only);
+- coexistence is computed in ``analysis/hysteresis.py`` only;
+- the report uses only public plot functions (no ``_private`` name, no ``plots._common``)
+  and does not read finished figures back (axis labels, texts).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+
+import geardyn
+
+SRC = Path(geardyn.__file__).resolve().parent
+
+
+def _modules():
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC).as_posix()
+        yield rel, ast.parse(path.read_text(), filename=rel)
+
+
+def _imports(tree):
+    """(module, name) of every import in a module (name None for `import x`)."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                yield alias.name, None
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            for alias in node.names:
+                yield node.module, alias.name
+
+
+def test_only_integrate_imports_the_kernels():
+    offenders = sorted({rel for rel, tree in _modules() if not rel.startswith("kernels/") and rel != "integrate.py"
+                        for module, name in _imports(tree)
+                        if module.startswith("geardyn.kernels") or (module == "geardyn" and name == "kernels")})
+    assert offenders == []
+
+
+DATASET_IO = {"to_netcdf", "to_zarr", "open_dataset", "load_dataset", "open_zarr", "open_mfdataset"}
+IO_MODULES = {"io.py", "sweeps/store.py", "analysis/basins.py"}
+
+
+def test_dataset_files_go_through_io():
+    offenders = sorted({rel for rel, tree in _modules() if rel not in IO_MODULES for node in ast.walk(tree)
+                        if isinstance(node, ast.Attribute) and node.attr in DATASET_IO})
+    assert offenders == []
+
+
+def test_model_helpers_and_coexistence_have_one_home():
+    defined = {}
+    for rel, tree in _modules():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and node.name in ("initial_state", "coexistence_intervals",
+                                                                    "add_coexistence", "write_dataset"):
+                defined.setdefault(node.name, []).append(rel)
+    assert defined["initial_state"] == ["model/states.py"]
+    assert defined["coexistence_intervals"] == ["analysis/hysteresis.py"]
+    assert set(defined["add_coexistence"]) <= {"analysis/hysteresis.py", "sweeps/bifurcation.py"}   # the latter delegates
+    assert defined["write_dataset"] == ["io.py"]
+
+
+def test_the_report_uses_public_plot_functions_only():
+    for rel, tree in _modules():
+        if not rel.startswith("report/"):
+            continue
+        for module, name in _imports(tree):
+            if module.startswith("geardyn.plots"):
+                assert not any(part.startswith("_") for part in module.split(".")), (rel, module)
+                assert name is None or not name.startswith("_"), (rel, module, name)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "plots":
+                assert not node.attr.startswith("_"), (rel, node.attr)
+            if isinstance(node, ast.Attribute):
+                assert node.attr not in ("get_xlabel", "get_ylabel", "get_title", "texts", "get_children"), \
+                    (rel, node.attr)
+
+
+def test_read_dataset_reads_what_write_dataset_wrote(tmp_path):
+    import pytest
+    import xarray as xr
+
+    from geardyn.errors import GeardynInputError
+    from geardyn.io import read_dataset, write_dataset
+
+    ds = xr.Dataset({"kv_max": (("pair",), np.array([1.25]), {"units": "1"}),
+                     "motion": (("pair",), np.array(["1-1-0"], dtype=object))}, attrs={"kind": "simulate"})
+    for suffix in (".nc", ".zarr"):
+        back = read_dataset(write_dataset(ds, tmp_path / f"d{suffix}"))
+        assert back["kv_max"].values.tolist() == [1.25] and back["motion"].values.tolist() == ["1-1-0"]
+    (tmp_path / "junk.nc").write_text("not a dataset")
+    with pytest.raises(GeardynInputError, match=r"x = .*junk.nc.: cannot be read as a dataset"):
+        read_dataset(tmp_path / "junk.nc", field="x")
