@@ -23,7 +23,8 @@ MODULES = ["geardyn.schema", "geardyn.options", "geardyn.errors", "geardyn.model
            "geardyn.analysis.basins", "geardyn.sweeps.bifurcation", "geardyn.sweeps.parameter_map",
            "geardyn.report.render", "geardyn.model.excitation",
            "geardyn.analysis.runup", "geardyn.plots.runup", "geardyn.model.variants", "geardyn.units",
-           "geardyn.matlab", "geardyn.sweeps.design", "geardyn.plots.design"]
+           "geardyn.matlab", "geardyn.sweeps.design", "geardyn.plots.design", "geardyn.report.identify",
+           "geardyn.report.models"]
 
 
 @pytest.mark.parametrize("name", MODULES)

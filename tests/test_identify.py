@@ -26,8 +26,9 @@ def base():
 
 def test_identification_recovers_a_planted_inertia_factor(base, tmp_path):
     planted = with_unknowns(base, inertia=2.5)
-    targets = located_points(planted, "grazing", tolerance=2e-4)
-    preset = located_points(base, "grazing", tolerance=2e-4)
+    targets = located_points(planted, "grazing", tolerance=2e-4, target=0.0, gate=math.inf)
+    preset = located_points(base, "grazing", tolerance=2e-4, target=0.0, gate=math.inf)
+    assert targets["grazing_located"]
     assert targets["grazing"] - preset["grazing"] > 0.1        # the planted change moves the target
     journal = tmp_path / "search.journal"
     result = identify(base, budget=22, seed=5, journal=journal, variants=("derived", "paper-mass-identity"),
@@ -43,13 +44,60 @@ def test_identification_recovers_a_planted_inertia_factor(base, tmp_path):
     assert again.best_value <= result.best_value
 
 
+def test_identification_recovers_a_planted_per_gear_factor(base):
+    """One gear's own inertia factor (gear 1, the input; the grazing moves by about 0.07 per
+    unit of it there) is searched and recovered from the planted copy's own grazing."""
+    planted = with_unknowns(base, inertia_1=2.0)
+    targets = located_points(planted, "grazing", tolerance=2e-4, target=0.0, gate=math.inf)
+    assert targets["grazing_located"] and targets["grazing"] - 0.431 > 0.05
+    result = identify(base, budget=16, seed=5, variants=("derived",), unknowns=("inertia_1",),
+                      level="grazing", targets=targets, tolerance=2e-4)
+    assert set(result.best.values) == {"inertia_1"}
+    assert result.best.values["inertia_1"] == pytest.approx(2.0, rel=0.03)
+    assert result.best_points["grazing_located"]
+
+
+def test_per_gear_shorthands_expand_to_every_gear(base):
+    from geardyn.report.identify import DEFAULT_UNKNOWNS, expand_unknowns
+
+    assert expand_unknowns(base, ["per-gear"]) == tuple(f"{k}_{g}" for k in ("mass", "inertia") for g in "1234")
+    assert expand_unknowns(base, ["mass", "mass_*", "mass_2"]) == ("mass", "mass_1", "mass_2", "mass_3", "mass_4")
+    default = expand_unknowns(base, DEFAULT_UNKNOWNS)       # the default search holds every gear's factors
+    assert {"inertia_1", "inertia_4", "mass_1", "mass_4", "mass", "inertia", "share_2"} <= set(default)
+    with pytest.raises(GeardynInputError, match="unknowns = 'stiffness_\\*'"):
+        expand_unknowns(base, ["stiffness_*"])
+
+
+def test_located_points_come_from_the_continuation(base):
+    """The grazing is the continuation's grazing event on the period-1 branch: it lies inside
+    the settled bracket, closer than the bracket's tolerance, and the saddle-nodes are the
+    branch's SN events (the branch's determinant test changes sign across each)."""
+    from geardyn.analysis.branches import continuation
+
+    coarse = located_points(base, "grazing", tolerance=8e-3, target=0.0, gate=math.inf)
+    fine = located_points(base, "grazing", tolerance=2e-4, target=0.0, gate=math.inf)
+    assert coarse["grazing_located"] and fine["grazing_located"]
+    assert coarse["grazing"] == pytest.approx(fine["grazing"], abs=1e-6)    # both the located event
+    far = located_points(base, "grazing", tolerance=2e-4)                   # 0.29 from the paper: not continued
+    assert not far["grazing_located"] and far["grazing"] == pytest.approx(fine["grazing"], abs=2e-4)
+    branch = continuation(base, "omega", fine["grazing"] - 0.01, fine["grazing"] + 0.01, events=("grazing",),
+                          event_tolerance=1e-9, step=0.04, max_step=0.2)
+    hits = [float(v) for k, v, s in zip(branch["event_kind"].values, branch["event_value"].values,
+                                        branch["event_surface"].values) if s == "12 drive"]
+    assert hits and fine["grazing"] == pytest.approx(hits[0], abs=2e-6)
+
+
 def test_objective_terms():
-    value, terms = objective({"grazing": 0.7064, "return": 0.70}, {"grazing": 0.7164, "return": 0.8448,
-                                                                    "hysteresis": (0.712, 0.72)})
+    targets = {"grazing": 0.7164, "saddle_node": 0.8448, "hysteresis": (0.712, 0.72)}
+    value, terms = objective({"grazing": 0.7064, "return": 0.70}, targets)
     assert terms["grazing"] == pytest.approx(1.0)
-    assert terms["return"] == pytest.approx((0.8448 - 0.70) / 0.05)
+    assert terms["saddle_node"] == 30.0                                       # no saddle-node located: missing
     assert terms["hysteresis"] == pytest.approx((0.712 - 0.7064) / 0.01)    # coexistence [0.70, 0.7064] misses it
-    assert math.isfinite(value)
+    assert value == pytest.approx(1.0 + 0.25 * 30 + 0.5 * 0.56)
+    # located saddle-nodes: the nearest to the paper's counts, the zone is between the first two
+    value, terms = objective({"grazing": 0.7064, "return": 0.70, "saddle_nodes": [0.74, 0.71, 0.83]}, targets)
+    assert terms["saddle_node"] == pytest.approx((0.8448 - 0.83) / 0.05)
+    assert terms["hysteresis"] == 0.0                                          # [0.71, 0.74] overlaps [0.712, 0.72]
     missing, t = objective({"grazing": float("nan")})
     assert t["grazing"] == 30.0
 

@@ -20,9 +20,15 @@ def test_best_is_most_reproduced_then_most_found_then_nearest_grazing():
     rows = [rows_with("derived", 11, 4, 2, 0.431), rows_with("a", 12, 0, 0, 0.9), rows_with("b", 12, 3, 0, 0.6),
             rows_with("c", 12, 3, 0, 0.7), rows_with("printed", 0, 0, 0, math.nan, stable=False)]
     assert best_row(rows).name == "c"
-    text = paragraph(rows)
-    assert text.startswith(f"Of the 5 models compared, **c** explains the paper best: 12 of {len(CLAIMS)} claims "
-                           "reproduced, 3 with a shift, 0 partly")
+    rows[3].saddle_nodes = [0.75, 0.74]
+    text = paragraph(rows, "tiny")
+    assert text.startswith(f"At the **tiny** resolution (every model's study run there), of the 5 models compared, "
+                           f"**c** explains the paper best: 12 of {len(CLAIMS)} claims reproduced, 3 with a shift, "
+                           "0 partly")
+    assert "the saddle-nodes located on its period-1 branch are at omega = 0.7500, 0.7400" in text
+    assert text.endswith("This ranking holds at the tiny resolution: the claims are judged on that study's grids, "
+                         "and at another resolution the verdicts, and so the best model, can differ.")
+    assert "At the **quick** resolution" in paragraph(rows, "quick")
     assert "derived model with the preset's values reproduces 11 (4 shifted" in text
     assert "printed, whose meshing state is linearly unstable (largest real part +0.03)" in text
     assert "Tied on reproduced claims with a, b" in text
@@ -36,3 +42,24 @@ def test_what_would_change_reads_the_judge():
         "the computed value 0.431 would have to move by +0.2854 to 0.7164"
     motion = next(c for c in CLAIMS if c.key == "2-2-0")
     assert what_would_change(motion, {"value": None}).startswith("the motion would have to occur in the sweep")
+
+
+def test_printed_stability_statement_is_computed():
+    """The report's sentence on Eq. 11's linear stability comes from eigenvalues: the printed rows
+    and the sign-fixed rows agree with the variants' own linearisation (another path: the
+    variant's compile), and the verdict follows the computed signs (two systems, two verdicts)."""
+    import geardyn
+    from geardyn.model.variants import linear_stability
+    from geardyn.report.models import printed_stability
+
+    loco = geardyn.load("locomotive")
+    check = printed_stability(loco)
+    assert check["printed"] == linear_stability(loco.with_variant("eq11-as-printed"))["max_real"]
+    assert check["sign_fixed"] == linear_stability(loco.with_variant("eq11-sign-fixed"))["max_real"]
+    assert check["printed"] > 1e-3 and check["unstable"]
+    assert abs(check["sign_fixed"]) < 1e-6 and check["couplings_fixed"] < -1e-3
+    assert f"largest real part {check['printed']:+.3g}, unstable" in check["text"]
+    assert "either correction alone removes the instability" in check["text"]
+    paper_set = printed_stability(geardyn.load("locomotive-paper"))
+    assert paper_set["sign_fixed"] > 1e-6 and not paper_set["sign_only"] and paper_set["couplings_only"]
+    assert "the printed cross couplings make it unstable, not the damping sign" in paper_set["text"]

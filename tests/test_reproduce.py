@@ -82,5 +82,24 @@ def test_model_table(reproduced):
     assert (f"**{best['name']}** explains the paper best: {c['reproduced']} of {len(CLAIMS)} claims reproduced"
             in md)
     assert "Which model explains the paper best" in html and "<b>unstable</b>" in html
-    assert f"Claims not reproduced under {best['name']}" in md
+    assert f"Claims not reproduced under {best['name']} (at tiny)" in md
     assert "Models (docs/variants.md)" in proc.stdout
+    # the best model's sentence states the resolution it holds at (tiny: the table's for --resolution tiny)
+    assert f"At the **tiny** resolution (every model's study run there), of the {len(models)} models compared, " in md
+    assert f"best at the tiny resolution: {best['name']}" in proc.stdout
+    assert json.loads((out / "claims.json").read_text())["models_resolution"] == "tiny"
+    assert "Linear check of Eq. 11 as printed at the meshing state" in md      # computed: test_models_table
+    # the table's grazing and saddle-node are the points its study located on the period-1 branch (what
+    # the claims read): at tiny the derived row is the default study, so they equal the default claims' values
+    derived = models[names.index("derived")]
+    default = {r["key"]: r for r in json.loads((out / "claims.json").read_text())["default"]}
+    assert derived["grazing"] == pytest.approx(default["grazing"]["value"], abs=1e-9)
+    assert derived["counts"] == {k: sum(1 for r in default.values() if bucket(r["verdict"]) == k)
+                                 for k in ("reproduced", "shifted", "partly", "not")}
+    if derived["saddle_nodes"]:
+        assert derived["saddle_node"] == min(derived["saddle_nodes"], key=lambda w: abs(w - 0.8448))
+
+
+def bucket(verdict: str) -> str:
+    return ("reproduced" if verdict == "reproduced" else "shifted" if verdict.startswith("reproduced with")
+            else "partly" if verdict == "partly reproduced" else "not")

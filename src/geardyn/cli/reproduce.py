@@ -33,8 +33,9 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
               level_id: str = typer.Option("windows", "--level",
                                         help="--identify: objective: grazing, cheap (+ return point), windows "
                                              "(+ bilateral onsets), labels (+ Fig. 4 motions)"),
-              unknowns: str = typer.Option("mass,inertia,share_2,share_3,bearing_damping", "--unknowns",
-                                           help="--identify: comma-separated unknowns to search (docs/variants.md)"),
+              unknowns: str = typer.Option("mass,inertia,per-gear,share_2,share_3,bearing_damping", "--unknowns",
+                                           help="--identify: comma-separated unknowns to search; per-gear: every "
+                                                "gear's own mass and inertia factors (docs/variants.md)"),
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
               overwrite: bool = typer.Option(False, "--overwrite",
                                              help="replace the files of an earlier `geardyn reproduce` in --out")):
@@ -42,6 +43,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     from geardyn.io import check_output
     from geardyn.report.reproduce import reproduce as run
     from geardyn.report.study import RESOLUTIONS, steps
+    from geardyn.sweeps.executors import local_cores
 
     res_level = resolution or ("quick" if quick else "full")
     if res_level not in RESOLUTIONS:
@@ -63,13 +65,12 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
             raise GeardynInputError("--budget", budget, "must be >= 1")
         if level_id not in LEVELS:
             raise GeardynInputError("--level", level_id, f"must be one of {', '.join(LEVELS)}")
-        names = [u.strip() for u in unknowns.split(",") if u.strip()]
-        from geardyn.model.variants import unknowns_of
+        from geardyn.report.identify import expand_unknowns
 
-        box = unknowns_of(s)
-        for name in names:
-            if name not in box:
-                raise GeardynInputError("--unknowns", name, f"no such unknown; valid: {', '.join(box)}")
+        try:
+            names = expand_unknowns(s, [u.strip() for u in unknowns.split(",") if u.strip()])
+        except GeardynInputError as exc:
+            raise GeardynInputError("--unknowns", exc.value, exc.rule) from None
         ident = dict(budget=budget, seed=seed, journal=journal or out / "identify.journal", level=level_id,
                      unknowns=tuple(names))
     n_models = (len(TABLE_VARIANTS) + len(model_extras(s)) + (1 if identify else 0)) if (models or identify) else 0
@@ -78,7 +79,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     with progress_bar(total, f"reproduce ({res_level})", quiet) as advance:
         result = run(s, out, res_level, calibrate, progress=advance,
                      status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")),
-                     models=models, identify=ident)
+                     models=models, identify=ident, workers=local_cores())
     table = Table(title="Claims (paper vs geardyn)", title_justify="left")
     for col in ("#", "claim", "verdict") + (("calibrated",) if calibrate else ()):
         table.add_column(col)
@@ -92,17 +93,18 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
         from geardyn.report.models import best_row
 
         mt = Table(title="Models (docs/variants.md)", title_justify="left")
-        for col in ("model", "reproduced", "shifted", "partly", "not", "grazing 12", "return 12", "meshing state"):
+        for col in ("model", "reproduced", "shifted", "partly", "not", "grazing 12", "SN nearest 0.8448",
+                    "meshing state"):
             mt.add_column(col)
         for r in result["models"]:
             c = r.counts()
             if r.stable:
                 mt.add_row(r.name, str(c["reproduced"]), str(c["shifted"]), str(c["partly"]), str(c["not"]),
-                           f"{r.grazing:.4f}", f"{r.return_point:.4f}", f"stable ({r.max_real:+.3g})")
+                           f"{r.grazing:.4f}", f"{r.saddle_node:.4f}", f"stable ({r.max_real:+.3g})")
             else:
                 mt.add_row(r.name, "-", "-", "-", "-", "-", "-", f"unstable ({r.max_real:+.3g}), not run")
         console.print(mt)
-        console.print(f"best: {best_row(result['models']).name}")
+        console.print(f"best at the {result['models_resolution']} resolution: {best_row(result['models']).name}")
     if result.get("identification") is not None:
         ide = result["identification"]
         console.print(f"identified: {ide.best.variant} {ide.best.values} (objective {ide.best_value:.4g}, "

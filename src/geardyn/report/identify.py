@@ -2,13 +2,17 @@
 
 The claims of :mod:`geardyn.report.claims` are counted on a whole study, which is too
 expensive to repeat hundreds of times. The search therefore minimises a smooth
-objective made of the paper's *located* points, each computed by bisection along the
-branch it belongs to (cheap, and exact to the bisection tolerance):
+objective made of the paper's *located* points: brackets from settled runs (cheap), and,
+near the target, the points geardyn's continuation locates on the period-1 branch
+(:func:`geardyn.analysis.branches.continuation`, the branch the report's claims read):
 
-- the first grazing of mesh 12 following the non-impacting branch up (paper 0.7164);
-- the return point: following the impacting branch down from above the grazing, where
-  it falls back to non-impacting motion, the end of the 1-0-0 / 1-1-0 coexistence
-  (the fold the paper names SN, 0.8448; the coexistence must overlap its [0.712, 0.72]);
+- the first grazing of mesh 12 following the non-impacting branch up (paper 0.7164),
+  bracketed, then located as the branch's grazing event;
+- the saddle-nodes of the period-1 branch over the report's Fig. 3 window (the paper
+  names one at 0.8448), located as the branch's SN events; the hysteresis zone between
+  the first two (the paper's 1-0-0 / 1-1-0 coexistence [0.712, 0.72] must overlap it),
+  or, on a branch without two folds, between the grazing and the return point of the
+  settled impacting branch followed down;
 - the onset of bilateral impact (I = 2) of mesh 12 at b = 0.2 and b = 0.35 (the left
   ends of the paper's windows, 0.739 and 0.79), with level ``"windows"`` and above;
 - the motion labels of mesh 12 at the omegas of Fig. 4, with level ``"labels"``.
@@ -44,20 +48,20 @@ LABEL_CONFIG = SolverOptions(transient_max=192, max_period=32, lyapunov=False, s
 LEVELS = ("grazing", "cheap", "windows", "labels")
 
 #: the paper's located points (report/paper.py); a planted test passes its own
-PAPER_TARGETS = {"grazing": paper.GRAZING_OMEGA, "return": paper.SADDLE_NODE_OMEGA,
+PAPER_TARGETS = {"grazing": paper.GRAZING_OMEGA, "saddle_node": paper.SADDLE_NODE_OMEGA,
                  "hysteresis": paper.HYSTERESIS_INTERVAL, "bilateral_0.2": paper.BILATERAL_WINDOWS_B020[0][0],
                  "bilateral_0.35": paper.BILATERAL_WINDOWS_B035[0][0],
                  "labels": {w: m for w, m in zip(paper.FIG4_OMEGAS, paper.FIG4_MOTIONS) if m != "grazing"}}
 #: distance scales of the objective's terms (dimensionless omega) and their weights
-SCALES = {"grazing": 0.01, "hysteresis": 0.01, "return": 0.05, "bilateral_0.2": 0.02, "bilateral_0.35": 0.02}
-WEIGHTS = {"grazing": 1.0, "hysteresis": 0.5, "return": 0.25, "bilateral_0.2": 0.5, "bilateral_0.35": 0.5,
+SCALES = {"grazing": 0.01, "hysteresis": 0.01, "saddle_node": 0.05, "bilateral_0.2": 0.02, "bilateral_0.35": 0.02}
+WEIGHTS = {"grazing": 1.0, "hysteresis": 0.5, "saddle_node": 0.25, "bilateral_0.2": 0.5, "bilateral_0.35": 0.5,
            "labels": 0.25}
 CAP = 30.0      # a term is capped (a missing point costs CAP)
 
 #: the variants searched by default (eq11-as-printed is tested for linear stability first)
 DEFAULT_VARIANTS = ("derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed",
                     "eq11-sign-fixed+paper-mass-identity", "eq11-as-printed")
-DEFAULT_UNKNOWNS = ("mass", "inertia", "share_2", "share_3", "bearing_damping")
+DEFAULT_UNKNOWNS = ("mass", "inertia", "per-gear", "share_2", "share_3", "bearing_damping")
 
 
 # ------------------------------------------------------------------------- located points
@@ -115,29 +119,121 @@ def _bilateral(res, j):
     return res.impact_state[j] == 2
 
 
+#: continuation of the located points: the settings of the report's ``tiny`` branch
+#: (report.study.BRANCH_STEPS), events located to EVENT_TOLERANCE in omega
+BRANCH = dict(step=0.04, max_step=0.2)
+EVENT_TOLERANCE = 1e-6
+#: the Fig. 3 window the report continues the period-1 branch over: [g - 0.04, g + 0.16]
+WINDOW = (0.04, 0.16)
+#: the grazing and the saddle-nodes are located (continued) only for candidates whose
+#: bracketed grazing is this close to the target grazing; the others are far from it anyway
+GATE = 0.05
+
+
+def _located_grazing(system, surface: str, before: float, after: float, state_before):
+    """The grazing of `surface` located on the period-1 branch continued from the last
+    non-impacting settled orbit (`before`) through the bracket; NaN if none."""
+    from geardyn.analysis.branches import continuation
+    from geardyn.analysis.orbits import ShootingError
+
+    try:
+        b = continuation(system, "omega", before, after + 0.5 * (after - before) + 1e-3, period=1,
+                         guess=state_before, events=("grazing",), event_tolerance=EVENT_TOLERANCE, **BRANCH)
+    except (ShootingError, GeardynInputError):
+        return math.nan
+    hits = [float(v) for k, v, s in zip(b["event_kind"].values, b["event_value"].values, b["event_surface"].values)
+            if str(k) == "grazing" and str(s) == surface]
+    mid = 0.5 * (before + after)
+    return min(hits, key=lambda w: abs(w - mid)) if hits else math.nan
+
+
+def located_folds(system: DimensionlessSystem, start: float, stop: float, guess=None) -> list[float]:
+    """The saddle-nodes located on the period-1 branch continued from `start` past `stop`.
+
+    geardyn's continuation (:func:`geardyn.analysis.branches.continuation`, arclength
+    steps of the ``tiny`` report, :data:`BRANCH`) follows the branch through its folds
+    until omega passes `stop`, with only the saddle-nodes located (to
+    :data:`EVENT_TOLERANCE`).
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    start, stop : float
+        Omega of the first orbit and where the branch ends.
+    guess : array, optional
+        Reduced state near the orbit at `start` (None: settled from the static state).
+
+    Returns
+    -------
+    list of float
+        The saddle-nodes' omegas in branch order (empty if none, or no orbit is found).
+
+    Examples
+    --------
+    The single pair's S-shaped branch folds twice:
+
+    >>> import geardyn
+    >>> [round(w, 4) for w in located_folds(geardyn.load("single-pair"), 0.58, 0.8)]
+    [0.7557, 0.6177]
+    """
+    from geardyn.analysis.branches import continuation
+    from geardyn.analysis.orbits import ShootingError
+
+    try:
+        b = continuation(system, "omega", start, stop, period=1, guess=guess, events=("SN",),
+                         event_tolerance=EVENT_TOLERANCE, **BRANCH)
+    except (ShootingError, GeardynInputError):
+        return []
+    return [float(v) for k, v in zip(b["event_kind"].values, b["event_value"].values) if str(k) == "SN"]
+
+
 def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str = "12", tolerance: float = 5e-4,
-                   config: SolverOptions = CONFIG) -> dict:
+                   config: SolverOptions = CONFIG, folds: bool = True, target: float | None = None,
+                   gate: float = GATE) -> dict:
     """The located points of the objective for one system.
+
+    The first grazing is bracketed by continuation of settled runs (steps of 0.02, then
+    bisection to `tolerance`). For a candidate whose bracket lies within `gate` of the
+    `target` grazing it is then located on the period-1 branch by geardyn's continuation
+    (:func:`geardyn.analysis.branches.continuation`, grazing event to
+    :data:`EVENT_TOLERANCE`), and at level ``cheap`` and above the saddle-nodes of the
+    period-1 branch over the report's Fig. 3 window are located too
+    (:func:`located_folds`, from the last non-impacting orbit below the grazing, through
+    the folds, until omega passes the end of the report's window, grazing + 0.16). Farther candidates keep the bisected grazing
+    (``grazing_located`` False) and have no saddle-nodes (a missing point in the
+    objective): the gate keeps the continuation, the costly part, to the candidates
+    where its precision matters.
 
     Parameters
     ----------
     system : DimensionlessSystem
     level : {"grazing", "cheap", "windows", "labels"}
-        ``grazing``: the first grazing only; ``cheap``: and the return point;
-        ``windows``: and the bilateral onsets at b = 0.2, 0.35; ``labels``: and the
-        motion labels at the Fig. 4 omegas.
+        ``grazing``: the first grazing only; ``cheap``: and the return point and the
+        saddle-nodes; ``windows``: and the bilateral onsets at b = 0.2, 0.35;
+        ``labels``: and the motion labels at the Fig. 4 omegas.
     pair : str
         The mesh (the paper's 12).
     tolerance : float
-        Bisection tolerance in omega.
+        Bisection tolerance in omega of the brackets (the located points are exact to
+        :data:`EVENT_TOLERANCE`).
     config : SolverOptions
         Settling of each point.
+    folds : bool
+        Locate the saddle-nodes (level ``cheap`` and above).
+    target : float, optional
+        The grazing the gate is measured from (the paper's 0.7164 by default).
+    gate : float
+        Points are located only if ``|bracketed grazing - target| <= gate``
+        (``math.inf``: always).
 
     Returns
     -------
     dict
-        ``grazing``, ``return`` (NaN where not found), ``bilateral_0.2``, ``bilateral_0.35``,
-        ``labels`` ({omega: label}), as far as the level asks.
+        ``grazing`` (located, else bisected; NaN where not found), ``grazing_located``,
+        ``return`` (the settled impacting branch's return to non-impacting motion),
+        ``saddle_nodes`` (list, in branch order; absent when not located),
+        ``bilateral_0.2``, ``bilateral_0.35``, ``labels`` ({omega: label}), as far as the
+        level asks.
 
     Raises
     ------
@@ -151,8 +247,15 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
         raise GeardynInputError("pair", pair, f"no such mesh (meshes are {', '.join(labels)})")
     j = labels.index(pair)
     out: dict = {}
-    g, state_hit, _ = _onset(system, j, _impacting, 0.1, 2.0, 0.02, tolerance, config)
-    out["grazing"] = g
+    g, state_hit, state_before = _onset(system, j, _impacting, 0.1, 2.0, 0.02, tolerance, config)
+    out["grazing"], out["grazing_located"] = g, False
+    target = paper.GRAZING_OMEGA if target is None else float(target)
+    near = math.isfinite(g) and abs(g - target) <= gate
+    start = g - 0.5 * tolerance - 1e-3        # just below the bracket's non-impacting end
+    if near and state_before is not None:
+        located = _located_grazing(system, f"{pair} drive", start, g + 0.5 * tolerance, state_before)
+        if math.isfinite(located) and abs(located - g) <= tolerance + 2e-3:
+            out["grazing"], out["grazing_located"] = located, True
     if level == "grazing":
         return out
     ret = math.nan
@@ -163,6 +266,10 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
             ret, _, _ = _onset(system, j, _not_impacting, 0.1, top, 0.01, tolerance, config,
                                state=res.final_state, down=True)
     out["return"] = ret
+    if folds and near:
+        # from the non-impacting orbit below the grazing, through the folds, to the end of
+        # the report's Fig. 3 window (grazing + 0.16)
+        out["saddle_nodes"] = located_folds(system, start, out["grazing"] + WINDOW[1], state_before)
     if level == "cheap":
         return out
     for b in paper.FIG7_BACKLASH[:2]:
@@ -197,6 +304,27 @@ def _label_distance(got: str, want: str) -> float:
     return 0.5 if n_got == n_want else 1.0
 
 
+def hysteresis_zone(points: dict) -> tuple[float, float] | None:
+    """The coexistence zone of the located points: between the first two located
+    saddle-nodes (as the report's claim reads it, ``claims.fold_interval``), else between
+    the grazing and the return point of the settled impacting branch; None if neither.
+
+    Examples
+    --------
+    >>> hysteresis_zone({"grazing": 0.7, "return": 0.69, "saddle_nodes": [0.72, 0.71, 0.9]})
+    (0.71, 0.72)
+    >>> hysteresis_zone({"grazing": 0.7, "return": 0.69})
+    (0.69, 0.7)
+    """
+    folds = [w for w in points.get("saddle_nodes") or [] if math.isfinite(w)]
+    if len(folds) >= 2:
+        return (min(folds[:2]), max(folds[:2]))
+    g, r = points.get("grazing", math.nan), points.get("return", math.nan)
+    if math.isfinite(g) and math.isfinite(r):
+        return (min(g, r), max(g, r))
+    return None
+
+
 def objective(points: dict, targets: dict | None = None) -> tuple[float, dict]:
     """The smooth objective of located points against targets (the paper's by default).
 
@@ -214,20 +342,24 @@ def objective(points: dict, targets: dict | None = None) -> tuple[float, dict]:
 
     Examples
     --------
-    >>> objective({"grazing": 0.7264})[1]["grazing"]
+    >>> round(objective({"grazing": 0.7264})[1]["grazing"], 12)
     1.0
     """
     targets = PAPER_TARGETS if targets is None else targets
     terms = {}
-    for key in ("grazing", "return", "bilateral_0.2", "bilateral_0.35"):
+    for key in ("grazing", "bilateral_0.2", "bilateral_0.35"):
         if key in points and key in targets:
             v = points[key]
             terms[key] = CAP if not math.isfinite(v) else min(CAP, abs(v - targets[key]) / SCALES[key])
+    folds = [w for w in points.get("saddle_nodes") or [] if math.isfinite(w)]
+    if "return" in points and "saddle_node" in targets:     # level cheap and above
+        terms["saddle_node"] = (min(CAP, min(abs(w - targets["saddle_node"]) for w in folds) / SCALES["saddle_node"])
+                                if folds else CAP)
     if "return" in points and "hysteresis" in targets:
         lo, hi = targets["hysteresis"]
-        g, r = points.get("grazing", math.nan), points["return"]
-        if math.isfinite(g) and math.isfinite(r):
-            a, b = min(g, r), max(g, r)
+        zone = hysteresis_zone(points)
+        if zone is not None:
+            a, b = zone
             terms["hysteresis"] = min(CAP, (max(0.0, a - hi) + max(0.0, lo - b)) / SCALES["hysteresis"])
         else:
             terms["hysteresis"] = CAP
@@ -282,10 +414,60 @@ def searchable_variants(base: DimensionlessSystem, variants) -> tuple[list[str],
     return keep, skipped
 
 
+#: shorthands of the unknowns: every gear's own factors
+PER_GEAR = ("mass_*", "inertia_*")
+
+
+def expand_unknowns(system: DimensionlessSystem, names) -> tuple[str, ...]:
+    """Names of the box to search, with the shorthands expanded.
+
+    ``per-gear`` stands for every gear's own factors (``mass_<g>`` and ``inertia_<g>``
+    of each gear, on top of the common ``mass`` and ``inertia``); ``mass_*`` and
+    ``inertia_*`` for those of one kind.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    names : sequence of str
+        Names of :func:`geardyn.model.variants.unknowns_of` or shorthands.
+
+    Returns
+    -------
+    tuple of str
+        Each name once, in the order given.
+
+    Raises
+    ------
+    GeardynInputError
+        For a name that is neither an unknown nor a shorthand.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> expand_unknowns(geardyn.load("locomotive"), ["mass", "inertia_*"])
+    ('mass', 'inertia_1', 'inertia_2', 'inertia_3', 'inertia_4')
+    """
+    box = unknowns_of(system)
+    gears = [g.name for g in system.train.gears]
+    out: list[str] = []
+    for name in names:
+        if name == "per-gear":
+            got = [f"{kind}_{g}" for kind in ("mass", "inertia") for g in gears]
+        elif name in PER_GEAR:
+            got = [f"{name[:-2]}_{g}" for g in gears]
+        elif name in box:
+            got = [name]
+        else:
+            raise GeardynInputError("unknowns", name, f"no such unknown; valid: {', '.join(box)}, per-gear, "
+                                    + ", ".join(PER_GEAR))
+        out += [g for g in got if g not in out]
+    return tuple(out)
+
+
 def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal: str | Path | None = None,
              variants=DEFAULT_VARIANTS, unknowns=DEFAULT_UNKNOWNS, level: str = "cheap", targets: dict | None = None,
              tolerance: float = 5e-4, progress: Callable[[int], None] = lambda n=1: None,
-             study_name: str = "geardyn-identify") -> Identification:
+             study_name: str = "geardyn-identify", gate: float = GATE) -> Identification:
     """Search variants and the box of unknowns for the set closest to the paper.
 
     Parameters
@@ -302,17 +484,22 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
     variants : sequence of str
         Discrete choices of variant (linearly unstable ones are skipped, with the reason).
     unknowns : sequence of str
-        Names of :func:`geardyn.model.variants.unknowns_of` to search in their box.
+        Names of :func:`geardyn.model.variants.unknowns_of` to search in their box, or
+        shorthands (:func:`expand_unknowns`: ``per-gear`` for every gear's own mass and
+        inertia factors).
     level : str
         What the objective includes (:func:`located_points`).
     targets : dict, optional
         The points to match (the paper's by default).
     tolerance : float
-        Bisection tolerance of the located points.
+        Bisection tolerance of the brackets (:func:`located_points`).
     progress : callable
         Called with 1 after every trial.
     study_name : str
         Name of the study in the journal.
+    gate : float
+        Candidates whose bracketed grazing lies within `gate` of the target grazing get
+        the continuation's located points (:func:`located_points`).
 
     Returns
     -------
@@ -332,9 +519,7 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
     if level not in LEVELS:
         raise GeardynInputError("level", level, f"must be one of {', '.join(LEVELS)}")
     box = unknowns_of(base)
-    for name in unknowns:
-        if name not in box:
-            raise GeardynInputError("unknowns", name, f"no such unknown; valid: {', '.join(box)}")
+    unknowns = expand_unknowns(base, unknowns)
     keep, skipped = searchable_variants(base, variants)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = None
@@ -345,6 +530,7 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
     study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler, direction="minimize",
                                 load_if_exists=True)
     cache: dict = {}
+    goal = (PAPER_TARGETS if targets is None else targets).get("grazing", paper.GRAZING_OMEGA)
 
     def run(trial):
         variant = trial.suggest_categorical("variant", keep) if len(keep) > 1 else keep[0]
@@ -357,7 +543,7 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
                 values[name] = trial.suggest_float(name, u.low, u.high, log=u.log)
         try:
             system = Candidate(variant, values).system(base)
-            points = located_points(system, level, tolerance=tolerance)
+            points = located_points(system, level, tolerance=tolerance, target=goal, gate=gate)
         except GeardynInputError as exc:      # e.g. shares leaving nothing to the last gear
             trial.set_user_attr("error", str(exc))
             return CAP * 10

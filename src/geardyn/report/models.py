@@ -2,10 +2,11 @@
 
 For each model variant (and the identified set) the study is rerun at a chosen
 resolution and every claim judged; the table gives the counts (reproduced, shifted,
-partly, not), the first grazing of mesh 12 and the return point of its impacting
-branch (the fold the paper names SN). A variant whose meshing state is linearly
-unstable is not run: its row says so, with the computed eigenvalue. The paragraph and
-the list of what would have to change are computed from that table.
+partly, not), the first grazing of mesh 12 and the saddle-node nearest the paper's
+0.8448, both the points that study located on its period-1 branch (the ones its claims
+read, at no extra cost). A variant whose meshing state is linearly unstable is not run:
+its row says so, with the computed eigenvalue. The paragraph (which names the resolution
+it holds at) and the list of what would have to change are computed from that table.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.model.variants import VARIANTS, linear_stability, variant_label
 from geardyn.report import paper
 from geardyn.report.claims import CLAIMS, REPRODUCED, PARTLY, NOT, evaluate_all
-from geardyn.report.identify import located_points
 
 #: the models of the table, in order (the identified set is added when given)
 TABLE_VARIANTS = ("derived", "paper-mass-identity", "eq5-mesh14", "eq11-sign-fixed", "eq11-as-printed")
@@ -35,7 +35,8 @@ class ModelRow:
     stable: bool = True
     claims: list = field(default_factory=list)
     grazing: float = math.nan
-    return_point: float = math.nan
+    saddle_node: float = math.nan          # the located saddle-node nearest the paper's
+    saddle_nodes: list = field(default_factory=list)   # every located one, in branch order
 
     def counts(self) -> dict:
         out = {"reproduced": 0, "shifted": 0, "partly": 0, "not": 0}
@@ -50,7 +51,8 @@ class ModelRow:
 
     def as_dict(self) -> dict:
         return {"name": self.name, "description": self.description, "max_real": self.max_real, "stable": self.stable,
-                "grazing": self.grazing, "return_point": self.return_point, "counts": self.counts(),
+                "grazing": self.grazing, "saddle_node": self.saddle_node, "saddle_nodes": self.saddle_nodes,
+                "counts": self.counts(),
                 "claims": self.claims}
 
 
@@ -62,7 +64,8 @@ def _score(row: ModelRow) -> tuple:
 
 def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
                 executor=None, variants=TABLE_VARIANTS, extra: dict | None = None,
-                status: Callable[[str], None] = lambda s: None) -> list[ModelRow]:
+                status: Callable[[str], None] = lambda s: None, studies: dict | None = None,
+                workers: int = 1) -> list[ModelRow]:
     """Every claim under each variant of `system`, and the located points.
 
     Parameters
@@ -81,27 +84,152 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
         More models by name: ``{name: (description, DimensionlessSystem)}`` (the identified set).
     status : callable
         Told which model is running.
+    studies : dict, optional
+        Studies already run at `resolution`, by model name (the report's own study of the
+        derived model when its resolution is the table's): read instead of rerun.
+    workers : int
+        Run the studies on this many processes (with the sweeps' own local threads;
+        ignored when an `executor` is given). Progress then advances by whole studies.
 
     Returns
     -------
     list of ModelRow
     """
-    from geardyn.report.study import run_study
+    from geardyn.report.study import steps
 
     models = [(variant_label(system.with_variant(v).variant), VARIANTS.get(v, "the model derived from Eqs. 1-8"),
                system.with_variant(v)) for v in variants]
     models += [(name, desc, s) for name, (desc, s) in (extra or {}).items()]
-    rows = []
+    rows, todo = [], []
     for name, desc, s in models:
-        status(f"model {name}")
         st = linear_stability(s)
         row = ModelRow(name, desc, s, st["max_real"], st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"]))
-        if row.stable:
-            pts = located_points(s, "cheap")
-            row.grazing, row.return_point = pts["grazing"], pts["return"]
-            row.claims = evaluate_all(run_study(s, resolution, progress, executor))
         rows.append(row)
+        if not row.stable:
+            continue
+        study = (studies or {}).get(name)
+        if study is not None and study.resolution == resolution:
+            _fill(row, _outcome(study))
+            progress(steps(resolution))
+        else:
+            todo.append(row)
+    workers = 1 if executor is not None else max(1, min(int(workers or 1), len(todo)))
+    if workers == 1:
+        from geardyn.report.study import run_study
+
+        for row in todo:
+            status(f"model {row.name}")
+            _fill(row, _outcome(run_study(row.system, resolution, progress, executor)))
+        return rows
+    # the studies on `workers` processes: their single-trajectory stages (branches, simulations,
+    # bisections) are serial, so two studies side by side use both cores
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    status(f"models {', '.join(r.name for r in todo)} on {workers} processes")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_model_study, row.system, resolution): row for row in todo}
+        for fut in as_completed(futures):
+            row = futures[fut]
+            _fill(row, fut.result())
+            status(f"model {row.name} done")
+            progress(steps(resolution))
     return rows
+
+
+def _outcome(study) -> tuple[list, float, list]:
+    """What the table keeps of a study: the claims, and the points located on its period-1
+    branch (what the claims read)."""
+    return evaluate_all(study), float(study.grazing), study.located("SN")
+
+
+def _model_study(system: DimensionlessSystem, resolution) -> tuple[list, float, list]:
+    """One model's study in a worker process (its outcome only: claims and located points)."""
+    from geardyn.report.study import run_study
+
+    return _outcome(run_study(system, resolution))
+
+
+def _fill(row: ModelRow, outcome: tuple[list, float, list]) -> None:
+    row.claims, row.grazing, row.saddle_nodes = outcome
+    row.saddle_node = nearest(row.saddle_nodes, paper.SADDLE_NODE_OMEGA)
+
+
+def nearest(values, target: float) -> float:
+    """The value nearest `target` (NaN for none).
+
+    Examples
+    --------
+    >>> nearest([0.5767, 0.5749], 0.8448), nearest([], 0.8448)
+    (0.5767, nan)
+    """
+    finite = [float(v) for v in values if math.isfinite(v)]
+    return min(finite, key=lambda v: abs(v - target)) if finite else math.nan
+
+
+def _not_unstable(st: dict) -> bool:
+    return bool(st["stable"] or (st["max_real"] <= 1e-6 and not len(st["unstable"])))
+
+
+def printed_stability(system: DimensionlessSystem) -> dict:
+    """The linear check of Eq. 11's printed rows at the meshing state, and which misprint decides it.
+
+    The printed rows (``eq11-as-printed``) are linearised about the meshing state
+    (:func:`geardyn.model.variants.linear_stability`), and so are the rows with only the
+    x12 damping sign corrected and with only the cross-mesh couplings corrected
+    (:func:`geardyn.model.variants.eq11_compiled`), all with `system`'s coefficients.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The system whose coefficients fill the printed rows.
+
+    Returns
+    -------
+    dict
+        ``printed``, ``sign_fixed``, ``couplings_fixed``: the largest real part of each;
+        ``unstable`` (the printed rows), ``sign_only``, ``couplings_only`` (does that one
+        correction alone leave no unstable eigenvalue), and ``text``: the report's
+        sentence, computed from these.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> check = printed_stability(geardyn.load("locomotive"))
+    >>> check["unstable"], check["sign_only"], check["couplings_only"]
+    (True, True, True)
+    """
+    from geardyn.model.variants import eq11_compiled
+
+    reduced = system.with_variant("derived").compile("reduced")
+    base = system.with_variant("derived")
+    cases = {"printed": (), "sign_fixed": ("x12-damping-sign",), "couplings_fixed": ("cross-couplings",)}
+    st = {k: linear_stability(base, eq11_compiled(base, c, reduced)) for k, c in cases.items()}
+    out = {k: float(v["max_real"]) for k, v in st.items()}
+    out["unstable"] = not _not_unstable(st["printed"])
+    out["sign_only"] = _not_unstable(st["sign_fixed"])
+    out["couplings_only"] = _not_unstable(st["couplings_fixed"])
+    head = (f"Linear check of Eq. 11 as printed at the meshing state (every mesh and bearing in contact, this "
+            f"system's coefficients): largest real part {out['printed']:+.3g}, ")
+    if not out["unstable"]:
+        text = head + ("not unstable: the reading that the printed damping sign of the x12 row makes the system "
+                       "unstable is not confirmed.")
+    else:
+        fixes = (f"with only the x12 damping sign corrected {out['sign_fixed']:+.3g}, with only the cross-mesh "
+                 f"couplings corrected {out['couplings_fixed']:+.3g}")
+        if out["sign_only"] and not out["couplings_only"]:
+            verdict = "the printed damping sign of the x12 row is what makes it unstable (confirmed)"
+        elif out["sign_only"] and out["couplings_only"]:
+            verdict = ("either correction alone removes the instability: it needs both the printed damping sign "
+                       "and the printed cross couplings, so the sign alone does not make the system unstable "
+                       "(confirmed only in part)")
+        elif out["couplings_only"]:
+            verdict = "the printed cross couplings make it unstable, not the damping sign (not confirmed)"
+        else:
+            verdict = "neither correction alone removes the instability"
+        text = head + f"unstable; {fixes}: {verdict}."
+    out["text"] = text
+    return out
 
 
 def best_row(rows: list[ModelRow]) -> ModelRow:
@@ -115,8 +243,9 @@ def _fmt(x: float) -> str:
 
 def table_md(rows: list[ModelRow]) -> list[str]:
     """The table as Markdown lines."""
-    out = ["| model | reproduced | shifted | partly | not | first grazing of 12 (paper 0.7164) | "
-           "return point of 1-1-0 (paper SN 0.8448) | meshing state |", "|---|---|---|---|---|---|---|---|"]
+    out = [f"| model | reproduced | shifted | partly | not | first grazing of 12 (paper {paper.GRAZING_OMEGA}) | "
+           f"saddle-node nearest the paper's {paper.SADDLE_NODE_OMEGA} | meshing state |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.counts()
         stab = f"stable (max Re {r.max_real:+.3g})" if r.stable else f"**unstable** (max Re {r.max_real:+.3g}), not run"
@@ -124,19 +253,36 @@ def table_md(rows: list[ModelRow]) -> list[str]:
             out.append(f"| {r.name} | - | - | - | - | - | - | {stab} |")
             continue
         out.append(f"| {r.name} | {c['reproduced']} | {c['shifted']} | {c['partly']} | {c['not']} | {_fmt(r.grazing)} | "
-                   f"{_fmt(r.return_point)} | {stab} |")
+                   f"{_fmt(r.saddle_node)} | {stab} |")
     return out
 
 
-def paragraph(rows: list[ModelRow]) -> str:
-    """Which model explains the paper best, in words computed from the table."""
+def paragraph(rows: list[ModelRow], resolution: str) -> str:
+    """Which model explains the paper best, in words computed from the table.
+
+    Parameters
+    ----------
+    rows : list of ModelRow
+        The table (:func:`model_table`).
+    resolution : str
+        The resolution its studies were run at: the ranking holds there (the verdicts,
+        and so the best model, can differ at another).
+
+    Returns
+    -------
+    str
+    """
     best = best_row(rows)
     c = best.counts()
     n = len(CLAIMS)
-    text = [f"Of the {len(rows)} models compared, **{best.name}** explains the paper best: {c['reproduced']} of {n} "
+    folds = ", ".join(_fmt(w) for w in best.saddle_nodes)
+    sn = (f"the saddle-nodes located on its period-1 branch are at omega = {folds} (the paper names one at "
+          f"{paper.SADDLE_NODE_OMEGA})" if best.saddle_nodes else
+          f"no saddle-node is located on its period-1 branch (the paper names one at {paper.SADDLE_NODE_OMEGA})")
+    text = [f"At the **{resolution}** resolution (every model's study run there), of the {len(rows)} models compared, "
+            f"**{best.name}** explains the paper best: {c['reproduced']} of {n} "
             f"claims reproduced, {c['shifted']} with a shift, {c['partly']} partly, {c['not']} not; its first grazing "
-            f"of mesh 12 is at omega = {_fmt(best.grazing)} (paper {paper.GRAZING_OMEGA}) and its impacting branch "
-            f"returns to 1-0-0 at {_fmt(best.return_point)} (paper's saddle-node {paper.SADDLE_NODE_OMEGA})."]
+            f"of mesh 12 is at omega = {_fmt(best.grazing)} (paper {paper.GRAZING_OMEGA}) and {sn}."]
     derived = next((r for r in rows if r.name == "derived"), None)
     if derived is not None and derived is not best and derived.stable:
         d = derived.counts()
@@ -155,6 +301,8 @@ def paragraph(rows: list[ModelRow]) -> str:
     if ties:
         text.append("Tied on reproduced claims with " + ", ".join(r.name for r in ties) +
                     "; the order then counts claims found at all and the distance of the grazing point.")
+    text.append(f"This ranking holds at the {resolution} resolution: the claims are judged on that study's grids, "
+                "and at another resolution the verdicts, and so the best model, can differ.")
     return " ".join(text)
 
 
@@ -205,6 +353,9 @@ def models_md(rows: list[ModelRow], resolution_name: str) -> list[str]:
            f"**{resolution_name}** and every claim judged by the same rules. The meshing state's stability is the "
            "largest real part of the eigenvalues of the linearisation with every mesh and bearing in contact "
            "(computed).", ""]
-    out += table_md(rows) + ["", paragraph(rows), "", f"### Claims not reproduced under {best.name}", ""]
+    base = next((r.system for r in rows if r.system is not None), None)
+    check = [printed_stability(base)["text"], ""] if base is not None else []
+    out += table_md(rows) + [""] + check + [paragraph(rows, resolution_name), "",
+                             f"### Claims not reproduced under {best.name} (at {resolution_name})", ""]
     out += not_reproduced_md(best) + [""]
     return out

@@ -39,7 +39,7 @@ def model_extras(system: DimensionlessSystem) -> dict:
 def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", resolution: str = "quick",
               calibrate: bool = False, progress: Callable[[int], None] = lambda n=1: None,
               status: Callable[[str], None] = lambda s: None, executor=None, models: bool = True,
-              identify: dict | None = None) -> dict:
+              identify: dict | None = None, workers: int = 1) -> dict:
     """Redo the paper's analyses; returns paths and the claims rows.
 
     Parameters
@@ -61,6 +61,10 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         Run the identification first (keyword arguments of
         :func:`geardyn.report.identify.identify`: budget, seed, journal, level, ...) and
         add its best set to the table.
+    workers : int
+        Processes the table's studies run on (``geardyn reproduce`` gives one per core;
+        a script using more than 1 needs the ``if __name__ == "__main__":`` guard of
+        :mod:`multiprocessing`'s spawn start).
 
     Returns
     -------
@@ -115,8 +119,11 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     if models or identify is not None:
         from geardyn.report.models import model_table
 
+        # at the tiny resolution the table's derived model is this report's own study
+        same = MODEL_RESOLUTION[res.name] == res.name and not system.variant
         model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
-                                 extra=extra, status=status)
+                                 extra=extra, status=status, studies={"derived": study} if same else None,
+                                 workers=workers)
     units = engineering_units(system)
     from geardyn import __version__
 
@@ -139,10 +146,12 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     write_text(json.dumps({"default": rows_default, "calibrated": rows_cal, "sensitivity": sens,
                            "calibration": calibration, "meta": meta,
                            "models": [r.as_dict() for r in model_rows] if model_rows else None,
+                           "models_resolution": MODEL_RESOLUTION[res.name] if model_rows else None,
                            "identification": ident}, indent=1, default=_json_default), out / "claims.json")
     return {"report_md": md, "report_html": html_path, "figures": figures, "datasets": datasets,
             "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"],
-            "models": model_rows, "identification": identification}
+            "models": model_rows, "models_resolution": MODEL_RESOLUTION[res.name] if model_rows else None,
+            "identification": identification}
 
 
 def _json_default(x):
