@@ -43,7 +43,6 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     from geardyn.io import check_output
     from geardyn.report.reproduce import reproduce as run
     from geardyn.report.study import RESOLUTIONS, steps
-    from geardyn.sweeps.executors import local_cores
 
     res_level = resolution or ("quick" if quick else "full")
     if res_level not in RESOLUTIONS:
@@ -79,7 +78,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     with progress_bar(total, f"reproduce ({res_level})", quiet) as advance:
         result = run(s, out, res_level, calibrate, progress=advance,
                      status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")),
-                     models=models, identify=ident, workers=local_cores())
+                     models=models, identify=ident)
     table = Table(title="Claims (paper vs geardyn)", title_justify="left")
     for col in ("#", "claim", "verdict") + (("calibrated",) if calibrate else ()):
         table.add_column(col)

@@ -64,8 +64,7 @@ def _score(row: ModelRow) -> tuple:
 
 def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
                 executor=None, variants=TABLE_VARIANTS, extra: dict | None = None,
-                status: Callable[[str], None] = lambda s: None, studies: dict | None = None,
-                workers: int = 1) -> list[ModelRow]:
+                status: Callable[[str], None] = lambda s: None, studies: dict | None = None) -> list[ModelRow]:
     """Every claim under each variant of `system`, and the located points.
 
     Parameters
@@ -87,15 +86,12 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
     studies : dict, optional
         Studies already run at `resolution`, by model name (the report's own study of the
         derived model when its resolution is the table's): read instead of rerun.
-    workers : int
-        Run the studies on this many processes (with the sweeps' own local threads;
-        ignored when an `executor` is given). Progress then advances by whole studies.
 
     Returns
     -------
     list of ModelRow
     """
-    from geardyn.report.study import steps
+    from geardyn.report.study import run_study, steps
 
     models = [(variant_label(system.with_variant(v).variant), VARIANTS.get(v, "the model derived from Eqs. 1-8"),
                system.with_variant(v)) for v in variants]
@@ -113,27 +109,9 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
             progress(steps(resolution))
         else:
             todo.append(row)
-    workers = 1 if executor is not None else max(1, min(int(workers or 1), len(todo)))
-    if workers == 1:
-        from geardyn.report.study import run_study
-
-        for row in todo:
-            status(f"model {row.name}")
-            _fill(row, _outcome(run_study(row.system, resolution, progress, executor)))
-        return rows
-    # the studies on `workers` processes: their single-trajectory stages (branches, simulations,
-    # bisections) are serial, so two studies side by side use both cores
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    status(f"models {', '.join(r.name for r in todo)} on {workers} processes")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        futures = {pool.submit(_model_study, row.system, resolution): row for row in todo}
-        for fut in as_completed(futures):
-            row = futures[fut]
-            _fill(row, fut.result())
-            status(f"model {row.name} done")
-            progress(steps(resolution))
+    for row in todo:
+        status(f"model {row.name}")
+        _fill(row, _outcome(run_study(row.system, resolution, progress, executor)))
     return rows
 
 
@@ -141,13 +119,6 @@ def _outcome(study) -> tuple[list, float, list]:
     """What the table keeps of a study: the claims, and the points located on its period-1
     branch (what the claims read)."""
     return evaluate_all(study), float(study.grazing), study.located("SN")
-
-
-def _model_study(system: DimensionlessSystem, resolution) -> tuple[list, float, list]:
-    """One model's study in a worker process (its outcome only: claims and located points)."""
-    from geardyn.report.study import run_study
-
-    return _outcome(run_study(system, resolution))
 
 
 def _fill(row: ModelRow, outcome: tuple[list, float, list]) -> None:

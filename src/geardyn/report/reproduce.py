@@ -39,7 +39,7 @@ def model_extras(system: DimensionlessSystem) -> dict:
 def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", resolution: str = "quick",
               calibrate: bool = False, progress: Callable[[int], None] = lambda n=1: None,
               status: Callable[[str], None] = lambda s: None, executor=None, models: bool = True,
-              identify: dict | None = None, workers: int = 1) -> dict:
+              identify: dict | None = None) -> dict:
     """Redo the paper's analyses; returns paths and the claims rows.
 
     Parameters
@@ -61,10 +61,6 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         Run the identification first (keyword arguments of
         :func:`geardyn.report.identify.identify`: budget, seed, journal, level, ...) and
         add its best set to the table.
-    workers : int
-        Processes the table's studies run on (``geardyn reproduce`` gives one per core;
-        a script using more than 1 needs the ``if __name__ == "__main__":`` guard of
-        :mod:`multiprocessing`'s spawn start).
 
     Returns
     -------
@@ -122,8 +118,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         # at the tiny resolution the table's derived model is this report's own study
         same = MODEL_RESOLUTION[res.name] == res.name and not system.variant
         model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
-                                 extra=extra, status=status, studies={"derived": study} if same else None,
-                                 workers=workers)
+                                 extra=extra, status=status, studies={"derived": study} if same else None)
     units = engineering_units(system)
     from geardyn import __version__
 
