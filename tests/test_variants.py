@@ -177,6 +177,11 @@ def test_variant_choice_is_validated_and_carried():
     v = s.with_variant("eq5-mesh14+paper-mass-identity").with_params(b=0.5)
     assert v.variant == ("eq5-mesh14", "paper-mass-identity")
     assert v.train.mesh("14").projection[0] == pytest.approx(-s.train.mesh("14").projection[0])
+    # Eq. 5 as printed: (nx, ny, r) = (-sin a, -cos a, -cos a), a = 20 deg (Sec. 2.2); the other meshes kept
+    a = math.radians(20.0)
+    np.testing.assert_allclose(v.train.mesh("14").projection, (-math.sin(a), -math.cos(a), -math.cos(a)), rtol=1e-12)
+    for name in ("12", "13"):
+        assert v.train.mesh(name).projection == s.train.mesh(name).projection
     for g in v.train.gears:
         assert g.inertia == pytest.approx(g.mass * g.base_radius**2, rel=1e-14)
     assert v.base_train is s.train and v["b"] == 0.5
