@@ -189,6 +189,60 @@ def test_neimark_sacker_test_function_and_detection(single_pair):
     assert cont.detect(point(np.diag([-0.9, 0.5])), point(np.diag([-1.1, 0.5]))) == [("PD", -1)]
 
 
+def test_neimark_sacker_of_the_single_pair_linear_limit_at_zero_damping(single_pair):
+    """Contact throughout, constant stiffness: mu = exp((-xi +- i sqrt(1 - xi^2)) T), so the
+    complex pair crosses the unit circle exactly at xi_n2 = 0, with mu = exp(+-i T)."""
+    w = 0.8
+    ds = continuation(single_pair, "xi_n2", 0.02, -0.02, omega=w, eps_n2=0.0, e_m2=0.01)
+    assert ds["event_kind"].values.tolist() == ["NS"]
+    assert abs(ds["event_value"].item()) < 1e-6
+    mu = np.sort_complex(ds["event_multipliers"].values[0])
+    exact = np.sort_complex(np.exp(np.array([1j, -1j]) * 2 * math.pi / w))
+    assert np.abs(mu - exact).max() < 1e-8
+    xi = ds["xi_n2"].values
+    assert ds["stable"].values[xi > 1e-6].all() and not ds["stable"].values[xi < -1e-6].any()
+    assert ds["motion"].values.ravel().tolist() == ["1-0-0"] * xi.size     # in contact throughout
+    # the continuation's extension below 0 is not a physical input: negative damping stays refused
+    with pytest.raises(geardyn.GeardynInputError) as info:
+        single_pair.with_params(xi_n2=-0.01)
+    assert info.value.field == "xi_n2"
+    with pytest.raises(geardyn.GeardynInputError):
+        geardyn.periodic_orbit(single_pair, xi_n2=-0.01)
+
+
+def test_neimark_sacker_of_the_locomotive_linear_limit(linear_locomotive):
+    """The locomotive without clearances, constant stiffness, mesh 12's damping continued below
+    0: a mode of the time-invariant system loses its damping at xi_n2* < 0, found here from the
+    eigenvalues of the hand-built matrices (tests/test_linear_limit.py). The located NS matches
+    xi_n2* to 1e-6 and its multipliers are exp(lambda T) of that system, on the unit circle."""
+    from test_linear_limit import hand_model
+
+    m = hand_model(linear_locomotive)
+    xi0 = linear_locomotive["xi_n2"]
+
+    def eigenvalues(xi):
+        chat = m["chat"].copy()
+        chat[0] *= xi / xi0                          # C_12 is proportional to xi_n2
+        C = m["B"].T @ (chat[:, None] * m["G"]) + np.diag(m["cb"])
+        A = np.block([[np.zeros((12, 12)), np.eye(12)], [-m["K"], -C]])
+        lam = np.linalg.eigvals(A)
+        return lam[np.abs(lam.imag) > 1e-6]          # the rigid rotation's zeros are not in the reduced form
+
+    growth = lambda xi: eigenvalues(xi).real.max()   # noqa: E731
+    exact = brentq(growth, -0.2, -0.1, xtol=1e-14)
+    w = 0.8
+    ds = continuation(linear_locomotive, "xi_n2", -0.1, -0.2, omega=w)
+    assert ds["event_kind"].values.tolist() == ["NS"]
+    assert abs(ds["event_value"].item() - exact) < 1e-6
+    lam = eigenvalues(exact)
+    critical = np.exp(lam[np.argsort(-lam.real)[:2]] * 2 * math.pi / w)
+    mu = ds["event_multipliers"].values[0]
+    assert np.abs(np.sort_complex(mu[:2]) - np.sort_complex(critical)).max() < 1e-6
+    assert np.abs(np.abs(mu[:2]) - 1).max() < 1e-6 and abs(mu[0].imag) > 0.1   # a complex pair on the circle
+    xi = ds["xi_n2"].values
+    assert ds["stable"].values[xi > exact + 1e-6].all() and not ds["stable"].values[xi < exact - 1e-6].any()
+
+
 def test_period_doubling_cascade_matches_the_sweep(single_pair):
     """e_m2 = 0.15: 1 -> 2 -> 4 -> 8 as omega falls; each PD lies where the sweep's period doubles."""
     from geardyn.analysis.branches import cascade

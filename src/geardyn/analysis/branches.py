@@ -31,9 +31,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, check_period, newton, orbit_summary,
-                                     parameter_column, set_parameter, shooting_options, sorted_multipliers,
-                                     _guess_state, MONODROMY_METHOD)
+from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, check_parameter_value, check_period,
+                                     damping_basis, is_damping, newton, orbit_summary, parameter_column,
+                                     set_parameter, shooting_options, sorted_multipliers, _guess_state,
+                                     MONODROMY_METHOD)
 from geardyn import schema
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.model.describe import dataset_attrs
@@ -92,6 +93,7 @@ class Continuer:
         self.shooter = Shooter(system, period, options)
         self.settings = settings
         self._column_cache: dict[float, np.ndarray] = {}
+        self._damping = None
 
     # parameter columns
     def column(self, p: float) -> np.ndarray:
@@ -101,6 +103,10 @@ class Continuer:
             if self.parameter == "omega":       # one row of the block: no need to rebuild the system
                 col = self.shooter.compiled.column.copy()
                 col[0] = require_positive("omega", key)
+            elif is_damping(self.system, self.parameter):   # linear in it, also below 0
+                if self._damping is None:
+                    self._damping = damping_basis(self.system, self.parameter)
+                col = self._damping[0] + key * self._damping[1]
             else:
                 col = parameter_column(self.system, self.parameter, key)
             if len(self._column_cache) > 64:
@@ -556,9 +562,10 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     check_period(period)
     settings = _settings(step, min_step, max_step, max_points, events, event_tolerance)
     options = shooting_options(options)
-    set_parameter(system, parameter, start)
-    set_parameter(system, parameter, stop)          # both ends valid before any work
-    base = set_parameter(system, parameter, start)
+    # both ends valid before any work (a damping ratio may be continued below 0: see parameter_column)
+    check_parameter_value(system, parameter, start)
+    check_parameter_value(system, parameter, stop)
+    base = set_parameter(system, parameter, max(start, 0.0) if is_damping(system, parameter) else start)
     cont = Continuer(base, parameter, period, options, settings)
     cont.system = system
     y0 = _guess_state(cont.shooter, guess, cont.column(start))

@@ -29,7 +29,7 @@ import numpy as np
 import xarray as xr
 
 from geardyn.analysis.classify import label_npq, label_nti, impact_state
-from geardyn.errors import GeardynInputError, require_positive
+from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.model.describe import dataset_attrs
@@ -109,12 +109,50 @@ def set_parameter(system: DimensionlessSystem, name: str, value: float) -> Dimen
 
 
 def parameter_column(system: DimensionlessSystem, name: str, value: float) -> np.ndarray:
-    """Parameter column of the reduced form with `name` set to `value`."""
+    """Parameter column of the reduced form with `name` set to `value`.
+
+    A damping ratio (``xi_*``) may be negative here: the column is linear in it, so it is
+    extended below 0 along that line (`damping_basis`). This is the continuation's
+    mathematical extension (a branch may pass a Neimark-Sacker point where a modal
+    damping changes sign); `DimensionlessSystem.with_params` and the gear-train files
+    still refuse a negative damping.
+    """
     if name == "omega":
         column = system.compile(FORM).column.copy()
         column[0] = require_positive("omega", value)
         return column
+    if is_damping(system, name) and require_finite(name, value) < 0:
+        c0, dc = damping_basis(system, name)
+        return c0 + float(value) * dc
     return set_parameter(system, name, value).compile(FORM).column.copy()
+
+
+def is_damping(system: DimensionlessSystem, name: str) -> bool:
+    """True for an independent damping ratio (xi_n<j>, xi_<gear><axis>)."""
+    return isinstance(name, str) and name.startswith("xi_") and name in system.params
+
+
+def damping_basis(system: DimensionlessSystem, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(column at name = 0, d column / d name) of a damping ratio, checked to be linear.
+
+    Raises GeardynInputError if the reduced form's column is not linear in it (then no
+    negative value can be continued).
+    """
+    c0, c1, c2 = (set_parameter(system, name, v).compile(FORM).column for v in (0.0, 1.0, 2.0))
+    dc = c1 - c0
+    if not np.allclose(c2 - c0, 2 * dc, rtol=1e-12, atol=1e-15):
+        raise GeardynInputError(name, "< 0", "must be >= 0 (the model's column is not linear in it)")
+    return c0.copy(), dc
+
+
+def check_parameter_value(system: DimensionlessSystem, name: str, value: float) -> float:
+    """Validate a continuation end: as `set_parameter`, except that a damping ratio may be < 0."""
+    if is_damping(system, name):
+        number = require_finite(name, value)
+        set_parameter(system, name, abs(number))
+        return number
+    set_parameter(system, name, value)
+    return float(value)
 
 
 # --------------------------------------------------------------------- the shooter
