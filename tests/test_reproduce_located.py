@@ -7,8 +7,11 @@ the issue's example doubles at 1.806756 and 1.678692."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import xarray as xr
 
 import geardyn
 from geardyn.report import claims as C
@@ -36,9 +39,19 @@ def study(single_pair):
 def test_hysteresis_zone_is_the_located_fold_pair(study):
     folds = study.located("SN")
     assert [round(v, 6) for v in folds] == [0.755706, 0.617728]
+    pairs = C.fold_pairs(study)
+    assert len(pairs) == 1
+    fp = pairs[0]
+    # the branch comes up non-impacting, grazes at 0.741133, turns back at the first SN
+    assert (round(fp.first, 6), round(fp.second, 6), round(fp.grazing, 6)) == (0.755706, 0.617728, 0.741133)
+    assert fp.before == ("1-0-0", "1-1-0") and fp.after == ("1-1-0",)
     m = _claim("hysteresis").measure(study, _claim("hysteresis"))
-    assert m.intervals == [(min(folds), max(folds))]
-    assert "0.617728" in m.text and "0.755706" in m.text and "up/down sweeps" in m.text
+    # judged: the SN where the branch turns back; compared: where 1-0-0 and 1-1-0 coexist, the
+    # zone between the folds cut at the grazing (above it the lower branch impacts too)
+    assert m.value == pytest.approx(folds[0], abs=1e-12)
+    assert m.intervals == [(min(folds), study.located("grazing", "12 drive")[0])]
+    assert "0.617728" in m.text and "0.755706" in m.text and "bounds the grazing hysteresis" in m.text
+    assert m.conditions["fold pair of the grazing hysteresis found"]
     # the sweep's own coexistence lies inside the located zone (the folds bound it)
     bd = study.fig3
     rows = [(a, b) for a, b, p in zip(bd["coexistence_start"].values, bd["coexistence_end"].values,
@@ -46,15 +59,25 @@ def test_hysteresis_zone_is_the_located_fold_pair(study):
     assert rows and all(min(folds) - 0.01 <= a and b <= max(folds) + 0.01 for a, b in rows)
 
 
-def test_hysteresis_verdict_follows_the_located_zone(study):
+def test_hysteresis_verdict_follows_the_located_saddle_node(study):
     claim = _claim("hysteresis")
-    # the located zone [0.6177, 0.7557] overlaps the paper's interval: reproduced
-    assert claim.evaluate(study).verdict == "reproduced"
-    beyond = claim.with_judge(paper=((0.8, 0.85),))            # an interval beyond the upper fold: shifted
-    assert beyond.evaluate(study).verdict.startswith("reproduced with a shift")
+    first = study.located("SN")[0]
+    # the paper's SN 0.8448 against the located 0.755706: shifted by their difference
+    assert claim.evaluate(study).verdict == C.shifted(first - 0.8448)
+    assert claim.with_judge(paper=round(first, 3)).evaluate(study).verdict == "reproduced"
+    # a coexistence away from the paper's simulated interval: at best partly
+    away = C.Claim("hysteresis", "", "", {**claim.paper, "interval": (0.76, 0.78)}, claim.measure,
+                   replace(claim.judge, paper=round(first, 3)))
+    assert away.evaluate(study).verdict == "partly reproduced"
+    # a fold pair on one branch of motion (12 impacting on both sides, as the locomotive's
+    # [0.5749, 0.5767]) is named but is no hysteresis of the grazing: not reproduced
+    one = Study(study.system, study.resolution, fig3=study.fig3, fig2=study.fig2, branch=study.branch.copy())
+    one.branch["motion"] = xr.full_like(one.branch["motion"], "1-1-0", dtype=object)
+    m = claim.measure(one, claim)
+    assert "lies on one branch of motion" in m.text and claim.judge(m) == "not reproduced"
     # without a branch the claim falls back on the sweeps' coexistence
     bare = Study(study.system, study.resolution, fig3=study.fig3, fig2=study.fig2)
-    assert "saddle-node" not in claim.measure(bare, claim).text
+    assert "saddle-node pair" not in claim.measure(bare, claim).text
 
 
 def test_grazing_claim_reads_the_located_grazing(study):

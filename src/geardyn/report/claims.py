@@ -398,25 +398,121 @@ def measure_grazing(study, claim) -> Measurement:
                                                    "K_vmax jumps": jumped})
 
 
-def fold_interval(study) -> tuple[float, float] | None:
-    """The hysteresis zone of the Fig. 3 branch: between its first two located saddle-nodes."""
-    folds = study.located("SN") if hasattr(study, "located") else []
-    if len(folds) < 2:
-        return None
-    return (min(folds[:2]), max(folds[:2]))
+@dataclass
+class FoldPair:
+    """Two consecutive saddle-nodes of the Fig. 3 branch and the motions of mesh 12 that
+    coexist between them (on the stable parts of the branch before the first and after the
+    second, inside the zone)."""
+
+    first: float                    # the first SN along the branch: where the branch coming up turns back
+    second: float                   # the second: where the unstable middle part turns again
+    before: tuple                   # motions of 12 on the stable part before `first`, inside the zone
+    after: tuple                    # ... after `second`
+    grazing: float | None = None    # the located grazing of 12 inside the zone, if any
+
+    @property
+    def zone(self) -> tuple[float, float]:
+        return (min(self.first, self.second), max(self.first, self.second))
+
+    def coexist(self, motions) -> bool:
+        a, b = motions
+        return (a in self.before and b in self.after) or (b in self.before and a in self.after)
+
+    def coexistence(self, motions) -> tuple[float, float] | None:
+        """Where `motions` coexist: the zone, cut at the grazing of the part that changes there."""
+        if not self.coexist(motions):
+            return None
+        lo, hi = self.zone
+        g = self.grazing
+        if g is None or not lo < g < hi:
+            return (lo, hi)
+        # the non-impacting motion lives on one side of the grazing: below it when the zone
+        # starts on the non-impacting side (the usual softening grazing), else above
+        return (lo, g) if self.first > g else (g, hi)
+
+    def describe(self, motions) -> str:
+        kind = ("bounds the grazing hysteresis" if self.coexist(motions)
+                else "lies on one branch of motion (no " + "/".join(motions) + " coexistence)")
+        sides = f"12 {'/'.join(self.before) or '-'} before, {'/'.join(self.after) or '-'} after"
+        return f"[{self.zone[0]:.6f}, {self.zone[1]:.6f}] {kind} ({sides})"
+
+
+def fold_pairs(study) -> list[FoldPair]:
+    """The consecutive saddle-node pairs of the Fig. 3 branch (branch order), each with the
+    motions of mesh 12 on its stable outer parts inside the zone."""
+    b = getattr(study, "branch", None)
+    if b is None:
+        return []
+    kinds = [str(k) for k in b["event_kind"].values]
+    values = b["event_value"].values
+    arc_e = b["event_arclength"].values
+    sn = [k for k, kind in enumerate(kinds) if kind == "SN"]
+    p = b.attrs["parameter"]
+    w, arc, stable = b[p].values, b["arclength"].values, b["stable"].values
+    motion = b["motion"].sel(pair="12").values.astype(str) if "12" in b["pair"].values else \
+        b["motion"].isel(pair=0).values.astype(str)
+    grazings = [(float(v), float(s)) for k, v, s, surf in zip(kinds, values, arc_e, b["event_surface"].values)
+                if k == "grazing" and str(surf).startswith("12 drive" if "12" in b["pair"].values else "")]
+    out = []
+    for i, j in zip(sn[:-1], sn[1:]):
+        s1, s2 = float(arc_e[i]), float(arc_e[j])
+        lo, hi = sorted((float(values[i]), float(values[j])))
+        inside = (w >= lo) & (w <= hi) & stable
+
+        def motions(mask):
+            return tuple(sorted(set(motion[mask & inside])))
+
+        before = motions(arc < s1)
+        after = motions(arc > s2)
+        g = [v for v, s in grazings if lo < v < hi and not s1 < s < s2]
+        out.append(FoldPair(float(values[i]), float(values[j]), before, after, g[0] if g else None))
+    return out
+
+
+def fold_interval(study, motions=("1-0-0", "1-1-0")) -> tuple[float, float] | None:
+    """The hysteresis zone of the Fig. 3 branch: the located fold pair between whose stable
+    parts `motions` coexist (None if no fold pair does)."""
+    for pair in fold_pairs(study):
+        if pair.coexist(motions):
+            return pair.zone
+    return None
 
 
 def measure_hysteresis(study, claim) -> Measurement:
-    zone = fold_interval(study)
-    if zone is not None:
-        sweep = _sweep_coexistence(study, claim)
-        folds = study.located("SN")
-        text = (f"the period-1 branch folds at the located saddle-nodes omega = {zone[0]:.6f} and {zone[1]:.6f}: "
-                f"the hysteresis zone between them is {study.interval_text(zone)}"
-                + (f" ({len(folds)} saddle-nodes on the branch)" if len(folds) > 2 else "")
-                + f"; up/down sweeps: {sweep}")
-        return Measurement(text, intervals=[zone], value=0.5 * (zone[0] + zone[1]))
-    return _measure_hysteresis_sweep(study, claim)
+    """The grazing hysteresis from the located saddle-nodes of the Fig. 3 branch.
+
+    Every consecutive fold pair is named with the motions of mesh 12 on its stable parts.
+    The one between whose parts the claim's motions coexist is the hysteresis: its first
+    saddle-node (where the branch coming up from the grazing turns back) is the value
+    judged against the paper's saddle-node, and its coexistence interval (the zone, cut at
+    the grazing) is compared with the paper's simulated interval. A fold pair on one
+    branch of motion (e.g. 1-1-0 on both sides) is reported but not taken for it. Without
+    a branch the sweeps' coexistence is read instead.
+    """
+    motions = tuple(claim.paper["motions"])
+    pairs = fold_pairs(study)
+    if getattr(study, "branch", None) is None:
+        return _measure_hysteresis_sweep(study, claim)
+    sweep = _sweep_coexistence(study, claim) if getattr(study, "fig3", None) is not None else "no sweep"
+    named = "; ".join(f"SN pair {k + 1} {fp.describe(motions)}" for k, fp in enumerate(pairs)) or \
+        "no saddle-node pair on the branch"
+    hit = next((fp for fp in pairs if fp.coexist(motions)), None)
+    grazing = study.located("grazing", "12 drive")
+    if hit is None:
+        near = (f"; the branch passes the grazing of 12 at {grazing[0]:.6f} without a fold" if grazing else "")
+        return Measurement(f"no located saddle-node pair bounds a {'/'.join(motions)} coexistence: {named}{near}; "
+                           f"up/down sweeps: {sweep}", value=None,
+                           conditions={"fold pair of the grazing hysteresis found": False,
+                                       "coexistence overlaps the paper's interval": False})
+    co = hit.coexistence(motions)
+    lo, hi = claim.paper["interval"]
+    overlap = co[0] <= hi and co[1] >= lo
+    text = (f"the grazing hysteresis is closed by the located saddle-node omega = {hit.first:.6f} (the branch turns "
+            f"back there; its second fold at {hit.second:.6f}); {'/'.join(motions)} coexist in "
+            f"{study.interval_text(co)}; {named}; up/down sweeps: {sweep}")
+    return Measurement(text, value=hit.first, intervals=[co],
+                       conditions={"fold pair of the grazing hysteresis found": True,
+                                   "coexistence overlaps the paper's interval": overlap})
 
 
 def _sweep_coexistence(study, claim) -> str:
@@ -441,10 +537,16 @@ def _measure_hysteresis_sweep(study, claim) -> Measurement:
     span = f"[{lo:.4g}, {bd[p].values.max():.4g}] ({fine} points each way, after a lead-in from {bd[p].values.min():.2g})"
     if wanted:
         r = wanted[0]
-        return Measurement(f"up {r[2]} / down {r[3]} coexist for omega in {study.interval_text(r[:2])}; swept {span}",
-                           intervals=[r[:2]], value=0.5 * (r[0] + r[1]), step=grid_step(bd[p].values))
+        lo_p, hi_p = claim.paper["interval"]
+        # no located fold: the up sweep's jump (the interval's upper end) brackets the saddle-node
+        return Measurement(f"up {r[2]} / down {r[3]} coexist for omega in {study.interval_text(r[:2])} (no branch: "
+                           f"the saddle-node is bracketed by the up sweep's jump at {r[1]:.4g}); swept {span}",
+                           intervals=[r[:2]], value=r[1], step=grid_step(bd[p].values),
+                           conditions={"fold pair of the grazing hysteresis found": True,
+                                       "coexistence overlaps the paper's interval": r[0] <= hi_p and r[1] >= lo_p})
     other = "; ".join(f"{fmt_interval(r[:2])} {r[2]}/{r[3]}" for r in rows) or "none"
-    return Measurement(f"no {'/'.join(claim.paper['motions'])} coexistence in {span}; other coexistence of 12: {other}")
+    return Measurement(f"no {'/'.join(claim.paper['motions'])} coexistence in {span}; other coexistence of 12: {other}",
+                       conditions={"fold pair of the grazing hysteresis found": False})
 
 
 def measure_middle_band(study, claim) -> Measurement:
@@ -732,7 +834,9 @@ CLAIMS: list[Claim] = [
           "{motions} coexist in a narrow hysteresis zone near the grazing point (simulated in {interval}; "
           "saddle-node named at {saddle_node}).",
           {"motions": ("1-0-0", "1-1-0"), "interval": P.HYSTERESIS_INTERVAL, "saddle_node": P.SADDLE_NODE_OMEGA},
-          measure_hysteresis, IntervalJudge(paper=(P.HYSTERESIS_INTERVAL,), mode="overlap", window=math.inf)),
+          measure_hysteresis, ValueJudge(paper=P.SADDLE_NODE_OMEGA, tolerance=0.01, window=SHIFT_WINDOW,
+                                         required=("fold pair of the grazing hysteresis found",),
+                                         partial=("coexistence overlaps the paper's interval",))),
     Claim("middle-band", "3.1, Fig. 4d", "In the middle band 1-1-0 becomes quasi-periodic, then chaotic; "
           "chaos at omega = {chaos}.", {"band": P.MIDDLE_BAND, "chaos": P.CHAOS_OMEGA}, measure_middle_band,
           ConditionsJudge(partly_if=("chaos in the band",))),
