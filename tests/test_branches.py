@@ -263,3 +263,17 @@ def test_period_doubling_cascade_matches_the_sweep(single_pair):
         assert b["event_kind"].values[k] == "PD" and np.abs(b["event_multipliers"].values[k] + 1).min() < 1e-5
     ratio = table["ratio"].values[1]
     assert ratio == pytest.approx((pd[0] - pd[1]) / (pd[1] - pd[2]))
+
+
+def test_affine_columns_equal_the_compiled_system(locomotive):
+    """The continuation's columns without recompiling: exact (to round-off) where affine, refused elsewhere."""
+    from geardyn.analysis.orbits import FORM, affine_columns, check_continuation_value
+
+    c0, D = affine_columns(locomotive, ("omega", "b"))
+    direct = locomotive.with_params(omega=1.37, b=0.42).compile(FORM).column
+    np.testing.assert_allclose(c0 + D @ np.array([1.37, 0.42]), direct, rtol=1e-13, atol=1e-15)
+    assert affine_columns(locomotive, ("k_a",)) is None          # the stiffness variation: not a family
+    with pytest.raises(geardyn.GeardynInputError) as info:
+        check_continuation_value(locomotive, "b", -0.1)          # the rules still hold on the fast path
+    assert info.value.field == "b"
+    assert check_continuation_value(locomotive, "xi_n2", -0.1) == -0.1   # damping may go below 0

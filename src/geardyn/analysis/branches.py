@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, check_parameter_value, check_period,
+from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, affine_columns,
+                                     check_continuation_value, check_parameter_value, check_period,
                                      damping_basis, is_damping, newton, orbit_summary, parameter_column,
                                      set_parameter, shooting_options, sorted_multipliers, _guess_state,
                                      MONODROMY_METHOD)
@@ -94,6 +95,7 @@ class Continuer:
         self.settings = settings
         self._column_cache: dict[float, np.ndarray] = {}
         self._damping = None
+        self._affine_map = None
 
     # parameter columns
     def column(self, p: float) -> np.ndarray:
@@ -103,6 +105,9 @@ class Continuer:
             if self.parameter == "omega":       # one row of the block: no need to rebuild the system
                 col = self.shooter.compiled.column.copy()
                 col[0] = require_positive("omega", key)
+            elif self._affine() is not None:    # omega, clearances, damping (also below 0), TE amplitudes
+                c0, D = self._affine()
+                col = c0 + check_continuation_value(self.system, self.parameter, key) * D[:, 0]
             elif is_damping(self.system, self.parameter):   # linear in it, also below 0
                 if self._damping is None:
                     self._damping = damping_basis(self.system, self.parameter)
@@ -113,6 +118,12 @@ class Continuer:
                 self._column_cache.clear()
             self._column_cache[key] = col
         return col
+
+    def _affine(self):
+        """The affine map parameter -> column (orbits.affine_columns), None if it is not affine."""
+        if self._affine_map is None:
+            self._affine_map = affine_columns(self.system, (self.parameter,)) or False
+        return self._affine_map or None
 
     def dp_step(self, p: float) -> float:
         return 1e-6 * max(1.0, abs(p))
@@ -835,8 +846,14 @@ class _LineContinuer(Continuer):
         col = self._column_cache.get(key)
         if col is None:
             p1v, p2v = self.plane(key)
+            affine = affine_columns(self.system, tuple(self.names))
             try:
-                col = parameter_column(set_parameter(self.system, self.names[1], p2v), self.names[0], p1v)
+                if affine is not None:          # no system rebuilt per trial value
+                    c0, D = affine
+                    col = c0 + D @ np.array([check_continuation_value(self.system, n, v)
+                                             for n, v in zip(self.names, (p1v, p2v))])
+                else:
+                    col = parameter_column(set_parameter(self.system, self.names[1], p2v), self.names[0], p1v)
             except GeardynInputError as exc:    # the line left the valid region (omega <= 0, b < 0, ...)
                 raise ShootingError(str(exc)) from None
             if len(self._column_cache) > 64:

@@ -145,6 +145,82 @@ def damping_basis(system: DimensionlessSystem, name: str) -> tuple[np.ndarray, n
     return c0.copy(), dc
 
 
+#: parameter families whose reduced-form column is affine in them (omega, clearances, damping
+#: ratios, transmission-error amplitudes); `affine_columns` checks it numerically before use
+AFFINE_FAMILIES = ("omega", "b", "b_", "xi_", "e_m")
+_AFFINE_CACHE: dict = {}
+
+
+def _expanded(system: DimensionlessSystem, name: str) -> list[str]:
+    from geardyn.model.dimensionless import ALIASES
+
+    if name in ALIASES:
+        return [f"{ALIASES[name]}{m.key}" for m in system.train.meshes]
+    return [name]
+
+
+def affine_columns(system: DimensionlessSystem, names: tuple) -> tuple[np.ndarray, np.ndarray] | None:
+    """(c0, D) such that the reduced form's column with `names` set to p is c0 + D @ p, or None.
+
+    Only for the families of `AFFINE_FAMILIES`, and only once it is checked: the column at
+    the current values, one step along each parameter, two steps along each and one step
+    along all at once must lie on one affine map (to 1e-12). A continuation in such
+    parameters then builds its columns without recompiling the system at every trial
+    value (which cost more than the integrations in `bifurcation_curve`). Cached per
+    system and names.
+    """
+    names = tuple(names)
+    key = (id(system), names)
+    hit = _AFFINE_CACHE.get(key)
+    if hit is not None and hit[0] is system:
+        return hit[1]
+    out = None
+    if all(n == "omega" or (n.startswith(AFFINE_FAMILIES) and (n in system.params or n == "b")) for n in names) \
+            and len(set(names)) == len(names):
+        try:
+            v = np.array([float(system[n]) for n in names])
+            d = 0.25 * np.maximum(1.0, np.abs(v))
+
+            def col(p):
+                target = system
+                for n, x in zip(names, p):
+                    target = set_parameter(target, n, float(x))
+                return target.compile(FORM).column.copy()
+
+            c = col(v)
+            D = np.empty((c.size, len(names)))
+            ok = True
+            for i in range(len(names)):
+                e = np.zeros(len(names))
+                e[i] = d[i]
+                D[:, i] = (col(v + e) - c) / d[i]
+                ok &= np.allclose(col(v + 2 * e), c + 2 * d[i] * D[:, i], rtol=1e-12, atol=1e-14)
+            ok &= np.allclose(col(v + d), c + D @ d, rtol=1e-12, atol=1e-14)
+            if ok:
+                out = (c - D @ v, D)
+        except (GeardynInputError, KeyError, ValueError):
+            out = None
+    if len(_AFFINE_CACHE) > 32:
+        _AFFINE_CACHE.clear()
+    _AFFINE_CACHE[key] = (system, out)
+    return out
+
+
+def check_continuation_value(system: DimensionlessSystem, name: str, value: float) -> float:
+    """The rule of `name` without building a system (omega > 0; a damping ratio may be < 0)."""
+    if name == "omega":
+        return require_positive("omega", value)
+    number = require_finite(name, value)
+    if is_damping(system, name):
+        return number
+    for full in _expanded(system, name):
+        try:
+            system._validate(full, number)
+        except GeardynInputError as exc:
+            raise GeardynInputError(name, value, exc.rule) from None
+    return number
+
+
 def check_parameter_value(system: DimensionlessSystem, name: str, value: float) -> float:
     """Validate a continuation end: as `set_parameter`, except that a damping ratio may be < 0."""
     if is_damping(system, name):
