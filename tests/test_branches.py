@@ -28,6 +28,9 @@ def grazing_omega(e, xi, f_m):
 def test_grazing_of_the_contact_orbit_matches_the_closed_form(single_pair):
     ds = continuation(single_pair, "omega", 0.6, 0.72, eps_n2=0.0, events=("grazing",))
     assert ds["event_kind"].values.tolist() == ["grazing"]
+    # a grazing is located only on the surfaces asked for (the distances of all are kept)
+    back = continuation(single_pair, "omega", 0.6, 0.72, eps_n2=0.0, events=("grazing",), surfaces=["12 back"])
+    assert back.sizes["event"] == 0 and np.isfinite(back["clearance_distance"].sel(surface="12 drive")).all()
     assert ds["event_surface"].values.tolist() == ["12 drive"]
     exact = grazing_omega(0.1, 0.05, 0.1)
     assert exact == pytest.approx(1 / math.sqrt(1.99), abs=1e-12)
@@ -159,6 +162,7 @@ def test_results_can_be_written(single_pair, tmp_path):
     (dict(step=1.0), "step"),
     (dict(period=0), "period"),
     (dict(stop=-0.5), "omega"),
+    (dict(surfaces=["12 side"]), "surfaces"),
 ])
 def test_bad_input_names_the_field(single_pair, kwargs, field):
     args = {"parameter": "omega", "start": 0.6, "stop": 0.7, **kwargs}

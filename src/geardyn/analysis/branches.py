@@ -83,6 +83,7 @@ class ContinuationSettings:
     max_corrector: int = 8
     event_tolerance: float = 1e-9
     events: tuple = EVENT_KINDS
+    surfaces: tuple | None = None   # surfaces whose grazing is located (None: every surface)
 
 
 class Continuer:
@@ -300,8 +301,10 @@ class Continuer:
             found.append(("NS", -1))
         if "grazing" in kinds:
             ga, gb = ta["grazing"], tb["grazing"]
+            wanted = self.settings.surfaces
             for k in np.flatnonzero(np.isfinite(ga) & np.isfinite(gb) & (np.sign(ga) * np.sign(gb) < 0)):
-                found.append(("grazing", int(k)))
+                if wanted is None or self.shooter.surfaces[k].label in wanted:
+                    found.append(("grazing", int(k)))
         return found
 
     def _exact(self, point: BranchPoint | None) -> BranchPoint | None:
@@ -508,7 +511,8 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
 def continuation(system: DimensionlessSystem, parameter: str, start: float, stop: float, period: int = 1, *,
                  guess=None, step: float | None = None, min_step: float | None = None,
                  max_step: float | None = None, max_points: int | None = None, events=None,
-                 event_tolerance: float | None = None, options=None, progress=None, **fixed) -> xr.Dataset:
+                 event_tolerance: float | None = None, surfaces=None, options=None, progress=None,
+                 **fixed) -> xr.Dataset:
     """Follow a branch of n-periodic orbits in one dimensionless parameter, through folds.
 
     Parameters
@@ -530,6 +534,9 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         Which of "SN", "PD", "NS", "grazing" to locate (default all).
     event_tolerance : float, optional
         Events are located to this in the parameter (default 1e-9).
+    surfaces : sequence of str, optional
+        Labels of the clearance surfaces whose grazing is located (e.g. ``["12 drive",
+        "12 back"]``); default every surface. The distances of all are still reported.
     options : dict or ShootingOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
@@ -573,6 +580,13 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     check_period(period)
     settings = _settings(step, min_step, max_step, max_points, events, event_tolerance)
     options = shooting_options(options)
+    if surfaces is not None:
+        labels = [x.label for x in Shooter(system, period, options).surfaces]
+        surfaces = tuple(surfaces) if not isinstance(surfaces, str) else (surfaces,)
+        for label in surfaces:
+            if label not in labels:
+                raise GeardynInputError("surfaces", label, "unknown; valid: " + ", ".join(labels))
+        settings.surfaces = surfaces
     # both ends valid before any work (a damping ratio may be continued below 0: see parameter_column)
     check_parameter_value(system, parameter, start)
     check_parameter_value(system, parameter, stop)

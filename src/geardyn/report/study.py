@@ -183,7 +183,9 @@ CURVE_STEPS = {"full": 12, "quick": 3, "tiny": 2}
 def _branch(system, lo: float, hi: float, res: Resolution):
     """The period-1 branch from the settled orbit at `lo` to `hi` (None if no orbit is found there)."""
     try:
-        return continuation(system, "omega", lo, hi, period=1, **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
+        # only mesh 12's grazings are read (claims, curves): the other surfaces' are not located
+        return continuation(system, "omega", lo, hi, period=1, surfaces=("12 drive", "12 back"),
+                            **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
     except (ShootingError, GeardynInputError):
         return None
 
