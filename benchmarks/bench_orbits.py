@@ -120,6 +120,12 @@ def main(argv=None) -> int:
     out["periodic_orbit_locomotive_s"] = t
     print(f"periodic_orbit, locomotive, from a guess 1e-3 off: {t:.3f} s")
     pair = geardyn.load("single-pair")
+    # the single pair's kernels are compiled (or loaded from the cache) before the clock starts:
+    # a cold cache costs ~27 s CPU of numba compilation, which is not the branch's cost
+    t0 = time.perf_counter()
+    geardyn.periodic_orbit(pair, omega=0.58)
+    out["single_pair_warmup_s"] = time.perf_counter() - t0
+    print(f"single pair: kernels compiled or loaded in {out['single_pair_warmup_s']:.2f} s (not timed below)")
     t0 = time.perf_counter()
     branch = continuation(pair, "omega", 0.58, 0.8, step=0.02)
     out["single_pair_branch_s"] = time.perf_counter() - t0
