@@ -95,6 +95,27 @@ def test_continuation_in_a_torque_keeps_the_balance(single_pair):
     assert x_mean == pytest.approx(1.0 + 0.12, abs=2e-2)
 
 
+def test_continuation_in_the_backlash_and_the_stiffness_variation(single_pair):
+    """Parameters by name, against invariants of the contact orbit (in contact throughout):
+    in b the orbit is the harmonic response shifted by b (x = b + f_m + Re X e^{i w tau},
+    mu = exp(lambda T)); in k_a (the stiffness variation, a Mathieu-like system) the
+    multipliers' product stays exp(-2 xi T) (Liouville)."""
+    w, xi, e, f_m = 0.8, 0.05, 0.01, 0.1
+    T = 2 * math.pi / w
+    X = e * w**2 / (1 - w**2 + 2j * xi * w)
+    lam = -xi + 1j * math.sqrt(1 - xi**2)
+    exact = np.sort_complex(np.exp(np.array([lam, lam.conjugate()]) * T))
+    ds = continuation(single_pair, "b", 1.0, 0.5, omega=w, eps_n2=0.0, e_m2=e, step=0.2, max_step=0.5, events=())
+    b = ds["b"].values
+    assert b[-1] == pytest.approx(0.5, abs=1e-12) and b.size >= 3
+    np.testing.assert_allclose(ds["orbit_state"].values[:, 0], b + f_m + X.real, atol=1e-9)
+    assert np.abs(np.sort_complex(ds["multipliers"].values[-1]) - exact).max() < 1e-8
+    ds = continuation(single_pair, "k_a", 0.0, 0.3, omega=w, e_m2=e, step=0.15, max_step=0.5, events=())
+    assert ds["k_a"].values[-1] == pytest.approx(0.3, abs=1e-12)
+    np.testing.assert_allclose(np.prod(ds["multipliers"].values, axis=1).real, math.exp(-2 * xi * T), rtol=1e-8)
+    assert np.abs(ds["multipliers"].values[-1] - ds["multipliers"].values[0]).max() > 1e-3   # k_a matters
+
+
 def _grazing_e(w, xi=0.05, f_m=0.1):
     """The closed form solved for e: the grazing amplitude e(w) of the contact orbit."""
     return f_m * np.hypot(1 - w**2, 2 * xi * w) / w**2

@@ -131,7 +131,16 @@ class Continuer:
 
     def evaluate(self, y: np.ndarray, p: float):
         h = self.dp_step(p)
-        return self.shooter.jacobian(y, self.column(p), (self.column(p + h), self.column(p - h), h))
+        column = self.column(p)
+        try:
+            sides = (self.column(p + h), self.column(p - h), h)
+        except GeardynInputError:
+            # at the edge of the parameter's range (k_a = 0, b = 0, ...): a one-sided difference
+            try:
+                sides = (self.column(p + h), column, 0.5 * h)
+            except GeardynInputError:
+                sides = (column, self.column(p - h), 0.5 * h)
+        return self.shooter.jacobian(y, column, sides)
 
     # a point solved at fixed p (natural parameter)
     def solve_fixed(self, y0: np.ndarray, p: float) -> BranchPoint | None:
