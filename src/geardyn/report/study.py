@@ -203,7 +203,11 @@ def _curves(system, study: Study, res: Resolution) -> list:
     kinds = [str(k) for k in b["event_kind"].values]
     surfaces = [str(s) for s in b["event_surface"].values]
     picks = [k for k in range(len(kinds)) if kinds[k] == "grazing" and surfaces[k] == "12 drive"][:1]
-    if res.name == "full":      # the saddle-node curves end in a cusp, found only after many halvings: minutes
+    # the saddle-node curves end in a cusp (the two folds meet near b = 0.25-0.34 on the default
+    # preset), found only after many halvings, each a branch along a line: 16.5 s and 23.6 s of
+    # CPU for the two curves at the quick settings (measured 2026-12-17), against about 5 s of CPU
+    # for all the other orbit stages of the quick study; so only at the full resolution
+    if res.name == "full":
         picks += [k for k in range(len(kinds)) if kinds[k] == "SN"][:2]
     out = []
     for k in picks:
