@@ -176,6 +176,12 @@ BRANCH_STEPS = {"full": dict(step=0.01, max_step=0.05), "quick": dict(step=0.02,
 CASCADE_LEVELS = {"full": 3, "quick": 2, "tiny": 2}
 
 
+#: shooting settings of the study's branches, cascade and curves. Below the full resolution the
+#: maps are integrated to rtol 1e-9 instead of 1e-11: on the default preset's Fig. 3 branch the
+#: located events agree to the 7 printed digits, at 2.6 times less CPU (docs/cli.md)
+SHOOTING = {"full": None, "quick": {"rtol": 1e-9, "atol": 1e-11, "tolerance": 1e-8},
+            "tiny": {"rtol": 1e-9, "atol": 1e-11, "tolerance": 1e-8}}
+
 #: boundary curves: steps over the map's range of b
 CURVE_STEPS = {"full": 12, "quick": 3, "tiny": 2}
 
@@ -185,7 +191,7 @@ def _branch(system, lo: float, hi: float, res: Resolution):
     try:
         # only mesh 12's grazings are read (claims, curves): the other surfaces' are not located
         return continuation(system, "omega", lo, hi, period=1, surfaces=("12 drive", "12 back"),
-                            **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
+                            options=SHOOTING.get(res.name), **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
     except (ShootingError, GeardynInputError):
         return None
 
@@ -216,7 +222,8 @@ def _curves(system, study: Study, res: Resolution) -> list:
             # a coarse curve (the map's own resolution is coarser still); where a curve ends (two
             # saddle-nodes meeting in a cusp) the step is given up after a few halvings
             curve = bifurcation_curve(system, b, k, ("omega", "b"), [lo, hi], step=step, min_step=step / 16,
-                                      max_points=4 * CURVE_STEPS.get(res.name, 4), first_range=(0.05, 3.1))
+                                      max_points=4 * CURVE_STEPS.get(res.name, 4), first_range=(0.05, 3.1),
+                                      options=SHOOTING.get(res.name))
         except (ShootingError, GeardynInputError):
             continue
         if curve.sizes["point"] > 1:
@@ -228,7 +235,7 @@ def _cascade(system, top: float, res: Resolution):
     """Period doublings of the period-1 orbit and its doubled orbits, followed down from `top`."""
     try:
         branches, table = cascade(system, "omega", top, top - 0.6, period=1, levels=CASCADE_LEVELS.get(res.name, 2),
-                                  **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
+                                  options=SHOOTING.get(res.name), **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
     except (ShootingError, GeardynInputError):
         return None, []
     table.attrs["start"] = top
