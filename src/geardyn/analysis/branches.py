@@ -546,7 +546,7 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     surfaces : sequence of str, optional
         Labels of the clearance surfaces whose grazing is located (e.g. ``["12 drive",
         "12 back"]``); default every surface. The distances of all are still reported.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every branch point.
@@ -795,7 +795,7 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
         Period of the first branch.
     levels : int
         PD points to locate at most.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         As in `continuation`.
     **kwargs
         Further `continuation` settings (step, max_points, ...).
@@ -1008,7 +1008,7 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
         Smallest step before the curve is given up (default ``1e-4 step``).
     max_points : int
         Points at most on each side of the start.
-    options : dict or ShootingOptions, optional
+    options : dict, ShootingOptions or SolverOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every curve point.
