@@ -281,7 +281,7 @@ def test_two_harmonic_te_excites_the_superharmonic_resonance_at_half_the_natural
     so the second-harmonic response is 4 e2 omega^2 / |1 - 4 omega^2 + 4 i zeta omega|, which
     peaks near omega = 1/2 (the natural frequency over two). Measured from the simulated series.
     """
-    base = geardyn.load("single-pair").with_harmonics(te=3).with_params(k_a=0.0, e_m2=0.01, e_m2_h2=0.004)
+    base = geardyn.load("single-pair").with_harmonics(stiffness=3, te=3).with_params(k_a=0.0, e_m2=0.01, e_m2_h2=0.004)
     wn = base.natural_frequencies()[0]
     zeta = base["xi_n2"]
     assert wn == pytest.approx(1.0)
@@ -312,7 +312,7 @@ def test_two_harmonic_te_excites_the_superharmonic_resonance_at_half_the_natural
 def test_a_sweep_over_a_harmonic_amplitude():
     """The bifurcation sweep takes a harmonic's amplitude by name, like any parameter; at omega = 1/2
     K_vmax - K_v,static lies between the second harmonic's linear response and the sum of both."""
-    base = geardyn.load("single-pair").with_harmonics(te=3).with_params(k_a=0.0, e_m2=0.01, omega=0.5)
+    base = geardyn.load("single-pair").with_harmonics(stiffness=3, te=3).with_params(k_a=0.0, e_m2=0.01, omega=0.5)
     values = np.array([0.0, 0.002, 0.004])
     diagram = geardyn.bifurcation(base, "e_m2_h2", values)
     kv = diagram["kv_max"].values[0, :, 0] - base.static_mesh_loads()[0]
@@ -328,7 +328,7 @@ def test_orbits_maps_and_probe_columns_take_the_series():
     amplitude; the bearing-probe columns of the orbit code keep the harmonic blocks aligned."""
     from geardyn.analysis.orbits import probe_columns, probe_system
 
-    base = geardyn.load("single-pair").with_harmonics(te=3).with_params(k_a=0.0, e_m2=0.01, omega=0.5,
+    base = geardyn.load("single-pair").with_harmonics(stiffness=3, te=3).with_params(k_a=0.0, e_m2=0.01, omega=0.5,
                                                                         e_m2_h2=0.004)
     orbit = geardyn.periodic_orbit(base, 0.5)
     assert bool(orbit["converged"]) and bool(orbit["stable"])
