@@ -28,6 +28,9 @@ def grazing_omega(e, xi, f_m):
 def test_grazing_of_the_contact_orbit_matches_the_closed_form(single_pair):
     ds = continuation(single_pair, "omega", 0.6, 0.72, eps_n2=0.0, events=("grazing",))
     assert ds["event_kind"].values.tolist() == ["grazing"]
+    # a grazing is located only on the surfaces asked for (the distances of all are kept)
+    back = continuation(single_pair, "omega", 0.6, 0.72, eps_n2=0.0, events=("grazing",), surfaces=["12 back"])
+    assert back.sizes["event"] == 0 and np.isfinite(back["clearance_distance"].sel(surface="12 drive")).all()
     assert ds["event_surface"].values.tolist() == ["12 drive"]
     exact = grazing_omega(0.1, 0.05, 0.1)
     assert exact == pytest.approx(1 / math.sqrt(1.99), abs=1e-12)
@@ -90,6 +93,27 @@ def test_continuation_in_a_torque_keeps_the_balance(single_pair):
     # the mean deformation follows the static load f_m = f_m1 + f_m2 (both scaled)
     x_mean = 0.5 * (ds["x_min"].values[-1, 0] + ds["x_max"].values[-1, 0])
     assert x_mean == pytest.approx(1.0 + 0.12, abs=2e-2)
+
+
+def test_continuation_in_the_backlash_and_the_stiffness_variation(single_pair):
+    """Parameters by name, against invariants of the contact orbit (in contact throughout):
+    in b the orbit is the harmonic response shifted by b (x = b + f_m + Re X e^{i w tau},
+    mu = exp(lambda T)); in k_a (the stiffness variation, a Mathieu-like system) the
+    multipliers' product stays exp(-2 xi T) (Liouville)."""
+    w, xi, e, f_m = 0.8, 0.05, 0.01, 0.1
+    T = 2 * math.pi / w
+    X = e * w**2 / (1 - w**2 + 2j * xi * w)
+    lam = -xi + 1j * math.sqrt(1 - xi**2)
+    exact = np.sort_complex(np.exp(np.array([lam, lam.conjugate()]) * T))
+    ds = continuation(single_pair, "b", 1.0, 0.5, omega=w, eps_n2=0.0, e_m2=e, step=0.2, max_step=0.5, events=())
+    b = ds["b"].values
+    assert b[-1] == pytest.approx(0.5, abs=1e-12) and b.size >= 3
+    np.testing.assert_allclose(ds["orbit_state"].values[:, 0], b + f_m + X.real, atol=1e-9)
+    assert np.abs(np.sort_complex(ds["multipliers"].values[-1]) - exact).max() < 1e-8
+    ds = continuation(single_pair, "k_a", 0.0, 0.3, omega=w, e_m2=e, step=0.15, max_step=0.5, events=())
+    assert ds["k_a"].values[-1] == pytest.approx(0.3, abs=1e-12)
+    np.testing.assert_allclose(np.prod(ds["multipliers"].values, axis=1).real, math.exp(-2 * xi * T), rtol=1e-8)
+    assert np.abs(ds["multipliers"].values[-1] - ds["multipliers"].values[0]).max() > 1e-3   # k_a matters
 
 
 def _grazing_e(w, xi=0.05, f_m=0.1):
@@ -159,6 +183,7 @@ def test_results_can_be_written(single_pair, tmp_path):
     (dict(step=1.0), "step"),
     (dict(period=0), "period"),
     (dict(stop=-0.5), "omega"),
+    (dict(surfaces=["12 side"]), "surfaces"),
 ])
 def test_bad_input_names_the_field(single_pair, kwargs, field):
     args = {"parameter": "omega", "start": 0.6, "stop": 0.7, **kwargs}
@@ -189,6 +214,60 @@ def test_neimark_sacker_test_function_and_detection(single_pair):
     assert cont.detect(point(np.diag([-0.9, 0.5])), point(np.diag([-1.1, 0.5]))) == [("PD", -1)]
 
 
+def test_neimark_sacker_of_the_single_pair_linear_limit_at_zero_damping(single_pair):
+    """Contact throughout, constant stiffness: mu = exp((-xi +- i sqrt(1 - xi^2)) T), so the
+    complex pair crosses the unit circle exactly at xi_n2 = 0, with mu = exp(+-i T)."""
+    w = 0.8
+    ds = continuation(single_pair, "xi_n2", 0.02, -0.02, omega=w, eps_n2=0.0, e_m2=0.01)
+    assert ds["event_kind"].values.tolist() == ["NS"]
+    assert abs(ds["event_value"].item()) < 1e-6
+    mu = np.sort_complex(ds["event_multipliers"].values[0])
+    exact = np.sort_complex(np.exp(np.array([1j, -1j]) * 2 * math.pi / w))
+    assert np.abs(mu - exact).max() < 1e-8
+    xi = ds["xi_n2"].values
+    assert ds["stable"].values[xi > 1e-6].all() and not ds["stable"].values[xi < -1e-6].any()
+    assert ds["motion"].values.ravel().tolist() == ["1-0-0"] * xi.size     # in contact throughout
+    # the continuation's extension below 0 is not a physical input: negative damping stays refused
+    with pytest.raises(geardyn.GeardynInputError) as info:
+        single_pair.with_params(xi_n2=-0.01)
+    assert info.value.field == "xi_n2"
+    with pytest.raises(geardyn.GeardynInputError):
+        geardyn.periodic_orbit(single_pair, xi_n2=-0.01)
+
+
+def test_neimark_sacker_of_the_locomotive_linear_limit(linear_locomotive):
+    """The locomotive without clearances, constant stiffness, mesh 12's damping continued below
+    0: a mode of the time-invariant system loses its damping at xi_n2* < 0, found here from the
+    eigenvalues of the hand-built matrices (tests/test_linear_limit.py). The located NS matches
+    xi_n2* to 1e-6 and its multipliers are exp(lambda T) of that system, on the unit circle."""
+    from test_linear_limit import hand_model
+
+    m = hand_model(linear_locomotive)
+    xi0 = linear_locomotive["xi_n2"]
+
+    def eigenvalues(xi):
+        chat = m["chat"].copy()
+        chat[0] *= xi / xi0                          # C_12 is proportional to xi_n2
+        C = m["B"].T @ (chat[:, None] * m["G"]) + np.diag(m["cb"])
+        A = np.block([[np.zeros((12, 12)), np.eye(12)], [-m["K"], -C]])
+        lam = np.linalg.eigvals(A)
+        return lam[np.abs(lam.imag) > 1e-6]          # the rigid rotation's zeros are not in the reduced form
+
+    growth = lambda xi: eigenvalues(xi).real.max()   # noqa: E731
+    exact = brentq(growth, -0.2, -0.1, xtol=1e-14)
+    w = 0.8
+    ds = continuation(linear_locomotive, "xi_n2", -0.1, -0.2, omega=w)
+    assert ds["event_kind"].values.tolist() == ["NS"]
+    assert abs(ds["event_value"].item() - exact) < 1e-6
+    lam = eigenvalues(exact)
+    critical = np.exp(lam[np.argsort(-lam.real)[:2]] * 2 * math.pi / w)
+    mu = ds["event_multipliers"].values[0]
+    assert np.abs(np.sort_complex(mu[:2]) - np.sort_complex(critical)).max() < 1e-6
+    assert np.abs(np.abs(mu[:2]) - 1).max() < 1e-6 and abs(mu[0].imag) > 0.1   # a complex pair on the circle
+    xi = ds["xi_n2"].values
+    assert ds["stable"].values[xi > exact + 1e-6].all() and not ds["stable"].values[xi < exact - 1e-6].any()
+
+
 def test_period_doubling_cascade_matches_the_sweep(single_pair):
     """e_m2 = 0.15: 1 -> 2 -> 4 -> 8 as omega falls; each PD lies where the sweep's period doubles."""
     from geardyn.analysis.branches import cascade
@@ -209,3 +288,17 @@ def test_period_doubling_cascade_matches_the_sweep(single_pair):
         assert b["event_kind"].values[k] == "PD" and np.abs(b["event_multipliers"].values[k] + 1).min() < 1e-5
     ratio = table["ratio"].values[1]
     assert ratio == pytest.approx((pd[0] - pd[1]) / (pd[1] - pd[2]))
+
+
+def test_affine_columns_equal_the_compiled_system(locomotive):
+    """The continuation's columns without recompiling: exact (to round-off) where affine, refused elsewhere."""
+    from geardyn.analysis.orbits import FORM, affine_columns, check_continuation_value
+
+    c0, D = affine_columns(locomotive, ("omega", "b"))
+    direct = locomotive.with_params(omega=1.37, b=0.42).compile(FORM).column
+    np.testing.assert_allclose(c0 + D @ np.array([1.37, 0.42]), direct, rtol=1e-13, atol=1e-15)
+    assert affine_columns(locomotive, ("k_a",)) is None          # the stiffness variation: not a family
+    with pytest.raises(geardyn.GeardynInputError) as info:
+        check_continuation_value(locomotive, "b", -0.1)          # the rules still hold on the fast path
+    assert info.value.field == "b"
+    assert check_continuation_value(locomotive, "xi_n2", -0.1) == -0.1   # damping may go below 0
