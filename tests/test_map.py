@@ -272,3 +272,31 @@ def test_ctrl_c_stops_promptly_and_resumes(system, tmp_path):
     ref = tmp_path / "ref.zarr"
     parameter_map(system, config=CFG, store=ref, **axes)
     assert compare_stores(ref, path) == []
+
+
+@pytest.mark.parametrize("direction", ["up", "down", "both"])
+def test_cli_plot_files_are_checked_and_written_under_one_name(tmp_path, capsys, direction):
+    """--plot PREFIX: the names checked before the run are the names written after it.
+
+    One direction: PREFIX_<kind>_<pair>.png; both: PREFIX_<kind>_<pair>_<up|down>.png. A
+    user's file under any of the names that will be written is refused before any work.
+    """
+    from PIL import Image
+
+    kinds = ("motion", "kvmax", "kvsurface", "stack")
+    tags = ["_up", "_down"] if direction == "both" else [""]
+    expected = sorted(f"fig_{k}_12{t}.png" for k in kinds for t in tags)
+    base = ["map", "--system", "single-pair", "--x-range", 0.6, 0.8, 2, "--y-range", 0.5, 1.0, 2, *CLI_SOLVER,
+            "--direction", direction, "-q", "-o", tmp_path / "m.zarr", "--plot", tmp_path / "fig.png"]
+    user = tmp_path / expected[-1]             # the user's own figure under a name the run would write
+    user.write_bytes(b"\x89PNG\r\n\x1a\n the user's figure")
+    code, _, err = run_main(capsys, *base)
+    assert code == 2 and expected[-1] in err and "not written by geardyn" in err, err
+    assert not (tmp_path / "m.zarr").exists()                 # refused before the run
+    user.unlink()
+    assert run_main(capsys, *base)[0] == 0
+    written = sorted(p.name for p in tmp_path.glob("fig_*"))
+    assert written == expected
+    for name in written:
+        with Image.open(tmp_path / name) as image:
+            assert image.width > 300 and image.height > 200, name

@@ -127,36 +127,44 @@ def summary(ds, console_=console):
         console_.print(f"[yellow]{int((~done).sum())} row(s) not computed[/yellow]")
 
 
-def _plot_paths(pairs, directions, plot: Path) -> list[str]:
-    """The figure files `--plot PREFIX` writes (one per pair, kind and direction)."""
+#: the figures `--plot PREFIX` writes per mesh and direction: (plot function, file kind)
+MAP_FIGURES = (("motion_map", "motion"), ("kv_max_map", "kvmax"), ("kv_max_surface", "kvsurface"),
+               ("bifurcation_stack", "stack"))
+
+
+def _figure_files(pairs, directions, plot: Path) -> list[tuple[str, str, str, str | None]]:
+    """(path, function name, pair, direction) of every figure `--plot PREFIX` writes.
+
+    ``PREFIX_<kind>_<pair>.png``; a map swept in both directions gets the direction too
+    (``PREFIX_<kind>_<pair>_<up|down>.png``). The one rule for the names, used both to check
+    the paths before the run and to write the figures after it.
+    """
     suffix = plot.suffix or ".png"
     stem = plot.with_suffix("")
-    return [f"{stem}_{kind}_{pair}{f'_{d}' if d else ''}{suffix}" for d in directions for pair in pairs
-            for kind in ("motion", "kvmax", "kvsurface", "stack")]
+    directions = [str(d) for d in directions]
+    tagged = len(directions) > 1
+    return [(f"{stem}_{kind}_{pair}{f'_{d}' if tagged else ''}{suffix}", name, str(pair), d)
+            for d in directions for pair in pairs for name, kind in MAP_FIGURES]
+
+
+def _plot_paths(pairs, directions, plot: Path) -> list[str]:
+    """The figure files `--plot PREFIX` writes for a map of these meshes and directions."""
+    return [path for path, *_ in _figure_files(pairs, directions, plot)]
 
 
 def _plots(ds, plot: Path, units=None) -> list[str]:
-    """Every map figure; units = (system, gear) adds engineering-unit axes."""
+    """Every map figure (named by _figure_files); units = (system, gear) adds engineering-unit axes."""
     from geardyn.plots import maps
 
-    suffix = plot.suffix or ".png"
-    stem = plot.with_suffix("")
-    directions = [str(d) for d in np.atleast_1d(ds["direction"].values)] if "direction" in ds.dims else [None]
+    directions = [str(d) for d in np.atleast_1d(ds["direction"].values)]
     written = []
-    for d in directions:
-        tag = f"_{d}" if d else ""
-        for pair in ds["pair"].values:
-            for name, kind in (("motion_map", "motion"), ("kv_max_map", "kvmax"), ("kv_max_surface", "kvsurface"),
-                               ("bifurcation_stack", "stack")):
-                fn = getattr(maps, name, None)
-                if fn is None:
-                    continue
-                path = f"{stem}_{kind}_{pair}{tag}{suffix}"
-                if units is not None:
-                    save_engineering(fn(ds, str(pair), None, direction=d), path, *units)
-                else:
-                    fn(ds, str(pair), path, direction=d)
-                written.append(path)
+    for path, name, pair, d in _figure_files(ds["pair"].values, directions, plot):
+        fn = getattr(maps, name)
+        if units is not None:
+            save_engineering(fn(ds, pair, None, direction=d), path, *units)
+        else:
+            fn(ds, pair, path, direction=d)
+        written.append(path)
     return written
 
 
@@ -249,7 +257,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                                                                       (y_given, y_range, "y")))
     check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx), "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
-        for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction] if direction == "both" else (None,), plot):
+        for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction], plot):
             check_output(path, "--plot", "figure", overwrite=overwrite or resume)
     axes = {x: engineering_axis(s, x_given, _axis(x_given, x_range, "x"), gear, "--x-range")[1],
             y: engineering_axis(s, y_given, _axis(y_given, y_range, "y"), gear, "--y-range")[1]}
