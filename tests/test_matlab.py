@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,3 +133,39 @@ def test_cli_mat_on_simulate_and_map(tmp_path):
     np.testing.assert_array_equal(m["kv_max"].reshape(want.shape), want)
     p = run("simulate", "--mat", "run.mat")       # exists, no --overwrite: refused before the run
     assert p.returncode == 2 and "exists" in p.stderr
+
+
+@pytest.mark.skipif(shutil.which("octave") is None, reason="GNU Octave is not installed (CI has none)")
+def test_matlab_script_runs_in_octave(tmp_path, locomotive):
+    """docs/plot_geardyn_mat.m, run by GNU Octave on a simulate, a bifurcation and a map
+    MAT-file as the CLI writes them: each gives a PNG with a drawn figure; a file of another
+    kind is refused with the script's own error and a non-zero exit."""
+    from PIL import Image
+
+    from geardyn.units import unit_attrs
+
+    opts = geardyn.SolverOptions(transient_max=32, samples=8, max_period=4)
+    results = {"run": geardyn.simulate(locomotive, omega=1.05, transient=10, periods=3, samples_per_period=16),
+               "bif": geardyn.bifurcation(locomotive, "omega", np.linspace(0.55, 0.65, 3), direction="up",
+                                          options=opts),
+               "map": geardyn.parameter_map(locomotive, options=opts, omega=[0.55, 0.65], b=[0.5, 1.0])}
+    for name, ds in results.items():
+        ds = ds.copy()
+        ds.attrs.update(unit_attrs(locomotive))           # what the CLI's --mat adds
+        write_mat(ds, tmp_path / f"{name}.mat")
+    write_mat(xr.Dataset({"k": ("p", [1.0])}, coords={"pair": ("p", ["12"])}), tmp_path / "other.mat")
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    calls = "; ".join(f"plot_geardyn_mat('{n}.mat', '{n}.png')" for n in results)
+    script = (f"addpath('{docs}'); graphics_toolkit('gnuplot'); {calls}; "
+              "try, plot_geardyn_mat('other.mat', 'other.png'); catch e, disp(e.message); exit(3); end")
+    p = subprocess.run(["octave", "--no-gui", "--no-window-system", "--quiet", "--eval", script],
+                       capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert p.returncode == 3, p.stdout + p.stderr
+    assert "other.mat holds no simulate, bifurcation or map result" in p.stdout
+    for name in results:
+        with Image.open(tmp_path / f"{name}.png") as image:
+            pixels = np.asarray(image.convert("RGB"))
+        assert pixels.shape[0] > 300 and pixels.shape[1] > 400, name
+        drawn = (pixels < 200).any(axis=2).mean()          # share of pixels that are not white
+        assert 0.01 < drawn < 0.9, (name, drawn)
+    assert not (tmp_path / "other.png").exists()
