@@ -340,3 +340,37 @@ def test_attractor_count_equals_stable_orbits_of_the_continuation(pair):
     from geardyn.plots.basins import branch_events
 
     assert branch_events(branch)[0] == folds
+
+
+def test_cli_engineering_axes_on_the_fractions_plot(tmp_path, monkeypatch, locomotive):
+    """basins --param rpm ... --engineering-axes: the fractions figure (from the real run)
+    gets the speed of --gear in rpm on top, matching the omega axis through the kinematics."""
+    import geardyn.cli.basins as cli_basins
+    from geardyn.cli import main
+    from geardyn.plots import basins as P
+    from geardyn.units import omega_from_rpm, rpm_from_omega
+
+    figures = []
+    real = cli_basins.save_engineering
+    monkeypatch.setattr(cli_basins, "save_engineering", lambda fig, *a, **k: (figures.append(fig), real(fig, *a, **k)))
+    args = ["basins", "--param", "rpm", "--start", "400", "--stop", "450", "--num", "2", "--samples", "8",
+            "--no-sweep", "--confirm", "0", "--transient-max", "32", "--max-period", "4", "--gear", "4", "-q",
+            "-o", str(tmp_path / "f.nc"),
+            "--plot", str(tmp_path / "f.png"), "--engineering-axes"]
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 0
+    assert (tmp_path / "f.png").stat().st_size > 5000
+    (fig,) = figures
+    main_ax = fig.axes[0]
+    ds = xr.load_dataset(tmp_path / "f.nc")
+    np.testing.assert_array_equal(ds["omega"].values, omega_from_rpm(locomotive, np.array([400.0, 450.0]), "4"))
+    (top,) = [c for c in main_ax.child_axes if "rpm" in c.get_xlabel()]
+    assert top.get_xlabel() == "gear 4 speed (rpm)"
+    np.testing.assert_allclose(top.get_xlim(), [400.0, 450.0], rtol=1e-12)      # the plotted range, in rpm
+    np.testing.assert_allclose(top.get_xlim(), rpm_from_omega(locomotive, np.array(main_ax.get_xlim()), "4"),
+                               rtol=1e-12)
+    ticks = [t for t in top.get_xticks() if 400 <= t <= 450]
+    assert len(ticks) >= 2                                   # rpm tick values inside the speed range
+    # without the flag the same figure has no engineering axis
+    assert not [c for c in P.basin_fraction_plot(ds).axes[0].child_axes if "rpm" in c.get_xlabel()]

@@ -84,3 +84,49 @@ def test_motion_map_legend_is_the_data(outputs):
                                                 schema.irregular(pm).ravel()) if not irr}
     assert regular and regular <= set(texts)
     assert ("irregular" in " ".join(texts)) == bool(schema.irregular(pm).any())
+
+
+def _bboxes_overlap(a, b) -> bool:
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def test_engineering_kn_axis_clears_the_colour_bar(outputs, tmp_path):
+    """K_vmax map with engineering axes: the kN scale sits outside the colour bar's ticks
+    and label (they overlapped when it was set a fixed 14 pt outward)."""
+    from geardyn.cli.common import save_engineering
+
+    fig = plots.kv_max_map(outputs["map"], pair="12")
+    save_engineering(fig, tmp_path / "kv.png", geardyn.load("single-pair"))
+    cbar = fig.axes[1]
+    (kn,) = [c for c in cbar.child_axes if "kN" in c.get_ylabel()]
+    fig.draw_without_rendering()                 # the layout as saved, measured at the figure's dpi
+    renderer = fig._get_renderer()
+
+    def extents(ax):
+        lo, hi = sorted(ax.get_ylim())
+        ticks = [label.get_window_extent(renderer) for tick, label in zip(ax.get_yticks(), ax.get_yticklabels())
+                 if lo <= tick <= hi and label.get_visible() and label.get_text()]
+        return [ax.yaxis.label.get_window_extent(renderer)] + ticks
+
+    own, theirs = extents(cbar), extents(kn)
+    assert len(own) > 2 and len(theirs) > 2
+    assert not any(_bboxes_overlap(a, b) for a in own for b in theirs)
+    assert min(b.x0 for b in theirs) > max(a.x1 for a in own)          # the kN scale is right of the bar's
+    assert max(b.x1 for b in theirs) <= fig.bbox.x1 + 1                 # and inside the figure
+
+
+def test_sweep_over_backlash_draws_its_clearance_and_micrometres(single_pair, tmp_path):
+    """A sweep over b: +-b drawn along the sweep (the diagram failed on a varying backlash),
+    and the engineering axes put the half backlash in um on top."""
+    from geardyn.cli.common import save_engineering
+
+    sweep = geardyn.bifurcation(single_pair, "b", [0.4, 0.8], options=OPTS, omega=0.8)
+    fig = plots.bifurcation_diagram(sweep, direction="up")
+    ax = fig.axes[0]
+    dashed = [line for line in ax.get_lines() if line.get_linestyle() not in ("None", "", " ")]
+    curves = sorted(tuple(np.round(line.get_ydata(), 12)) for line in dashed)
+    assert curves == [(-0.4, -0.8), (0.4, 0.8)]
+    save_engineering(fig, tmp_path / "b.png", single_pair)
+    (top,) = [c for c in ax.child_axes if "backlash" in c.get_xlabel()]
+    np.testing.assert_allclose(top.get_xlim(), np.array(ax.get_xlim()) * single_pair.nominal_length * 1e6,
+                               rtol=1e-12)

@@ -9,8 +9,9 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, app, cli_executor,
-                                console, engineering_axis, err_console, load_point, progress_bar)
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, RPM_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP,
+                                VARIANT_HELP, app, cli_executor, console, engineering_axis, err_console, load_point,
+                                progress_bar, save_engineering)
 
 
 def _bounds(item: str, option: str, parts: int):
@@ -118,6 +119,7 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
                    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing .zarr store"),
                    plot: Path = typer.Option(None, "--plot", help="figure (PNG, SVG or PDF)"),
                    pair: str = typer.Option(None, "--pair", help="mesh whose impact state colours the plot"),
+                   engineering_axes: bool = typer.Option(False, "--engineering-axes", help=UNITS_HELP),
                    branches: list[Path] = typer.Option(None, "--branches", help="continuation result (.nc or .zarr "
                                                        "from geardyn continue, repeatable): its folds and grazings "
                                                        "are marked on the fractions plot"),
@@ -229,11 +231,14 @@ def basins_command(system: str = typer.Option("locomotive", "--system", help=SYS
     if plot is not None:
         from geardyn.plots import basins as P
 
+        target = None if engineering_axes else plot
         if grid:
-            P.basin_image(ds, plot, pair=pair)
+            fig = P.basin_image(ds, target, pair=pair)
         elif parameter:
-            P.basin_fraction_plot(ds, plot, pair=pair, branches=branch_data)
+            fig = P.basin_fraction_plot(ds, target, pair=pair, branches=branch_data)
         else:
-            P.census_plot(ds, plot, pair=pair)
+            fig = P.census_plot(ds, target, pair=pair)
+        if engineering_axes:
+            save_engineering(fig, plot, s, gear)
         if not quiet:
             console.print(f"wrote {plot}")

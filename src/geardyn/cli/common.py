@@ -136,7 +136,8 @@ def save_engineering(fig, path, s, gear: str | None = None) -> None:
                          speed_label=u["speed_label"])
         for ax in fig.axes:          # a legend anchored just outside the right edge moves past the new axis
             legend = ax.get_legend()
-            if legend is None or getattr(legend, "_bbox_to_anchor", None) is None:
+            if legend is None or getattr(legend, "_bbox_to_anchor", None) is None \
+                    or not getattr(ax, "_geardyn_right_axis", False):
                 continue
             box = legend.get_bbox_to_anchor().transformed(ax.transAxes.inverted())
             if box.x0 >= 1.0:

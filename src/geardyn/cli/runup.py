@@ -8,8 +8,8 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, VARIANT_HELP, app, console, load_point,
-                                progress_bar)
+from geardyn.cli.common import (BACKLASH_HELP, GEAR_HELP, SET_HELP, SYSTEM_HELP, TORQUE_HELP, UNITS_HELP, VARIANT_HELP,
+                                app, console, load_point, progress_bar, save_engineering)
 
 
 @app.command()
@@ -36,7 +36,10 @@ def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP)
           plot: Path = typer.Option(None, "--plot", help="envelope and Campbell diagram (PNG, SVG or PDF)"),
           pair: str = typer.Option(None, help="mesh to plot (default: the first)"),
           quantity: str = typer.Option("x", help="spectrogram of x or kv"),
-          quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+          engineering_axes: bool = typer.Option(False, "--engineering-axes",
+                                                help="the figure gets micrometres beside x and kN beside K_vmax "
+                                                     "(its speed axis is in rpm whenever the gears have teeth)"),
+          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
           overwrite: bool = typer.Option(False, "--overwrite",
                                          help="replace existing -o/--plot files written by geardyn")):
     """Ramp the speed through a range at a given rate: envelope of x and K_v, impacts, Campbell plot."""
@@ -100,7 +103,10 @@ def runup(system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP)
     if plot is not None:
         from geardyn.plots import runup_figure
 
-        runup_figure(ds, pair=pair, quantity=quantity, path=plot)
+        if engineering_axes:
+            save_engineering(runup_figure(ds, pair=pair, quantity=quantity), plot, s, gear)
+        else:
+            runup_figure(ds, pair=pair, quantity=quantity, path=plot)
         console.print(f"wrote {plot}")
     if ds.attrs["status"] != "ok":
         raise typer.Exit(1)

@@ -484,12 +484,31 @@ def axis_role(ax: Any, which: str) -> str | None:
     return getattr(ax, "_geardyn_roles", {}).get(which)
 
 
+def _is_backlash(role: str | None) -> bool:
+    return role == "b" or (role is not None and role.startswith("b_n"))
+
+
+def _right_extent(ax: Any, renderer: Any) -> float:
+    """Points from the right spine of `ax` to the right edge of everything drawn beside it
+    (its own tick labels and label, e.g. a colour bar's, and the secondary axes there)."""
+    x1 = ax.get_window_extent(renderer).x1
+    right = x1
+    for artist in [ax.yaxis] + list(ax.child_axes):
+        bbox = artist.get_tightbbox(renderer)
+        if bbox is not None and bbox.width > 0:
+            right = max(right, bbox.x1)
+    return (right - x1) * 72.0 / ax.figure.dpi
+
+
 def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float,
                      speed_label: str = "input speed (rpm)") -> Figure:
     """Secondary axes in engineering units on a figure of this module: input speed (rpm) on
-    top of the topmost panel of an omega axis, mesh force (kN) beside K_v, micrometres
-    beside x and beside a backlash (b) axis of a map. The axes are found by the roles the
-    plot functions recorded (tag_axes).
+    top of the topmost panel of an omega axis, mesh force (kN) beside K_v (a colour bar of
+    K_vmax included), micrometres beside x and beside a backlash (b) axis, on either side.
+    The axes are found by the roles the plot functions recorded (tag_axes).
+
+    A new axis on the right is set outward past whatever is drawn there already (a colour
+    bar's ticks and label, the ``+-b`` marks), so the two never overlap.
 
     Parameters
     ----------
@@ -524,35 +543,69 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
     rpm, um, newton = rpm_per_omega, um_per_x, newton_per_kv
     flat = [ax for ax in fig.axes if ax.name == "rectilinear" and ax.get_visible()
             and not getattr(ax, "_geardyn_secondary", False)]
+    micrometres = (lambda x: x * um, lambda m: m / um)
     with style():
-        omega_axes = [ax for ax in flat if axis_role(ax, "x") == "omega"]
-        if omega_axes and rpm == rpm:
-            xlim = omega_axes[0].get_xlim()
-            same = [ax for ax in omega_axes if np.allclose(ax.get_xlim(), xlim)]
+        # one top axis over a stack of panels sharing an omega or backlash x axis: on the topmost
+        for is_role, convert, label in (
+                (lambda r: r == "omega", (lambda w: w * rpm, lambda n: n / rpm), speed_label),
+                (_is_backlash, micrometres, r"half backlash B ($\mu$m)")):
+            tagged = [ax for ax in flat if is_role(axis_role(ax, "x"))]
+            if not tagged or (label == speed_label and rpm != rpm):
+                continue
+            xlim = tagged[0].get_xlim()
+            same = [ax for ax in tagged if np.allclose(ax.get_xlim(), xlim)]
             top = max(same, key=lambda ax: ax.get_position().y1)
-            sec = top.secondary_xaxis("top", functions=(lambda w: w * rpm, lambda n: n / rpm))
-            sec.set_xlabel(speed_label, fontsize="small")
+            sec = top.secondary_xaxis("top", functions=convert)
+            sec.set_xlabel(label, fontsize="small")
             sec._geardyn_secondary = True
         for ax in flat:
+            if axis_role(ax, "x") == "displacement":
+                sec = ax.secondary_xaxis("top", functions=micrometres)
+                sec.set_xlabel(r"displacement ($\mu$m)", fontsize="small")
+                sec._geardyn_secondary = True
+        renderer = None
+        for ax in flat:
             role = axis_role(ax, "y")
-            if role == "b" or (role is not None and role.startswith("b_n")):
+            twinned = len(ax._twinned_axes.get_siblings(ax)) > 1     # its right side belongs to the twin
+            if _is_backlash(role) or (role == "displacement" and twinned):
                 # left, outside the b axis: the right side of a map holds its legend or colour bar
-                sec = ax.secondary_yaxis("left", functions=(lambda b: b * um, lambda m: m / um))
-                sec.set_ylabel(r"half backlash B ($\mu$m)", fontsize="small")
+                sec = ax.secondary_yaxis("left", functions=micrometres)
+                sec.set_ylabel(r"half backlash B ($\mu$m)" if _is_backlash(role) else r"displacement ($\mu$m)",
+                               fontsize="small")
                 sec.spines["left"].set_position(("outward", 40))
                 sec._geardyn_secondary = True
                 continue
-            elif role == "load":
+            if role not in ("load", "displacement"):
+                continue
+            if renderer is None:                 # tick labels and text measured once, in points
+                fig.draw_without_rendering()
+                renderer = fig._get_renderer()
+            outward = max(14.0, _right_extent(ax, renderer) + 6.0)
+            if role == "load":
                 sec = ax.secondary_yaxis("right", functions=(lambda k: k * newton / 1e3, lambda f: f * 1e3 / newton))
                 sec.set_ylabel("mesh force (kN)", fontsize="small")
-            elif role == "displacement":
-                sec = ax.secondary_yaxis("right", functions=(lambda x: x * um, lambda m: m / um))
-                sec.set_ylabel(r"displacement ($\mu$m)", fontsize="small")
             else:
-                continue
-            sec.spines["right"].set_position(("outward", 14))
+                sec = ax.secondary_yaxis("right", functions=micrometres)
+                sec.set_ylabel(r"displacement ($\mu$m)", fontsize="small")
+            sec.spines["right"].set_position(("outward", outward))
             sec._geardyn_secondary = True
+            ax._geardyn_right_axis = True
     return fig
+
+
+def mark_backlash_along(ax: Any, sub: Any, param: str) -> None:
+    """The clearance +-b of one mesh on a sweep's diagram: dashed lines at +-b when it is
+    fixed (``mark_backlash``), dashed curves +-b(parameter) when the sweep changes it (a
+    sweep over b, b_n* or a parameter that sets them)."""
+    gap = np.asarray(sub["backlash"].values, dtype=float)
+    if gap.ndim == 0 or gap.size == 1:
+        mark_backlash(ax, float(gap.ravel()[0]), axis="y")
+        return
+    xs = np.asarray(sub[param].values, dtype=float)
+    order = np.argsort(xs)
+    line_kw = dict(ls=(0, (4, 3)), lw=0.7, color="0.35", zorder=1.5)
+    ax.plot(xs[order], gap.ravel()[order], **line_kw)
+    ax.plot(xs[order], -gap.ravel()[order], **line_kw)
 
 
 def mark_backlash(ax: Any, b: float, axis: str = "y", label_side: str | None = None) -> None:

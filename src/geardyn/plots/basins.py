@@ -15,7 +15,7 @@ from matplotlib.patches import Patch
 
 from geardyn.errors import GeardynInputError
 from geardyn.plots._common import (COLUMN_WIDTH, FAILED_COLOR, IMPACT_COLORS, IRREGULAR_COLOR, check_path, finish,
-                                   new_figure, param_label, style)
+                                   new_figure, param_label, style, tag_axes)
 
 #: how far each further shade of a family is mixed towards white (black: towards mid grey)
 _SHADE_STEPS = (0.0, 0.45, 0.7, 0.25, 0.58, 0.82)
@@ -169,6 +169,7 @@ def basin_image(ds, path=None, *, pair=None, ax=None, show_points: bool = True):
         ax.pcolormesh(_edges(xs), _edges(ys), ds["basin_image"].values, cmap=cmap, norm=norm, rasterized=True)
         ax.set_xlabel(_state_label(xname))
         ax.set_ylabel(_state_label(yname))
+        tag_axes(ax, x=_length_role(xname), y=_length_role(yname))     # for engineering_axes
         ax.set_title(rf"basins at $\omega$ = {float(ds.attrs['omega']):.6g}, mesh {pair_name}")
         if show_points and {xname, yname} == {f"x{pair_name}", f"dx{pair_name}/dtau"}:
             for a in range(A):
@@ -184,6 +185,13 @@ def basin_image(ds, path=None, *, pair=None, ax=None, show_points: bool = True):
         if fig is None:
             return ax.figure
         return finish(fig, target)
+
+
+def _length_role(name: str) -> str | None:
+    """"displacement" for a position coordinate (x12, x1, y2: lengths in units of b_c), else None."""
+    import re
+
+    return "displacement" if re.fullmatch(r"[xy]\d+", str(name)) else None
 
 
 def _state_label(name: str) -> str:
@@ -391,6 +399,7 @@ def basin_fraction_plot(ds, path=None, *, pair=None, folds: Sequence[float] = ()
         ax.set_ylim(0, 1)
         ax.set_xlabel(param_label(ds, parameter))
         ax.set_ylabel("basin fraction")
+        tag_axes(ax, x=parameter)                 # for engineering_axes (rpm, um)
         ax.set_title(f"basin fractions, mesh {pair_name} ({int(ds.attrs['samples'])} start states per value)")
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0))
         if fig is None:
@@ -466,6 +475,7 @@ def census_plot(ds, path=None, *, pair=None, ax=None):
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="attractor")
         ax.set_xlabel(_state_label(xname) + " at start")
         ax.set_ylabel(_state_label(vname) + " at start")
+        tag_axes(ax, x="displacement")
         ax.set_title(rf"census at $\omega$ = {float(ds.attrs['omega']):.6g}: {int(ds.attrs['samples'])} start states")
         if fig is None:
             return ax.figure

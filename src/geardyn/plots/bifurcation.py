@@ -24,6 +24,7 @@ from geardyn.plots._common import (
     impact_handles,
     labels_array,
     mark_backlash,
+    mark_backlash_along,
     motion_classes,
     new_figure,
     pair_labels,
@@ -213,7 +214,7 @@ def bifurcation_diagram(bd: Any, pair: Any = None, direction: str = "up", path: 
                 edges = cell_edges(np.sort(p))
                 ax.set_xlim(edges[0], edges[-1])
             if "backlash" in sub:
-                mark_backlash(ax, float(sub["backlash"].values), axis="y")
+                mark_backlash_along(ax, sub, param)
             bottom = ax
             if show_strip:
                 sax = fig.add_subplot(gs[row + 1, 0], sharex=first)
@@ -410,7 +411,7 @@ def hysteresis_diagram(bd: Any, pair: Any = "12", path: Any = None, *,
             edges = cell_edges(np.sort(p_all))
             ax.set_xlim(edges[0], edges[-1])
         if "backlash" in bd:
-            mark_backlash(ax, float(select_pair(bd, label)["backlash"].values), axis="y")
+            mark_backlash_along(ax, select_pair(bd, label), param)
         notes = []
         lo, hi = ax.get_xlim()
         for s0, s1, up, down in _coexistence(bd, label):

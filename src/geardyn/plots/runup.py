@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from geardyn.errors import GeardynInputError
-from geardyn.plots._common import FULL_WIDTH, check_path, finish, new_figure, select_pair, style, x_label
+from geardyn.plots._common import FULL_WIDTH, check_path, finish, new_figure, select_pair, style, tag_axes, x_label
 
 
 def runup_figure(ds: Any, pair: Any = None, quantity: str = "x", orders: int = 4, speed: str = "auto",
@@ -72,6 +72,9 @@ def runup_figure(ds: Any, pair: Any = None, quantity: str = "x", orders: int = 4
         twin = top.twinx()
         twin.plot(s, sub["kv_max"].values, color="#d62728", lw=0.8, label=r"$K_{v\max}$")
         twin.set_ylabel(r"$K_{v\max}$", color="#d62728")
+        tag_axes(top, x=axis, y="displacement")      # for engineering_axes: um left of x, kN right of K_v
+        tag_axes(twin, x=axis, y="load")
+        tag_axes(bottom, x=axis)
         direction = ds.attrs.get("direction", "up")
         top.set_title(f"run-{direction} of {ds.attrs.get('system', '')}: rate d$\\omega$/d$\\tau$ = "
                       f"{ds.attrs.get('rate', float('nan')):.3g}, mesh {pair}", loc="left")
