@@ -77,7 +77,7 @@ def test_zero_higher_harmonics_run_like_the_classic_model():
     classic = geardyn.load("single-pair").with_params(omega=0.9)
     general = classic.with_harmonics(stiffness=3, te=3)
     a, b = classic.compile("reduced"), general.compile("reduced")
-    assert b.form == "reduced+h3.3" and b.layout.n_rows == a.layout.n_rows + 2 * 5
+    assert (b.form, b.harmonics) == ("reduced", (3, 3)) and b.layout.n_rows == a.layout.n_rows + 2 * 5
     y0 = initial_state(classic, "reduced")[:, None]
     ra = run_fixed(a, a.column[:, None], y0, 20, 256)
     rb = run_fixed(b, b.column[:, None], y0, 20, 256)
@@ -354,8 +354,11 @@ def test_the_harmonic_count_is_part_of_the_kernel_key():
     from geardyn.integrate import structure_key
 
     classic = geardyn.load("single-pair").compile("reduced")
-    keys = {structure_key(geardyn.load("single-pair").with_harmonics(stiffness=k, te=e).compile("reduced"))
-            for k, e in ((1, 1), (2, 1), (1, 2), (3, 3))}
+    systems = [geardyn.load("single-pair").with_harmonics(stiffness=k, te=e).compile("reduced")
+               for k, e in ((1, 1), (2, 1), (1, 2), (3, 3))]
+    assert {s.form for s in systems} == {"reduced"}            # the counts are a field, not a tag on the form
+    assert [s.harmonics for s in systems] == [(1, 1), (2, 1), (1, 2), (3, 3)]
+    keys = {structure_key(s) for s in systems}
     assert len(keys) == 4 and structure_key(classic) in keys
 
 

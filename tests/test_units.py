@@ -206,3 +206,78 @@ def test_engineering_axes_convert_omega_to_rpm_and_x_to_um(tmp_path, locomotive)
     kn_axis = next(a for a in secondary if "kN" in a.get_ylabel())
     np.testing.assert_allclose(kn_axis.get_ylim(), np.array(main.get_ylim()) * 2.6e8 * 50e-6 / 1e3, rtol=1e-12)
     assert (tmp_path / "kv.png").stat().st_size > 5000
+
+
+# ------------------------------------------------------------------ the Python verbs
+def _same_numbers(a, b):
+    """Every data variable and coordinate of two datasets equal, bit for bit."""
+    assert sorted(a.variables) == sorted(b.variables)
+    for name in a.variables:
+        x, y = a[name].values, b[name].values
+        if x.dtype.kind in "fc":
+            assert np.array_equal(x, y, equal_nan=True), name
+        else:
+            assert np.array_equal(x.astype(str), y.astype(str)), name
+
+
+SMALL = geardyn.SolverOptions(transient_max=16, samples=4, max_period=2)
+
+
+@pytest.mark.parametrize("gear", [None, "4"])
+def test_python_rpm_keyword_is_bit_identical_to_omega(locomotive, gear):
+    w = float(omega_from_rpm(locomotive, 1234.5, gear))
+    extra = {"gear": gear} if gear else {}
+    a = geardyn.simulate(locomotive, rpm=1234.5, transient=10, periods=2, samples_per_period=16, **extra)
+    b = geardyn.simulate(locomotive, omega=w, transient=10, periods=2, samples_per_period=16)
+    assert a.attrs["omega"] == w
+    _same_numbers(a, b)
+
+
+def test_python_sweeps_in_engineering_units(locomotive):
+    """bifurcation over rpm with torque= and backlash_um=, a map over (rpm, backlash_um):
+    the same numbers as the dimensionless calls they convert to."""
+    loaded = locomotive.with_params(**torque_params(locomotive, 600.0))
+    rpms = np.array([400.0, 500.0])
+    a = geardyn.bifurcation(locomotive, "rpm", rpms, "up", options=SMALL, gear="4", torque=600.0, backlash_um=30.0)
+    b = geardyn.bifurcation(loaded, "omega", omega_from_rpm(locomotive, rpms, "4"), "up", options=SMALL, b=0.6)
+    assert a.attrs["parameter"] == "omega"
+    _same_numbers(a, b)
+    a = geardyn.parameter_map(locomotive, options=SMALL, rpm=rpms, backlash_um=[20.0, 40.0], torque=600.0)
+    b = geardyn.parameter_map(loaded, options=SMALL, omega=omega_from_rpm(locomotive, rpms), b=[0.4, 0.8])
+    assert (a.attrs["x_parameter"], a.attrs["y_parameter"]) == ("omega", "b")      # x first, as given
+    _same_numbers(a, b)
+
+
+def test_python_orbits_runup_and_census_take_rpm(locomotive):
+    w0, w1 = (float(omega_from_rpm(locomotive, r)) for r in (800.0, 820.0))
+    _same_numbers(geardyn.continuation(locomotive, "rpm", 800.0, 820.0, max_points=3),
+                  geardyn.continuation(locomotive, "omega", w0, w1, max_points=3))
+    _same_numbers(geardyn.periodic_orbit(locomotive, rpm=800.0), geardyn.periodic_orbit(locomotive, omega=w0))
+    loaded = locomotive.with_params(**torque_params(locomotive, 600.0))
+    _same_numbers(geardyn.runup(locomotive, rpm_start=800.0, rpm_stop=820.0, rate=1e-3, settle=10, torque=600.0),
+                  geardyn.runup(loaded, w0, w1, rate=1e-3, settle=10))
+    _same_numbers(geardyn.attractors(locomotive, rpm=800.0, samples=4, confirm=0, backlash_um=40.0),
+                  geardyn.attractors(locomotive, w0, samples=4, confirm=0, b=0.8))
+
+
+@pytest.mark.parametrize("call, text", [
+    (lambda s: geardyn.simulate(s, 1.0, rpm=1500.0), "rpm = 1500.0: conflicts with omega (1.0)"),
+    (lambda s: geardyn.simulate(s, rpm=-5.0), "rpm = -5.0: must be > 0"),
+    (lambda s: geardyn.simulate(s, rpm=900.0, gear="9"), "gear = '9': no such gear"),
+    (lambda s: geardyn.simulate(s, backlash_um=20.0, b_n2=0.3), "backlash_um = 20.0: conflicts with b_n2"),
+    (lambda s: geardyn.simulate(s, torque=100.0, f_m1=0.1), "torque = 100.0: conflicts with f_m1"),
+    (lambda s: geardyn.simulate(s, rpm=[900.0, 1000.0]), "rpm = [900.0, 1000.0]: must be one number"),
+    (lambda s: geardyn.bifurcation(s, "rpm", [400.0, 500.0], rpm=300.0),
+     "rpm = 300.0: conflicts with the swept parameter 'rpm' (omega)"),
+    (lambda s: geardyn.bifurcation(s, "backlash_um", [-1.0, 5.0]), "backlash_um = -1.0: must be >= 0"),
+    (lambda s: geardyn.parameter_map(s, rpm=[400.0, 500.0], omega=[0.5, 0.6]), "rpm = 'an axis': conflicts with omega"),
+    (lambda s: geardyn.periodic_orbit(s, 0.8, rpm=800.0), "rpm = 800.0: conflicts with omega (0.8)"),
+    (lambda s: geardyn.runup(s, 0.5, rpm_start=400.0, rpm_stop=500.0), "rpm_start = 400.0: conflicts with omega_start"),
+    (lambda s: geardyn.runup(s, rpm=400.0), "rpm = 400.0: a run-up has two speeds"),
+    (lambda s: geardyn.attractors(geardyn.load("single-pair"), rpm=400.0), "teeth"),
+])
+def test_python_engineering_keywords_refuse_bad_input(locomotive, call, text):
+    with pytest.raises(GeardynInputError) as err:
+        call(locomotive)
+    assert text in str(err.value), str(err.value)
+    assert "\n" not in str(err.value)

@@ -23,7 +23,7 @@ Every conversion is one multiplication by a factor of the system (``omega_per_rp
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -504,3 +504,121 @@ def unit_attrs(system, gear: str | None = None) -> dict[str, Any]:
             "units_rpm_per_omega": 1.0 / omega_per_rpm(system, g.name) if math.isfinite(z) else float("nan"),
             "units_um_per_b": um_per_b(system),
             "units_mesh_hz_per_omega": system.omega_n / (2 * math.pi)}
+
+
+#: keywords the Python verbs take for an operating point in engineering units
+POINT_KEYWORDS = ("rpm", "gear", "torque", "torque_gear", "backlash_um")
+
+
+class EngineeringPoint(NamedTuple):
+    """What :func:`engineering_keywords` returns to a verb."""
+
+    system: Any            #: the system with torque and backlash applied
+    omega: float | None    #: omega as given, or converted from rpm
+    keywords: dict         #: the verb's other keywords (dimensionless parameters, axes, options)
+    gear: str | None       #: the gear of an rpm (speed or sweep axis), None for the input gear
+    parameter: str | None  #: the swept parameter, ``rpm`` / ``backlash_um`` replaced by omega / b
+    values: Any            #: its values, converted likewise
+
+
+def engineering_keywords(system, keywords: dict, *, omega=None, parameter: str | None = None, values=None,
+                         axes: bool = False) -> EngineeringPoint:
+    """Take the engineering-unit keywords off a verb's keywords and apply them: the one
+    way every Python verb accepts ``rpm=``, ``gear=``, ``torque=``, ``torque_gear=`` and
+    ``backlash_um=`` (the CLI's ``--rpm``, ``--gear``, ``--torque``, ``--backlash-um``).
+
+    Each quantity converts through the system's scaling by one multiplication
+    (:func:`omega_from_rpm`, :func:`torque_params`, :func:`b_from_backlash_um`), so
+    ``rpm=R`` gives the same run, bit for bit, as ``omega=omega_from_rpm(system, R)``.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The gear train in dimensionless form.
+    keywords : dict
+        The verb's ``**overrides`` / ``**fixed`` / ``**axes``; the keywords of
+        `POINT_KEYWORDS` are taken out, the others returned unchanged.
+    omega : float, optional
+        The verb's own ``omega`` argument (refused together with ``rpm``).
+    parameter, values : str and array_like, optional
+        A swept parameter and its values: ``rpm`` (of ``gear``) becomes ``omega`` and
+        ``backlash_um`` becomes ``b``, the values converted.
+    axes : bool
+        ``parameter_map``: an array-valued ``rpm`` or ``backlash_um`` is a map axis (put back
+        into the keywords as ``omega`` / ``b`` values); a scalar one fixes the operating point.
+
+    Returns
+    -------
+    EngineeringPoint
+        ``(system, omega, keywords, gear, parameter, values)``.
+
+    Raises
+    ------
+    GeardynInputError
+        ``rpm`` with ``omega`` (or with an omega axis or sweep), ``backlash_um`` with ``b``,
+        ``torque`` with an ``f_m*``, a bad value or an unknown gear; named by the keyword.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> from geardyn.units import engineering_keywords, omega_from_rpm
+    >>> s = geardyn.load("locomotive")
+    >>> point = engineering_keywords(s, {"rpm": 1500.0, "backlash_um": 25.0, "k_a": 0.2})
+    >>> point.omega == omega_from_rpm(s, 1500.0), point.system["b"], point.keywords
+    (True, 0.5, {'k_a': 0.2})
+    >>> engineering_keywords(s, {"gear": "4"}, parameter="rpm", values=[1000.0]).parameter
+    'omega'
+    """
+    rest = dict(keywords)
+    given = {k: rest.pop(k) for k in POINT_KEYWORDS if k in rest}
+    rpm, gear, torque = given.get("rpm"), given.get("gear"), given.get("torque")
+    torque_gear, backlash_um = given.get("torque_gear"), given.get("backlash_um")
+    if gear is not None:
+        gear = str(_gear(system, gear).name)
+    if torque_gear is not None:
+        torque_gear = str(_gear(system, torque_gear, "torque_gear").name)
+    if axes:             # parameter_map: an array-valued rpm / backlash_um is an axis, kept in its place
+        rebuilt = {}
+        for name, value in keywords.items():
+            if name in ("rpm", "backlash_um") and np.ndim(value) > 0:
+                target, converted = engineering_axis(system, name, value, gear, field=name)
+                if target in keywords:
+                    raise GeardynInputError(name, "an axis", f"conflicts with {target} given too: give the axis "
+                                            f"once, as {name} or as {target}")
+                rebuilt[target] = converted
+                rpm, backlash_um = (None, backlash_um) if name == "rpm" else (rpm, None)
+            elif name not in POINT_KEYWORDS:
+                rebuilt[name] = value
+        rest = rebuilt
+    for name, value in (("rpm", rpm), ("torque", torque), ("backlash_um", backlash_um)):
+        if value is not None and np.ndim(value) > 0:
+            raise GeardynInputError(name, value, "must be one number (sweep it as the parameter "
+                                    f"{name!r} of bifurcation or as a map axis)" if name != "torque"
+                                    else "must be one number (N m)")
+    if rpm is not None and omega is not None:
+        raise GeardynInputError("rpm", rpm, f"conflicts with omega ({omega}): give the speed once, in rpm or as omega")
+    swept = parameter
+    if parameter is not None and is_engineering(parameter):
+        parameter, values = engineering_axis(system, parameter, values, gear,
+                                             field=ENGINEERING_ALIASES[parameter])
+    # each engineering keyword against everything else that sets the same coefficients
+    others = [(name, name) for name in rest]
+    if parameter is not None:
+        others.insert(0, (f"the swept parameter {swept!r}" if swept != parameter else "the swept parameter",
+                          parameter))
+    mine = [("rpm", rpm, ["omega"]), ("backlash_um", backlash_um, ["b"]),
+            ("torque", torque, [f"f_m{g.name}" for g in system.train.gears])]
+    for name, value, sets in mine:
+        if value is None:
+            continue
+        covered = set().union(*(system.coefficients_of(n) for n in sets))
+        for label, other in others:
+            if system.coefficients_of(other) & covered:
+                shown = label if label == other else f"{label} ({other})"
+                raise GeardynInputError(name, value, f"conflicts with {shown} given too: both set "
+                                        f"{other if other in sets else ', '.join(sorted(covered & system.coefficients_of(other)))}"
+                                        "; give it once")
+    if rpm is not None:
+        omega = float(omega_from_rpm(system, rpm, gear))
+    system = operating_point(system, torque=torque, backlash_um=backlash_um, torque_gear=torque_gear)
+    return EngineeringPoint(system, omega, rest, gear, parameter, values)

@@ -736,7 +736,10 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
         ``progress(points, tasks)`` with increments of start states finished and tasks
         done (a callable of one argument gets the start states only).
     overrides :
-        Dimensionless parameters by name.
+        Dimensionless parameters by name, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -777,6 +780,9 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
 
 
 def _prepare(system, omega, overrides, form, options, config, samples, seed):
+    from geardyn.units import engineering_keywords
+
+    system, omega, overrides, *_ = engineering_keywords(system, overrides, omega=omega)    # rpm=, torque=, ...
     if omega is not None:
         overrides["omega"] = omega
     if overrides:
@@ -910,7 +916,8 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     ----------
     system : DimensionlessSystem
     parameter : str
-        The parameter varied (any dimensionless name).
+        The parameter varied (any dimensionless name, or ``"rpm"`` of ``gear=`` /
+        ``"backlash_um"`` with `values` in rpm / um).
     values : sequence of float
         Its values, in order.
     samples, region, spread, seed, state, options, config, tolerance, irregular_tolerance, confirm
@@ -924,7 +931,10 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     executor, store, resume, overwrite, progress, form
         As in :func:`attractors`.
     **fixed : float
-        Other dimensionless parameters.
+        Other dimensionless parameters, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -947,11 +957,17 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
     (2, True)
     """
     from geardyn.sweeps.bifurcation import bifurcation, check_values
+    from geardyn.units import engineering_keywords
 
-    if fixed:
-        system = system.with_params(**fixed)
     if values is None:
         raise GeardynInputError("values", None, f"give the values of {parameter}")
+    # parameter "rpm" (of gear=) / "backlash_um", and rpm=, torque=, backlash_um= fixed
+    point = engineering_keywords(system, fixed, parameter=parameter, values=values)
+    system, fixed, parameter, values = point.system, point.keywords, point.parameter, point.values
+    if point.omega is not None:
+        fixed["omega"] = point.omega
+    if fixed:
+        system = system.with_params(**fixed)
     vals = check_values(parameter, values)
     systems = [system.with_params(**{parameter: float(v)}) for v in vals]
     for s in systems:

@@ -499,7 +499,8 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     system : DimensionlessSystem
     parameter : str
         Any dimensionless parameter by name (omega, b, b_n2, k_a, e_m2, f_m1, ...). A torque
-        f_mg scales every torque by the same factor, so the balance is kept.
+        f_mg scales every torque by the same factor, so the balance is kept. ``"rpm"`` (of
+        ``gear=``) or ``"backlash_um"``: start and stop in rpm / um, continued in omega / b.
     start, stop : float
         The branch starts at `start` (Newton from `guess`, or from a settled simulation)
         and ends when the parameter passes `stop` (that point is solved exactly).
@@ -518,7 +519,10 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     progress : callable, optional
         Called with 1 after every branch point.
     **fixed : float
-        Other dimensionless parameters to set first.
+        Other dimensionless parameters to set first, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -546,6 +550,16 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     >>> branch["event_kind"].values.tolist(), branch["event_value"].values.round(4).tolist()
     (['grazing', 'SN', 'SN'], [0.7411, 0.7557, 0.6177])
     """
+    from geardyn.units import engineering_keywords
+
+    # parameter "rpm" (of gear=) / "backlash_um": start and stop in those units; rpm=, torque=, ... fixed
+    point = engineering_keywords(system, fixed, parameter=parameter,
+                                 values=np.array([require_finite("start", start), require_finite("stop", stop)]))
+    system, fixed = point.system, point.keywords
+    if point.parameter != parameter:
+        parameter, (start, stop) = point.parameter, (float(v) for v in point.values)
+    if point.omega is not None:
+        fixed["omega"] = point.omega
     if fixed:
         system = system.with_params(**fixed)
     _check_parameter(system, parameter)

@@ -563,7 +563,10 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
         Integration (rtol, atol), Newton (tolerance, max_iterations) and settling
         (transient) settings.
     **overrides : float
-        Dimensionless parameters by name.
+        Dimensionless parameters by name, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -590,6 +593,9 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     >>> str(orbit["motion"].values[0]), bool(orbit["stable"]), bool(orbit["residual"] < 1e-9)
     ('1-1-0', True, True)
     """
+    from geardyn.units import engineering_keywords
+
+    system, omega, overrides, *_ = engineering_keywords(system, overrides, omega=omega)    # rpm=, torque=, ...
     if omega is not None:
         overrides["omega"] = omega
     if overrides:

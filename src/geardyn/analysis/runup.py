@@ -104,7 +104,8 @@ def ramp_schedule(omega_start: float, omega_stop: float, rate: float, periods_pe
     return np.array(omegas), np.array(taus)
 
 
-def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, periods_per_segment: int = 1,
+def runup(system, omega_start: float | None = None, omega_stop: float | None = None, rate: float = 1e-4, *,
+          rpm_start: float | None = None, rpm_stop: float | None = None, periods_per_segment: int = 1,
           form: str = "reduced", settle: int = 200, samples_per_period: int = 32, resolution: float = 0.2,
           spectrum_window: float | None = None, windows: int = 200, state=None,
           progress: Callable[[int, int], None] | None = None, **overrides) -> xr.Dataset:
@@ -116,6 +117,9 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
         The gear system (or a preset name / gear-train file).
     omega_start, omega_stop : float
         Dimensionless mesh frequencies at the ends; omega_stop < omega_start runs down.
+    rpm_start, rpm_stop : float, optional
+        The ends as shaft speeds of ``gear=`` (default: the input gear) in rpm, instead of
+        omega_start / omega_stop (geardyn.units.omega_from_rpm).
     rate : float
         |d omega / d tau| > 0 (dimensionless; d Omega / dt = rate omega_n^2 in rad/s^2).
     periods_per_segment : int
@@ -139,7 +143,9 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     progress : callable(done, total), optional
         Called after every segment.
     **overrides
-        Dimensionless parameters by name.
+        Dimensionless parameters by name, and the operating point in engineering units:
+        ``gear=`` (of the rpm ends), ``torque=`` (N m of ``torque_gear=``, default the input
+        gear), ``backlash_um=`` (geardyn.units.engineering_keywords).
 
     Returns
     -------
@@ -164,7 +170,24 @@ def runup(system, omega_start: float, omega_stop: float, rate: float = 1e-4, *, 
     """
     from geardyn.integrate import STATUS_DIVERGED
 
+    from geardyn.units import engineering_keywords, omega_from_rpm
+
     system = as_system(system)
+    if "rpm" in overrides:
+        raise GeardynInputError("rpm", overrides["rpm"], "a run-up has two speeds: give rpm_start and rpm_stop")
+    system, _, overrides, gear, *_ = engineering_keywords(system, overrides)      # gear=, torque=, backlash_um=
+    ends = []
+    for name, omega, rpm_name, rpm in (("omega_start", omega_start, "rpm_start", rpm_start),
+                                        ("omega_stop", omega_stop, "rpm_stop", rpm_stop)):
+        if rpm is not None and omega is not None:
+            raise GeardynInputError(rpm_name, rpm, f"conflicts with {name} ({omega}): give each end once, in rpm "
+                                    "or as omega")
+        if rpm is None and omega is None:
+            raise GeardynInputError(name, None, f"give {name} (omega) or {rpm_name} (rpm)")
+        ends.append(float(omega_from_rpm(system, rpm, gear, field=rpm_name)) if rpm is not None else omega)
+    omega_start, omega_stop = ends
+    if "omega" in overrides:
+        raise GeardynInputError("omega", overrides["omega"], "is set by the ramp (omega_start -> omega_stop)")
     if overrides:
         system = system.with_params(**overrides)
     if form not in ("reduced", "full"):

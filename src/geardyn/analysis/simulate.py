@@ -22,6 +22,7 @@ from geardyn.model.dimensionless import DimensionlessSystem
 from geardyn.model.states import initial_state  # noqa: F401  (re-exported: its former home)
 from geardyn.options import METHODS, SolverOptions, resolve_options  # noqa: F401  (METHODS: former home)
 from geardyn.schema import Motion, Status, raise_on_failure
+from geardyn.units import engineering_keywords
 
 OPTION_FIELDS = frozenset(f.name for f in dataclasses.fields(SolverOptions))
 
@@ -59,8 +60,11 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
         Raise :class:`~geardyn.schema.RunFailed` if the run does not complete (diverges,
         or DOPRI5 runs out of steps); otherwise the dataset says so in ``status``.
     **overrides
-        Dimensionless parameters by name (``b=0.35``), and any other field of
-        SolverOptions (``max_steps=...``).
+        Dimensionless parameters by name (``b=0.35``), any other field of
+        SolverOptions (``max_steps=...``), and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -84,6 +88,8 @@ def simulate(system: DimensionlessSystem, omega: float | None = None, *, options
     system = as_system(system)
     # any other SolverOptions field may be given by keyword too (max_steps=..., resolution=...)
     extra = {k: overrides.pop(k) for k in list(overrides) if k in OPTION_FIELDS}
+    # rpm=, gear=, torque=, torque_gear=, backlash_um=: the operating point in engineering units
+    system, omega, overrides, *_ = engineering_keywords(system, overrides, omega=omega)
     if omega is not None:
         if "omega" in overrides:
             raise GeardynInputError("omega", overrides["omega"], "given twice (as omega and in the overrides)")

@@ -228,7 +228,10 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
         return acc
 
     header = ["    omega = p[0]"]
-    lines = [f"# geardyn generated equations (generator {GENERATOR_VERSION}, {system.form} form, "
+    # the harmonic counts are named in the header as they always were ("reduced+h3.1 form"), so
+    # the kernel files cached under the hash of this text stay valid
+    tag = "" if tuple(system.harmonics) == (1, 1) else f"+h{system.harmonics[0]}.{system.harmonics[1]}"
+    lines = [f"# geardyn generated equations (generator {GENERATOR_VERSION}, {system.form}{tag} form, "
              f"{nc} coordinates, {nm} meshes, {nb} bearings)", "",
              "def dead_zone(value, gap):",
              "    \"\"\"f(x, b) = x - clip(x, -b, b): zero inside the clearance, linear outside.\"\"\"",

@@ -88,7 +88,7 @@ class Layout:
 class CompiledSystem:
     """Structure (shared by all members) plus one member's parameter column."""
 
-    form: str                     # "full" or "reduced", + "+h<k>.<e>" with more than one harmonic (see kind)
+    form: str                     # "full" or "reduced"
     coordinate_labels: tuple[str, ...]
     mesh_labels: tuple[str, ...]
     mesh_sign: np.ndarray         # +1 if the static load is positive (drive flank x = +b)
@@ -102,7 +102,8 @@ class CompiledSystem:
     te_accel_coord: np.ndarray    # (nm,) int, -1 where the TE acceleration does not enter
     te_in_deformation: float      # 1.0 full form, 0.0 reduced form
     column: np.ndarray            # (n_rows,) parameters of this system
-    harmonics: tuple[int, int] = (1, 1)   # harmonics of the stiffness and TE series (structural)
+    harmonics: tuple[int, int] = (1, 1)   # harmonics of the stiffness and TE series (structural: part of
+                                          # integrate.structure_key and of the generated source)
 
     @property
     def layout(self) -> Layout:
@@ -111,8 +112,8 @@ class CompiledSystem:
 
     @property
     def kind(self) -> str:
-        """"full" or "reduced" (`form` without the harmonic tag)."""
-        return self.form.split("+")[0]
+        """"full" or "reduced" (the same as `form`; kept for the callers that name it so)."""
+        return self.form
 
     @property
     def n_coord(self) -> int:
@@ -132,17 +133,6 @@ class CompiledSystem:
 
     def with_column(self, column: np.ndarray) -> "CompiledSystem":
         return replace(self, column=np.asarray(column, dtype=float))
-
-
-def form_tag(kind: str, harmonics: tuple[int, int]) -> str:
-    """The `form` string of a compiled system: its kind, tagged with a multi-harmonic structure.
-
-    The kernel cache keys a structure by `form` and the sparse arrays (integrate.structure_key);
-    the harmonic counts change the generated equations, so they are part of that string
-    ("full+h3.1": three stiffness harmonics, one TE harmonic). One harmonic each: no tag.
-    """
-    n_k, n_e = (int(n) for n in harmonics)
-    return kind if (n_k, n_e) == (1, 1) else f"{kind}+h{n_k}.{n_e}"
 
 
 def sparse_rows(dense: np.ndarray, min_width: int = 1) -> tuple[np.ndarray, np.ndarray]:

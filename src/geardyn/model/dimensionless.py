@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geardyn.errors import GeardynInputError, require_finite
-from geardyn.model.compiled import CompiledSystem, Layout, form_tag, sparse_rows
+from geardyn.model.compiled import CompiledSystem, Layout, sparse_rows
 from geardyn.model.excitation import stiffness_minimum
 from geardyn.model.train import GearTrain
 
@@ -492,7 +492,7 @@ class DimensionlessSystem:
         loads, *_ = np.linalg.lstsq((G * mu[None, :])[:, rot].T, force[rot], rcond=None)
         sign = np.where(loads < 0, -1.0, 1.0)
         return CompiledSystem(
-            form=form_tag("full", (n_k, n_e)), harmonics=(n_k, n_e),
+            form="full", harmonics=(n_k, n_e),
             coordinate_labels=self.coordinate_labels, mesh_labels=self.mesh_labels,
             mesh_sign=sign, bearing_coord=np.array(bearing_coord, dtype=np.int64),
             bearing_idx=bearing_idx, bearing_val=np.ones((nb, 1)), G_idx=G_idx, G_val=G_val,

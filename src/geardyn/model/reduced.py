@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from geardyn.errors import GeardynInputError
-from geardyn.model.compiled import CompiledSystem, Layout, form_tag, sparse_rows
+from geardyn.model.compiled import CompiledSystem, Layout, sparse_rows
 
 
 def transformation(system) -> tuple[np.ndarray, list[int], list[int]]:
@@ -67,7 +67,7 @@ def reduce(full: CompiledSystem, system) -> CompiledSystem:
     B_idx, B_val = sparse_rows(AB)
     bearing_idx, bearing_val = sparse_rows(ABb)
     return CompiledSystem(
-        form=form_tag("reduced", full.harmonics), harmonics=full.harmonics,
+        form="reduced", harmonics=full.harmonics,
         coordinate_labels=tuple(labels), mesh_labels=full.mesh_labels,
         mesh_sign=full.mesh_sign,
         bearing_coord=np.array([trans.index(k) for k in full.bearing_coord], dtype=np.int64),

@@ -19,6 +19,7 @@ from geardyn.schema import DEFAULT_DIRECTION, DIRECTIONS, check_direction, raise
 from geardyn.sweeps.continuation import ChainGroup, run_group
 from geardyn.sweeps.executors import make_executor
 from geardyn.sweeps.results import final_states, stack_points
+from geardyn.units import engineering_keywords
 
 
 def check_values(parameter: str, values) -> np.ndarray:
@@ -50,7 +51,8 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     system : DimensionlessSystem
         The gear system.
     parameter : str
-        A dimensionless parameter by name (``"omega"``, ``"b"``, ...).
+        A dimensionless parameter by name (``"omega"``, ``"b"``, ...), or ``"rpm"`` (speed of
+        ``gear=``) / ``"backlash_um"``: `values` in rpm / um, swept as omega / b.
     values : array_like
         Its values (sorted on output; must not repeat).
     direction : {"up", "down", "both"}
@@ -72,7 +74,10 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
         adds ``verified``, ``verified_period``, ``multiplier_max``; the label comes from the
         stable orbit found (the settled one stays in ``motion_settled``). See docs/orbits.md.
     **fixed
-        Other dimensionless parameters to set first.
+        Other dimensionless parameters to set first, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
+        ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
+        point in engineering units (geardyn.units.engineering_keywords; ``rpm=R`` runs bit for
+        bit as ``omega=omega_from_rpm(system, R)``).
 
     Returns
     -------
@@ -98,6 +103,11 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     system = as_system(system)
     require_str("parameter", parameter)
     require_callable("progress", progress)
+    # parameter "rpm" (of gear=) / "backlash_um" in engineering units, and rpm=, torque=, backlash_um= fixed
+    point = engineering_keywords(system, fixed, parameter=parameter, values=values)
+    system, fixed, parameter, values = point.system, point.keywords, point.parameter, point.values
+    if point.omega is not None:
+        fixed["omega"] = point.omega
     directions = check_direction(direction)
     opts = resolve_options(options, config)
     opts.check("sweep", form)

@@ -30,6 +30,7 @@ from geardyn.model.files import as_system
 from geardyn.schema import DIRECTIONS  # noqa: F401  (re-exported for the CLI)
 from geardyn.sizes import check_memory, map_bytes
 from geardyn.sweeps.store import holds_store_lock
+from geardyn.units import engineering_keywords
 
 #: the paper's map (Fig. 5): omega in [0.1, 3.1] (301 values) x b in [0, 1] (31 values)
 DEFAULT_AXES = {"omega": (0.1, 3.1, 301), "b": (0.0, 1.0, 31)}
@@ -300,8 +301,11 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
     **axes
         Two dimensionless parameters with arrays of values, the first (x) swept by
         continuation along each row, the second (y) one row per value, e.g.
-        ``omega=np.linspace(0.1, 3.1, 301), b=np.linspace(0, 1, 31)`` (the default).
-        Scalar keywords fix other parameters (``k_a=0.3``).
+        ``omega=np.linspace(0.1, 3.1, 301), b=np.linspace(0, 1, 31)`` (the default);
+        scalar keywords fix other parameters (``k_a=0.3``). ``rpm=`` (of ``gear=``) and
+        ``backlash_um=`` given as arrays are axes in rpm / um (stored as omega / b); as
+        numbers they fix the operating point, like ``torque=`` (N m of ``torque_gear=``)
+        (geardyn.units.engineering_keywords; bit for bit the converted dimensionless call).
 
     Returns
     -------
@@ -331,6 +335,11 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
     from geardyn.sweeps.store import MapStore
 
     system = as_system(system)
+    # rpm= / backlash_um= as arrays are axes in engineering units, as numbers the fixed point; torque=, gear=
+    point = engineering_keywords(system, axes, axes=True)
+    system, axes = point.system, point.keywords
+    if point.omega is not None:
+        axes["omega"] = point.omega
     require_bool("resume", resume), require_bool("overwrite", overwrite), require_callable("progress", progress)
     if workers is not None:
         require_int("workers", workers, 1)
