@@ -209,3 +209,17 @@ def test_cli_runup_writes_the_dataset_and_the_figure(tmp_path):
                              capture_output=True, text=True, timeout=120, env=env)
         assert bad.returncode == 2 and "Traceback" not in bad.stderr
         assert len(bad.stderr.splitlines()) == 1 and text in bad.stderr, bad.stderr
+
+
+def test_cli_runup_shows_a_progress_bar(tmp_path):
+    """Without --quiet the ramp reports its segments on a rich progress bar (stderr)."""
+    env = dict(os.environ, COLUMNS="120", NO_COLOR="1")
+    proc = subprocess.run([sys.executable, "-m", "geardyn", "runup", "--system", "single-pair", "--start", "0.8",
+                           "--stop", "0.81", "--rate", "1e-3", "--settle", "10"], capture_output=True, text=True,
+                          timeout=300, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "run-up" in proc.stderr and "segments/s" in proc.stderr, proc.stderr
+    from geardyn.analysis.runup import ramp_schedule
+
+    n = len(ramp_schedule(0.8, 0.81, 1e-3, 1)[0])
+    assert f"{n}/{n}" in proc.stderr                     # every segment counted
