@@ -31,9 +31,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, check_period, newton, orbit_summary,
-                                     parameter_column, set_parameter, shooting_options, sorted_multipliers,
-                                     _guess_state, MONODROMY_METHOD)
+from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, affine_columns,
+                                     check_continuation_value, check_parameter_value, check_period,
+                                     damping_basis, is_damping, newton, orbit_summary, parameter_column,
+                                     set_parameter, shooting_options, sorted_multipliers, _guess_state,
+                                     MONODROMY_METHOD)
 from geardyn import schema
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.model.describe import dataset_attrs
@@ -81,6 +83,7 @@ class ContinuationSettings:
     max_corrector: int = 8
     event_tolerance: float = 1e-9
     events: tuple = EVENT_KINDS
+    surfaces: tuple | None = None   # surfaces whose grazing is located (None: every surface)
 
 
 class Continuer:
@@ -92,6 +95,8 @@ class Continuer:
         self.shooter = Shooter(system, period, options)
         self.settings = settings
         self._column_cache: dict[float, np.ndarray] = {}
+        self._damping = None
+        self._affine_map = None
 
     # parameter columns
     def column(self, p: float) -> np.ndarray:
@@ -101,6 +106,13 @@ class Continuer:
             if self.parameter == "omega":       # one row of the block: no need to rebuild the system
                 col = self.shooter.compiled.column.copy()
                 col[0] = require_positive("omega", key)
+            elif self._affine() is not None:    # omega, clearances, damping (also below 0), TE amplitudes
+                c0, D = self._affine()
+                col = c0 + check_continuation_value(self.system, self.parameter, key) * D[:, 0]
+            elif is_damping(self.system, self.parameter):   # linear in it, also below 0
+                if self._damping is None:
+                    self._damping = damping_basis(self.system, self.parameter)
+                col = self._damping[0] + key * self._damping[1]
             else:
                 col = parameter_column(self.system, self.parameter, key)
             if len(self._column_cache) > 64:
@@ -108,12 +120,27 @@ class Continuer:
             self._column_cache[key] = col
         return col
 
+    def _affine(self):
+        """The affine map parameter -> column (orbits.affine_columns), None if it is not affine."""
+        if self._affine_map is None:
+            self._affine_map = affine_columns(self.system, (self.parameter,)) or False
+        return self._affine_map or None
+
     def dp_step(self, p: float) -> float:
         return 1e-6 * max(1.0, abs(p))
 
     def evaluate(self, y: np.ndarray, p: float):
         h = self.dp_step(p)
-        return self.shooter.jacobian(y, self.column(p), (self.column(p + h), self.column(p - h), h))
+        column = self.column(p)
+        try:
+            sides = (self.column(p + h), self.column(p - h), h)
+        except GeardynInputError:
+            # at the edge of the parameter's range (k_a = 0, b = 0, ...): a one-sided difference
+            try:
+                sides = (self.column(p + h), column, 0.5 * h)
+            except GeardynInputError:
+                sides = (column, self.column(p - h), 0.5 * h)
+        return self.shooter.jacobian(y, column, sides)
 
     # a point solved at fixed p (natural parameter)
     def solve_fixed(self, y0: np.ndarray, p: float) -> BranchPoint | None:
@@ -283,8 +310,10 @@ class Continuer:
             found.append(("NS", -1))
         if "grazing" in kinds:
             ga, gb = ta["grazing"], tb["grazing"]
+            wanted = self.settings.surfaces
             for k in np.flatnonzero(np.isfinite(ga) & np.isfinite(gb) & (np.sign(ga) * np.sign(gb) < 0)):
-                found.append(("grazing", int(k)))
+                if wanted is None or self.shooter.surfaces[k].label in wanted:
+                    found.append(("grazing", int(k)))
         return found
 
     def _exact(self, point: BranchPoint | None) -> BranchPoint | None:
@@ -491,7 +520,8 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
 def continuation(system: DimensionlessSystem, parameter: str, start: float, stop: float, period: int = 1, *,
                  guess=None, step: float | None = None, min_step: float | None = None,
                  max_step: float | None = None, max_points: int | None = None, events=None,
-                 event_tolerance: float | None = None, options=None, progress=None, **fixed) -> xr.Dataset:
+                 event_tolerance: float | None = None, surfaces=None, options=None, progress=None,
+                 **fixed) -> xr.Dataset:
     """Follow a branch of n-periodic orbits in one dimensionless parameter, through folds.
 
     Parameters
@@ -514,6 +544,9 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         Which of "SN", "PD", "NS", "grazing" to locate (default all).
     event_tolerance : float, optional
         Events are located to this in the parameter (default 1e-9).
+    surfaces : sequence of str, optional
+        Labels of the clearance surfaces whose grazing is located (e.g. ``["12 drive",
+        "12 back"]``); default every surface. The distances of all are still reported.
     options : dict, ShootingOptions or SolverOptions, optional
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
@@ -570,9 +603,17 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     check_period(period)
     settings = _settings(step, min_step, max_step, max_points, events, event_tolerance)
     options = shooting_options(options)
-    set_parameter(system, parameter, start)
-    set_parameter(system, parameter, stop)          # both ends valid before any work
-    base = set_parameter(system, parameter, start)
+    if surfaces is not None:
+        labels = [x.label for x in Shooter(system, period, options).surfaces]
+        surfaces = tuple(surfaces) if not isinstance(surfaces, str) else (surfaces,)
+        for label in surfaces:
+            if label not in labels:
+                raise GeardynInputError("surfaces", label, "unknown; valid: " + ", ".join(labels))
+        settings.surfaces = surfaces
+    # both ends valid before any work (a damping ratio may be continued below 0: see parameter_column)
+    check_parameter_value(system, parameter, start)
+    check_parameter_value(system, parameter, stop)
+    base = set_parameter(system, parameter, max(start, 0.0) if is_damping(system, parameter) else start)
     cont = Continuer(base, parameter, period, options, settings)
     cont.system = system
     y0 = _guess_state(cont.shooter, guess, cont.column(start))
@@ -842,8 +883,14 @@ class _LineContinuer(Continuer):
         col = self._column_cache.get(key)
         if col is None:
             p1v, p2v = self.plane(key)
+            affine = affine_columns(self.system, tuple(self.names))
             try:
-                col = parameter_column(set_parameter(self.system, self.names[1], p2v), self.names[0], p1v)
+                if affine is not None:          # no system rebuilt per trial value
+                    c0, D = affine
+                    col = c0 + D @ np.array([check_continuation_value(self.system, n, v)
+                                             for n, v in zip(self.names, (p1v, p2v))])
+                else:
+                    col = parameter_column(set_parameter(self.system, self.names[1], p2v), self.names[0], p1v)
             except GeardynInputError as exc:    # the line left the valid region (omega <= 0, b < 0, ...)
                 raise ShootingError(str(exc)) from None
             if len(self._column_cache) > 64:

@@ -115,8 +115,10 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     if models or identify is not None:
         from geardyn.report.models import model_table
 
+        # at the tiny resolution the table's derived model is this report's own study
+        same = MODEL_RESOLUTION[res.name] == res.name and not system.variant
         model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
-                                 extra=extra, status=status)
+                                 extra=extra, status=status, studies={"derived": study} if same else None)
     units = engineering_units(system)
     from geardyn import __version__
 
@@ -139,10 +141,12 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     write_text(json.dumps({"default": rows_default, "calibrated": rows_cal, "sensitivity": sens,
                            "calibration": calibration, "meta": meta,
                            "models": [r.as_dict() for r in model_rows] if model_rows else None,
+                           "models_resolution": MODEL_RESOLUTION[res.name] if model_rows else None,
                            "identification": ident}, indent=1, default=_json_default), out / "claims.json")
     return {"report_md": md, "report_html": html_path, "figures": figures, "datasets": datasets,
             "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"],
-            "models": model_rows, "identification": identification}
+            "models": model_rows, "models_resolution": MODEL_RESOLUTION[res.name] if model_rows else None,
+            "identification": identification}
 
 
 def _json_default(x):
