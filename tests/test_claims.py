@@ -85,6 +85,25 @@ def test_no_paper_result_is_a_literal_in_the_report_code():
         literals = {node.value for node in ast.walk(ast.parse(path.read_text()))
                     if isinstance(node, ast.Constant) and isinstance(node.value, float)}
         assert not (literals & found), (path.name, sorted(literals & found))
+    # nor typed into the text the report and the CLI print (table headers, help): those are
+    # rendered from the constants. Docstrings and the paper's own figure captions quote it.
+    import re
+
+    texts = {f"{v:g}" for v in found}
+    for path in [*root.glob("*.py"), root.parent / "cli" / "reproduce.py"]:
+        if path.name == "paper.py":
+            continue
+        tree = ast.parse(path.read_text())
+        skip = {id(node.body[0].value) for node in ast.walk(tree)
+                if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef)) and ast.get_docstring(node) is not None}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == "CAPTIONS" for t in node.targets):
+                skip.update(id(n) for n in ast.walk(node.value))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in skip:
+                typed = [t for t in texts if re.search(rf"(?<![\d.]){re.escape(t)}(?!\d)", node.value)
+                         and round(float(t), 2) != float(t)]
+                assert not typed, (path.name, node.lineno, typed)
 
 
 def _rows(phase_shift, inertia_shift=0.12):

@@ -8,6 +8,7 @@ import typer
 from rich.table import Table
 
 from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, err_console, load_system, progress_bar
+from geardyn.report.paper import GRAZING_OMEGA
 
 
 @app.command()
@@ -15,7 +16,8 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
               quick: bool = typer.Option(False, "--quick", help="coarser grids (a few minutes on 2 cores)"),
               resolution: str = typer.Option(None, help="full, quick or tiny (tiny: for tests); overrides --quick"),
               calibrate: bool = typer.Option(False, "--calibrate",
-                                             help="also fit the rotating inertia so mesh 12 first grazes at 0.7164, and redo every claim"),
+                                             help=f"also fit the rotating inertia so mesh 12 first grazes at {GRAZING_OMEGA:g}, and redo "
+                                                  "every claim"),
               system: str = typer.Option("locomotive", "--system", help=SYSTEM_HELP),
               variant: str = typer.Option(None, "--variant", help=VARIANT_HELP),
               set_: list[str] = typer.Option(None, "--set", help=SET_HELP),

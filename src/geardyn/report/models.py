@@ -115,8 +115,9 @@ def _fmt(x: float) -> str:
 
 def table_md(rows: list[ModelRow]) -> list[str]:
     """The table as Markdown lines."""
-    out = ["| model | reproduced | shifted | partly | not | first grazing of 12 (paper 0.7164) | "
-           "return point of 1-1-0 (paper SN 0.8448) | meshing state |", "|---|---|---|---|---|---|---|---|"]
+    out = [f"| model | reproduced | shifted | partly | not | first grazing of 12 (paper {paper.GRAZING_OMEGA:g}) | "
+           f"return point of 1-1-0 (paper SN {paper.SADDLE_NODE_OMEGA:g}) | meshing state |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.counts()
         stab = f"stable (max Re {r.max_real:+.3g})" if r.stable else f"**unstable** (max Re {r.max_real:+.3g}), not run"
