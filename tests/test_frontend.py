@@ -51,9 +51,29 @@ def test_inapplicable_option_warns_and_changes_nothing(single_pair, verb):
     # a fixed-step option with the adaptive method warns too
     with pytest.warns(GeardynOptionWarning, match="resolution = 0.1 does not apply to method 'dopri5'"):
         run(_for(verb, method="dopri5", resolution=0.1))
+    with pytest.warns(GeardynOptionWarning, match="steps_per_period = 64 does not apply to method 'dopri5'"):
+        run(_for(verb, method="dopri5", steps_per_period=64))
     # a Lyapunov exponent from DOPRI5 (no tangent) is refused, naming the field
     with pytest.raises(GeardynInputError, match="lyapunov = True: dopri5 integrates no tangent"):
         run(_for(verb, method="dopri5", lyapunov=True))
+
+
+def test_lyapunov_on_the_full_form_is_refused_by_simulate(single_pair):
+    """The full form keeps the rigid rotation (a neutral direction): no silent NaN, a refusal."""
+    with pytest.raises(GeardynInputError, match="lyapunov = True: the full form keeps the rigid rotation"):
+        geardyn.simulate(single_pair, 0.5, transient=4, periods=2, form="full", lyapunov=True)
+    # (not asked for, the full form's exponent is NaN: test_simulate.test_full_and_reduced_forms_give_the_same_run)
+
+
+def test_both_sweep_verbs_default_to_one_direction_up(single_pair):
+    import inspect
+
+    for verb in (geardyn.bifurcation, geardyn.parameter_map):
+        assert inspect.signature(verb).parameters["direction"].default == schema.DEFAULT_DIRECTION == "up"
+    bd = geardyn.bifurcation(single_pair, "omega", OMEGAS, options=_sweep_opts())
+    pm = geardyn.parameter_map(single_pair, options=_sweep_opts(), omega=OMEGAS, b=[1.0])
+    assert bd["direction"].values.tolist() == pm["direction"].values.tolist() == ["up"]
+    assert bd["poincare_x"].dims[0] == pm["poincare_x"].dims[0] == "direction"
 
 
 def test_verb_specific_options_warn(single_pair):

@@ -99,3 +99,21 @@ def test_read_dataset_reads_what_write_dataset_wrote(tmp_path):
     (tmp_path / "junk.nc").write_text("not a dataset")
     with pytest.raises(GeardynInputError, match=r"x = .*junk.nc.: cannot be read as a dataset"):
         read_dataset(tmp_path / "junk.nc", field="x")
+
+
+def test_the_zarr_bound_is_the_zarr_3_api_the_store_uses():
+    """pyproject's lower bound on zarr is 3 (the store calls Group.create_array and writes
+    zarr_format=2 groups, both zarr-3 API), and the installed zarr satisfies it."""
+    import re
+    from importlib import metadata
+
+    import zarr
+
+    reqs = [r for r in metadata.requires("geardyn") if re.match(r"zarr\b", r)]
+    assert len(reqs) == 1
+    bound = re.search(r">=\s*(\d+)", reqs[0])
+    assert bound and int(bound.group(1)) >= 3, reqs[0]
+    assert int(zarr.__version__.split(".")[0]) >= int(bound.group(1))
+    store = (SRC / "sweeps" / "store.py").read_text()
+    assert "create_array(" in store and "zarr_format=2" in store
+    assert hasattr(zarr.Group, "create_array")
