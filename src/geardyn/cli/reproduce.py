@@ -8,7 +8,7 @@ import typer
 from rich.table import Table
 
 from geardyn.cli.common import SET_HELP, SYSTEM_HELP, VARIANT_HELP, app, console, err_console, load_system, progress_bar
-from geardyn.report.paper import GRAZING_OMEGA
+from geardyn.report.paper import GRAZING_OMEGA, SADDLE_NODE_OMEGA
 
 
 @app.command()
@@ -94,7 +94,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
         from geardyn.report.models import best_row
 
         mt = Table(title="Models (docs/variants.md)", title_justify="left")
-        for col in ("model", "reproduced", "shifted", "partly", "not", "grazing 12", "SN nearest 0.8448",
+        for col in ("model", "reproduced", "shifted", "partly", "not", "grazing 12", f"SN nearest {SADDLE_NODE_OMEGA:g}",
                     "meshing state"):
             mt.add_column(col)
         for r in result["models"]:
