@@ -223,3 +223,31 @@ def test_cli_runup_shows_a_progress_bar(tmp_path):
 
     n = len(ramp_schedule(0.8, 0.81, 1e-3, 1)[0])
     assert f"{n}/{n}" in proc.stderr                     # every segment counted
+
+
+def test_engineering_axes_put_hertz_beside_the_campbell_diagram(tmp_path, monkeypatch):
+    """--engineering-axes on a run-up: the Campbell diagram's dimensionless frequency gets a
+    hertz axis, f = nu omega_n / (2 pi) with omega_n the system's time scale (tau = omega_n t)."""
+    import math
+
+    import geardyn.cli.runup as cli_runup
+
+    figures = []
+    real = cli_runup.save_engineering
+    monkeypatch.setattr(cli_runup, "save_engineering", lambda fig, *a, **k: (figures.append(fig), real(fig, *a, **k)))
+    sets = sum((["--set", f"{k}={v}"] for k, v in ISSUE.items()), [])
+    result = CliRunner().invoke(app, ["runup", "--system", "single-pair", "--start", "0.8", "--stop", "0.86",
+                                      "--rate", "1e-3", "--settle", "20", "-o", str(tmp_path / "r.nc"),
+                                      "--plot", str(tmp_path / "r.png"), "--engineering-axes", "--quiet", *sets])
+    assert result.exit_code == 0, result.output
+    (fig,) = figures
+    campbell = [ax for ax in fig.axes if ax.get_ylabel() == r"frequency / $\omega_n$"][0]
+    (hertz,) = [c for c in campbell.child_axes if c.get_ylabel() == "frequency (Hz)"]
+    hz_per_unit = geardyn.load("single-pair").omega_n / (2 * math.pi)
+    assert hz_per_unit > 10                                  # a physical gear pair: hundreds of Hz
+    np.testing.assert_allclose(hertz.get_ylim(), np.array(campbell.get_ylim()) * hz_per_unit, rtol=1e-12)
+    # without the flag, no hertz axis
+    from geardyn.plots.runup import runup_figure
+
+    plain = runup_figure(xr.load_dataset(tmp_path / "r.nc"))
+    assert not [c for ax in plain.axes for c in ax.child_axes if c.get_ylabel() == "frequency (Hz)"]

@@ -133,7 +133,7 @@ def save_engineering(fig, path, s, gear: str | None = None) -> None:
     u = unit_factors(s, gear)
     with style():
         engineering_axes(fig, u["rpm_per_omega"], u["um_per_x"], u["newton_per_kv"],
-                         speed_label=u["speed_label"])
+                         speed_label=u["speed_label"], hz_per_frequency=u["hz_per_frequency"])
         for ax in fig.axes:          # a legend anchored just outside the right edge moves past the new axis
             legend = ax.get_legend()
             if legend is None or getattr(legend, "_bbox_to_anchor", None) is None \
@@ -146,7 +146,8 @@ def save_engineering(fig, path, s, gear: str | None = None) -> None:
 
 
 def unit_factors(s, gear: str | None = None) -> dict:
-    """rpm per omega of --gear (NaN without teeth), um per x, N per K_v, the speed axis label."""
+    """rpm per omega of --gear (NaN without teeth), um per x, N per K_v, Hz per unit of
+    dimensionless frequency, the speed axis label."""
     import math
 
     from geardyn.model.describe import engineering_units
@@ -157,6 +158,7 @@ def unit_factors(s, gear: str | None = None) -> dict:
     rpm = 1.0 / omega_per_rpm(s, g.name) if math.isfinite(tooth_numbers(s)[g.name]) else float("nan")
     role = "input" if g.role == "input" else "gear"
     return {"rpm_per_omega": rpm, "um_per_x": u["um_per_x"], "newton_per_kv": u["newton_per_kv"],
+            "hz_per_frequency": u["mesh_hz_per_omega"],
             "speed_label": f"{role} {g.name} speed (rpm)" if role == "gear" else f"input speed, gear {g.name} (rpm)"}
 
 

@@ -466,7 +466,7 @@ def finish(fig: Figure, target: Path | None) -> Figure:
 
 
 #: what an axis can show, for engineering_axes
-AXIS_ROLES = ("omega", "displacement", "load")
+AXIS_ROLES = ("omega", "displacement", "load", "frequency")
 
 
 def tag_axes(ax: Any, x: str | None = None, y: str | None = None) -> None:
@@ -501,10 +501,11 @@ def _right_extent(ax: Any, renderer: Any) -> float:
 
 
 def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_per_kv: float,
-                     speed_label: str = "input speed (rpm)") -> Figure:
+                     speed_label: str = "input speed (rpm)", hz_per_frequency: float = float("nan")) -> Figure:
     """Secondary axes in engineering units on a figure of this module: input speed (rpm) on
     top of the topmost panel of an omega axis, mesh force (kN) beside K_v (a colour bar of
-    K_vmax included), micrometres beside x and beside a backlash (b) axis, on either side.
+    K_vmax included), micrometres beside x and beside a backlash (b) axis, on either side,
+    hertz beside a dimensionless frequency axis (a Campbell diagram's).
     The axes are found by the roles the plot functions recorded (tag_axes).
 
     A new axis on the right is set outward past whatever is drawn there already (a colour
@@ -520,6 +521,9 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
         measured in units of b_c like x, so `um_per_x` also converts b.
     speed_label : str
         Label of the rpm axis (``geardyn.units`` converts any gear's speed).
+    hz_per_frequency : float
+        Hertz per unit of dimensionless frequency, omega_n / (2 pi) (``mesh_hz_per_omega`` of
+        ``engineering_units``); NaN (the default) leaves the hertz axis out.
 
     Returns
     -------
@@ -567,6 +571,14 @@ def engineering_axes(fig: Figure, rpm_per_omega: float, um_per_x: float, newton_
         for ax in flat:
             role = axis_role(ax, "y")
             twinned = len(ax._twinned_axes.get_siblings(ax)) > 1     # its right side belongs to the twin
+            if role == "frequency" and hz_per_frequency == hz_per_frequency:
+                # left, outside the dimensionless axis: the right side holds the colour bar
+                hz = hz_per_frequency
+                sec = ax.secondary_yaxis("left", functions=(lambda f: f * hz, lambda h: h / hz))
+                sec.set_ylabel("frequency (Hz)", fontsize="small")
+                sec.spines["left"].set_position(("outward", 40))
+                sec._geardyn_secondary = True
+                continue
             if _is_backlash(role) or (role == "displacement" and twinned):
                 # left, outside the b axis: the right side of a map holds its legend or colour bar
                 sec = ax.secondary_yaxis("left", functions=micrometres)

@@ -74,7 +74,7 @@ def runup_figure(ds: Any, pair: Any = None, quantity: str = "x", orders: int = 4
         twin.set_ylabel(r"$K_{v\max}$", color="#d62728")
         tag_axes(top, x=axis, y="displacement")      # for engineering_axes: um left of x, kN right of K_v
         tag_axes(twin, x=axis, y="load")
-        tag_axes(bottom, x=axis)
+        tag_axes(bottom, x=axis, y="frequency")      # hertz left of the Campbell diagram
         direction = ds.attrs.get("direction", "up")
         top.set_title(f"run-{direction} of {ds.attrs.get('system', '')}: rate d$\\omega$/d$\\tau$ = "
                       f"{ds.attrs.get('rate', float('nan')):.3g}, mesh {pair}", loc="left")
