@@ -117,15 +117,21 @@ def omega_per_rpm(system, gear: str | None = None) -> float:
     return 2.0 * math.pi * z / (60.0 * system.omega_n)
 
 
-def _speed(rpm, field: str) -> Any:
-    values = np.asarray(rpm, dtype=float) if not np.isscalar(rpm) else require_finite(field, rpm)
+def _checked(value, field: str, *, positive: bool, rule: str) -> Any:
+    """A finite number or array (as given) with a sign rule; the error names the first bad value."""
+    values = np.asarray(value, dtype=float) if not np.isscalar(value) else require_finite(field, value)
     arr = np.atleast_1d(values)
     if not np.all(np.isfinite(arr)):
-        raise GeardynInputError(field, rpm, "must be finite")
-    if np.any(arr <= 0):
-        raise GeardynInputError(field, rpm if np.isscalar(rpm) else float(arr[arr <= 0][0]),
-                                "must be > 0 (a shaft speed in rpm; the mesh frequency must be positive)")
+        raise GeardynInputError(field, value, "must be finite")
+    bad = arr <= 0 if positive else arr < 0
+    if np.any(bad):
+        raise GeardynInputError(field, value if np.isscalar(value) else float(arr[bad][0]), rule)
     return values
+
+
+def _speed(rpm, field: str) -> Any:
+    return _checked(rpm, field, positive=True,
+                    rule="must be > 0 (a shaft speed in rpm; the mesh frequency must be positive)")
 
 
 def omega_from_rpm(system, rpm, gear: str | None = None, field: str = "rpm"):
@@ -276,13 +282,7 @@ def b_from_backlash_um(system, um, field: str = "backlash_um"):
     >>> b_from_backlash_um(geardyn.load("locomotive"), 25.0)
     0.5
     """
-    values = np.asarray(um, dtype=float) if not np.isscalar(um) else require_finite(field, um)
-    arr = np.atleast_1d(values)
-    if not np.all(np.isfinite(arr)):
-        raise GeardynInputError(field, um, "must be finite")
-    if np.any(arr < 0):
-        raise GeardynInputError(field, um if np.isscalar(um) else float(arr[arr < 0][0]),
-                                "must be >= 0 (half backlash in micrometres)")
+    values = _checked(um, field, positive=False, rule="must be >= 0 (half backlash in micrometres)")
     return values / um_per_b(system)
 
 
@@ -519,6 +519,11 @@ class EngineeringPoint(NamedTuple):
     gear: str | None       #: the gear of an rpm (speed or sweep axis), None for the input gear
     parameter: str | None  #: the swept parameter, ``rpm`` / ``backlash_um`` replaced by omega / b
     values: Any            #: its values, converted likewise
+
+    @property
+    def fixed(self) -> dict:
+        """The keywords with omega among them: for verbs that take omega as a fixed parameter."""
+        return self.keywords if self.omega is None else {**self.keywords, "omega": self.omega}
 
 
 def engineering_keywords(system, keywords: dict, *, omega=None, parameter: str | None = None, values=None,

@@ -1000,9 +1000,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
         raise GeardynInputError("values", None, f"give the values of {parameter}")
     # parameter "rpm" (of gear=) / "backlash_um", and rpm=, torque=, backlash_um= fixed
     point = engineering_keywords(system, fixed, parameter=parameter, values=values)
-    system, fixed, parameter, values = point.system, point.keywords, point.parameter, point.values
-    if point.omega is not None:
-        fixed["omega"] = point.omega
+    system, fixed, parameter, values = point.system, point.fixed, point.parameter, point.values
     if fixed:
         system = system.with_params(**fixed)
     vals = check_values(parameter, values)

@@ -588,11 +588,9 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     # parameter "rpm" (of gear=) / "backlash_um": start and stop in those units; rpm=, torque=, ... fixed
     point = engineering_keywords(system, fixed, parameter=parameter,
                                  values=np.array([require_finite("start", start), require_finite("stop", stop)]))
-    system, fixed = point.system, point.keywords
+    system, fixed = point.system, point.fixed
     if point.parameter != parameter:
         parameter, (start, stop) = point.parameter, (float(v) for v in point.values)
-    if point.omega is not None:
-        fixed["omega"] = point.omega
     if fixed:
         system = system.with_params(**fixed)
     _check_parameter(system, parameter)

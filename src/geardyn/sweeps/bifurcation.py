@@ -107,9 +107,7 @@ def bifurcation(system: DimensionlessSystem, parameter: str, values, direction: 
     require_callable("progress", progress)
     # parameter "rpm" (of gear=) / "backlash_um" in engineering units, and rpm=, torque=, backlash_um= fixed
     point = engineering_keywords(system, fixed, parameter=parameter, values=values)
-    system, fixed, parameter, values = point.system, point.keywords, point.parameter, point.values
-    if point.omega is not None:
-        fixed["omega"] = point.omega
+    system, fixed, parameter, values = point.system, point.fixed, point.parameter, point.values
     directions = check_direction(direction)
     opts = resolve_options(options, config)
     opts.check("sweep", form)

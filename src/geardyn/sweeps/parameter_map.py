@@ -337,9 +337,7 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
     system = as_system(system)
     # rpm= / backlash_um= as arrays are axes in engineering units, as numbers the fixed point; torque=, gear=
     point = engineering_keywords(system, axes, axes=True)
-    system, axes = point.system, point.keywords
-    if point.omega is not None:
-        axes["omega"] = point.omega
+    system, axes = point.system, point.fixed
     require_bool("resume", resume), require_bool("overwrite", overwrite), require_callable("progress", progress)
     if workers is not None:
         require_int("workers", workers, 1)
