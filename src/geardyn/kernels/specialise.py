@@ -28,7 +28,7 @@ from types import ModuleType
 import numba
 
 from geardyn.kernels.core import drive, events, observers, step
-from geardyn.kernels.stages import stage_sum_source
+from geardyn.kernels.stages import stage_sum_source, step_source
 from geardyn.kernels.tableau import METHODS
 from geardyn.model.codegen import GeneratedEquations
 
@@ -57,7 +57,8 @@ def module_source(equations: GeneratedEquations) -> str:
     """The whole text of one specialised kernel module, with its numba decorators."""
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
              "import math", "import numba", "import numpy as np", "", equations.source,
-             "# ---- the stage sums of every tableau (kernels/stages.py)", stage_sum_source(METHODS)]
+             "# ---- the stage sums and steps of every tableau (kernels/stages.py)", stage_sum_source(METHODS),
+             step_source(METHODS, equations.n_state)]
     for module in CORE_MODULES:
         parts.append(f"# ---- {module.__name__}\n{inspect.getsource(module)}")
     return _DEF.sub(_decorate, "\n".join(parts))
@@ -66,9 +67,10 @@ def module_source(equations: GeneratedEquations) -> str:
 _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 
 
-#: small functions inlined by numba itself: a call between two compiled functions goes
-#: through a pointer with an error check, which costs more than these bodies
-INLINE = frozenset({"dead_zone"})
+#: functions inlined by numba itself: a call between two compiled functions goes through a
+#: pointer with an error check and its arguments through memory, which costs more than
+#: dead_zone's body; rhs_values inlined into each stage keeps the stages in registers
+INLINE = frozenset({"dead_zone", "rhs_values"})
 
 
 def _decorate(match: re.Match) -> str:

@@ -14,8 +14,9 @@ nonzero term, for exactly one sparsity pattern:
 
 The source is plain scalar Python with no imports and no decorators, so it can be
 compiled for any target (numba on the CPU today; a numba.cuda device function would take
-the same text). Four functions per system:
+the same text). Five functions per system:
 
+    rhs_values(z0, .., cw, sw, p, cf)  the tuple f(z, tau) from the state's components
     rhs(z, dz, cw, sw, p, cf)        dz = f(z, tau)           (cw, sw: cos, sin of omega tau)
     jvp(w, dw, engaged, cw, sw, p, cf)  dw = J w with the given contacts (the variational equations)
     engagement(z, cw, sw, p, cf, engaged)  the contacts at a state (1.0 in contact, 0.0 not)
@@ -245,9 +246,18 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     body += [f"    P{j} = km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}" for j in range(nm)]
     acc = accelerations("R", "P", True)
     body += [f"    a{k} = p[{force + k}]" + "".join(coefs.term(v, e) for v, e in acc[k]) for k in range(nc)]
-    body += [f"    dz[{k}] = z[{nc + k}]" for k in range(nc)]
-    body += [f"    dz[{nc + k}] = a{k}" for k in range(nc)]
-    lines += ["def rhs(z, dz, cw, sw, p, cf):", "    \"\"\"dz = f(z) at cos, sin(omega tau) = cw, sw.\"\"\""] + body + [""]
+    # the state arrives as scalars z0 .. z{n-1} and the derivative leaves as a tuple, so a
+    # stepper written out per tableau (kernels/stages.py) keeps its stages in registers
+    arguments = ", ".join(f"z{k}" for k in range(2 * nc))
+    body = [line.replace(" = z[", " = z").replace("]", "") if line.startswith(("    zp", "    zv")) else line
+            for line in body]
+    derivative = ", ".join([f"z{nc + k}" for k in range(nc)] + [f"a{k}" for k in range(nc)])
+    lines += [f"def rhs_values({arguments}, cw, sw, p, cf):",
+              "    \"\"\"f(z) at cos, sin(omega tau) = cw, sw, from the state's components, as a tuple.\"\"\""]
+    lines += body + [f"    return ({derivative},)", ""]
+    lines += ["def rhs(z, dz, cw, sw, p, cf):", "    \"\"\"dz = f(z) at cos, sin(omega tau) = cw, sw.\"\"\"",
+              f"    d = rhs_values({', '.join(f'z[{k}]' for k in range(2 * nc))}, cw, sw, p, cf)"]
+    lines += [f"    dz[{k}] = d[{k}]" for k in range(2 * nc)] + [""]
 
     # ---- jvp: the dead zone's derivative is 0 inside the clearance and 1 outside; the
     # field is continuous across the surfaces, so no jump term is needed. Which side a

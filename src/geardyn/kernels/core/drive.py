@@ -93,6 +93,9 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
     P = ct.n_periods
     adaptive = ct.adaptive
     n_steps = ct.n_steps
+    # the stages are stored only for what reads them after the step: the error estimate and
+    # dense output of embedded pairs, the tangent equations' contacts
+    keep_stages = adaptive or n_tan > 0 or ct.dense.shape[0] > 0
 
     rhs(y, f, 1.0, 0.0, p, cf)  # noqa: F821
     observe(y, 1.0, 0.0, p, cf, obs0)  # noqa: F821
@@ -150,7 +153,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                 sw[i] = ct.table_sin[step_index, i]
             nxt = 0 if to_boundary else step_index + 1
             cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-        rk_step(ct.method, y, f, step, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
+        rk_step_rk4(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
         n_rhs += stages - 1 if ct.fsal else stages
         observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
         err = 0.0
@@ -176,7 +179,7 @@ def advance_member(m, pr, ct, out, ws, mesh_sign):
                     for iteration in range(MAX_REFINEMENTS):
                         stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
                         cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                        rk_step(ct.method, y, f, step, ct.b, ct.fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1)  # noqa: F821
+                        rk_step(ct.method, y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
                         n_rhs += stages - 1 if ct.fsal else stages
                         observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
                         err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821

@@ -1,8 +1,9 @@
-"""One explicit Runge-Kutta step, generic over the tableau, and its continuous extension.
+"""What a Runge-Kutta step needs besides its stages: phases, tangents, error, continuous extension.
 
 Part of the integration core: specialise.py compiles this text together with the
-generated equations of one gear train (`rhs`, `jvp`, `observe`), so these calls are
-direct calls into straight-line code. Nothing here knows the gear train.
+generated equations of one gear train (`rhs`, `jvp`, `observe`) and the steps written out
+per tableau (`rk_step`, `stage_sum`: kernels/stages.py), so these calls are direct calls
+into straight-line code. Nothing here knows the gear train.
 """
 
 import math
@@ -14,30 +15,6 @@ def stage_phases(omega, s0, h, c, cw, sw):
         phase = omega * (s0 + c[i] * h)
         cw[i] = math.cos(phase)
         sw[i] = math.sin(phase)
-
-
-def rk_step(method, y, f, h, b, fsal, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1):
-    """y1 = y + h sum_i b_i K_i and f1 = f(y1), from f = f(y); stage states kept in Z.
-
-    method: the tableau's index for the generated stage sums (kernels/stages.py).
-    cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the
-    method is not FSAL; an FSAL method's last stage is f1).
-    """
-    n = y.shape[0]
-    stages = b.shape[0]
-    for r in range(n):
-        K[0, r] = f[r]
-        Z[0, r] = y[r]
-    for i in range(1, stages):
-        stage_sum(method, i, y, h, K, Z[i])  # noqa: F821 (generated)
-        rhs(Z[i], K[i], cw[i], sw[i], p, cf)  # noqa: F821 (generated)
-    if fsal:
-        for r in range(n):
-            y1[r] = Z[stages - 1, r]
-            f1[r] = K[stages - 1, r]
-    else:
-        stage_sum(method, stages, y, h, K, y1)  # noqa: F821
-        rhs(y1, f1, cw_end, sw_end, p, cf)  # noqa: F821
 
 
 def tangent_step(method, W, h, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged, from_stages):
