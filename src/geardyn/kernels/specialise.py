@@ -67,10 +67,15 @@ def module_source(equations: GeneratedEquations) -> str:
 _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 
 
-#: functions inlined by numba itself: a call between two compiled functions goes through a
+#: functions inlined by numba itself. A call between two compiled functions goes through a
 #: pointer with an error check and its arguments through memory, which costs more than
-#: dead_zone's body; rhs_values inlined into each stage keeps the stages in registers
-INLINE = frozenset({"dead_zone", "rhs_values"})
+#: these bodies (rhs_values inlined into each stage keeps the stages in registers); and
+#: every function numba compiles on its own costs time, twice when a call site passes a
+#: literal (numba compiles a version for it)
+INLINE = frozenset({"dead_zone", "rhs_values", "record_section", "record_series", "record_kv", "refine_kv", "side_of",
+                    "surface", "n_surfaces", "surface_tables", "renormalise_tangent", "start_extremes",
+                    "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
+                    "hermite_slope"})
 
 
 def _decorate(match: re.Match) -> str:

@@ -60,241 +60,239 @@ def finite_and_bounded(y):
     return True
 
 
-def advance_member(m, pr, ct, out, ws, mesh_sign):
-    """Advance member m by ct.n_periods forcing periods; results into out, state in place.
+def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
+    """Advance members lo..hi-1 one after another by ct.n_periods forcing periods; results
+    into out, states in place (the GIL is released; callers thread it).
 
-    ws: the task's workspace (every scratch array, reused member after member).
+    ws: the task's workspace (every scratch array, reused member after member). One function,
+    not a loop calling a member function: numba optimises every callee again inside each
+    caller, so a call level costs compile time.
     """
-    n = N_STATE  # noqa: F821 (generated constants)
-    stages = ct.b.shape[0]
-    p, y, f, y1, f1 = ws.p, ws.y, ws.f, ws.y1, ws.f1
-    z_tmp, f_tmp, K, Z, cw, sw = ws.z_tmp, ws.f_tmp, ws.K, ws.Z, ws.cw, ws.sw
-    W, W1, KW, w_stage = ws.W, ws.W1, ws.KW, ws.w_stage
-    obs0, obs1, obs_tmp, side = ws.obs0, ws.obs1, ws.obs_tmp, ws.side
-    recent_tau, recent_kv, recent_kink = ws.recent_tau, ws.recent_kv, ws.recent_kink
-    for r in range(p.shape[0]):
-        p[r] = pr.par[r, m]
-    for r in range(n):
-        y[r] = pr.state[r, m]
-    n_tan = pr.tangent.shape[0]
-    for t in range(n_tan):
+    for m in range(lo, hi):
+        n = N_STATE  # noqa: F821 (generated constants)
+        stages = ct.b.shape[0]
+        p, y, f, y1, f1 = ws.p, ws.y, ws.f, ws.y1, ws.f1
+        z_tmp, f_tmp, K, Z, cw, sw = ws.z_tmp, ws.f_tmp, ws.K, ws.Z, ws.cw, ws.sw
+        W, W1, KW, w_stage = ws.W, ws.W1, ws.KW, ws.w_stage
+        obs0, obs1, obs_tmp, side = ws.obs0, ws.obs1, ws.obs_tmp, ws.side
+        recent_tau, recent_kv, recent_kink = ws.recent_tau, ws.recent_kv, ws.recent_kink
+        for r in range(p.shape[0]):
+            p[r] = pr.par[r, m]
         for r in range(n):
-            W[t, r] = pr.tangent[t, r, m]
-    cf = pr.cf
-    omega = p[0]
-    period = 2.0 * math.pi / omega
-    tau_start = pr.tau0[m]
-    n_switch = n_surfaces()  # noqa: F821
-    surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
-    surface_tables(p, surfaces)  # noqa: F821 (events.py)
-    # the constant controller follows the mesh surfaces only (crossings, impacts)
-    n_check = n_switch if ct.adaptive else 2 * N_MESH  # noqa: F821
-    n_recent = 0
-    P = ct.n_periods
-    adaptive = ct.adaptive
-    n_steps = ct.n_steps
-    # the stages are stored only for what reads them after the step: the error estimate and
-    # dense output of embedded pairs, the tangent equations' contacts
-    keep_stages = adaptive or n_tan > 0 or ct.dense.shape[0] > 0
-
-    rhs(y, f, 1.0, 0.0, p, cf)  # noqa: F821
-    observe(y, 1.0, 0.0, p, cf, obs0)  # noqa: F821
-    n_rhs = 1
-    for e in range(n_switch):
-        value, rate = surface(e, obs0, surfaces)  # noqa: F821
-        side[e] = side_of(value, rate, surfaces[3][e], 1)  # noqa: F821
-    record_section(out, 0, m, obs0)  # noqa: F821
-    if ct.track_extremes:
-        start_extremes(out, m, tau_start, obs0)  # noqa: F821
-    if P > 0:
-        record_kv(out, 0, m, obs0)  # noqa: F821
-        n_recent = refine_kv(out, m, 0.0, obs0, -1, period, recent_tau, recent_kv, recent_kink, n_recent)  # noqa: F821
-    if ct.series_stride > 0 or ct.samples_per_period > 0:
-        record_series(out, 0, m, obs0)  # noqa: F821
-    sample_dt = period / ct.samples_per_period if ct.samples_per_period > 0 else 0.0
-    next_sample = 1          # index within the current period of the next series sample
-
-    if not adaptive:
-        h = period / n_steps
-    elif ct.fixed_steps > 0:
-        h = period / ct.fixed_steps
-    elif ct.h0 > 0.0:
-        h = min(ct.h0, period)
-    else:
-        h = initial_step(y, f, omega, period, p, cf, z_tmp, f_tmp, ct.error_exponent, ct.rtol, ct.atol)
-        n_rhs += 1
-    accepted = 0
-    rejected = 0
-    events = 0
-    status = S_OK
-    k = 0                    # current period
-    s = 0.0                  # local time within it
-    step_index = 0           # constant controller: step within the period
-    previous_rejected = False
-    while k < P:
-        # ---- propose a step
-        if adaptive:
-            if accepted + rejected >= ct.max_steps:
-                status = S_MAX_STEPS
-                break
-            remaining = period - s
-            h_proposed = h
-            to_boundary = remaining <= BOUNDARY_STRETCH * h
-            step = remaining if to_boundary else h
-            stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821 (step.py)
-            s_end = 0.0 if to_boundary else s + step
-            cw_end, sw_end = math.cos(omega * s_end), math.sin(omega * s_end)
-        else:
-            step = h
-            s = step_index * h
-            to_boundary = step_index + 1 == n_steps
-            for i in range(stages):
-                cw[i] = ct.table_cos[step_index, i]
-                sw[i] = ct.table_sin[step_index, i]
-            nxt = 0 if to_boundary else step_index + 1
-            cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-        rk_step_rk4(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
-        n_rhs += stages - 1 if ct.fsal else stages
-        observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
-        err = 0.0
-        event = -1
-        if adaptive:
-            err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
-            if ct.locate_events and math.isfinite(err):
-                theta_event = 2.0
-                for e in range(n_switch):
-                    tol = surfaces[3][e]
-                    value, rate = surface(e, obs1, surfaces)  # noqa: F821
-                    if side_of(value, rate, tol, side[e]) != side[e]:  # noqa: F821
-                        theta, n_eval = locate(e, side[e], value, tol, omega, s, step, y, f, y1, f1, K,  # noqa: F821
-                                               ct.dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
-                        n_rhs += n_eval
-                        if 0.0 <= theta < theta_event:
-                            theta_event = theta
-                            event = e
-                if event >= 0 and theta_event < 1.0:
-                    # redo the step so that it ends on the surface, then Newton on the step length
-                    to_boundary = False
-                    step = theta_event * step
-                    for iteration in range(MAX_REFINEMENTS):
-                        stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
-                        cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                        rk_step(ct.method, y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
-                        n_rhs += stages - 1 if ct.fsal else stages
-                        observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
-                        err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
-                        value, rate = surface(event, obs1, surfaces)  # noqa: F821
-                        if abs(value) <= surfaces[3][event] or rate == 0.0:
-                            break
-                        if iteration == MAX_REFINEMENTS - 1:
-                            break
-                        corrected = step - value / rate
-                        if not (0.0 < corrected <= remaining):
-                            break
-                        step = corrected
-            if not math.isfinite(err):
-                err = math.inf
-            if err > 1.0 and ct.fixed_steps <= 0:
-                rejected += 1
-                previous_rejected = True
-                h = step * (MIN_FACTOR if err == math.inf else max(MIN_FACTOR, SAFETY * err ** -ct.error_exponent))
-                if h < MIN_STEP_FRACTION * period:
-                    status = S_STEP_UNDERFLOW if err < math.inf else S_DIVERGED
-                    break
-                continue
-            if err == math.inf:
-                status = S_DIVERGED
-                break
-
-        # ---- the step is accepted: tangents, observers, advance
-        accepted += 1
-        if event >= 0:
-            events += 1
-        if n_tan > 0:
-            from_stages = not (adaptive and ct.locate_events)
-            if not from_stages:
-                engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
-            tangent_step(ct.method, W, step, ct.b, ct.tangent_needed, cw, sw, Z, p, cf, KW, w_stage, W1,  # noqa: F821
-                         ws.engaged, from_stages)
-        s_step_end = s + step
-        tau_step = tau_start + k * period + s
-        if adaptive and ct.samples_per_period > 0:
-            # uniform series samples strictly inside the step (the period end is recorded below)
-            while next_sample < ct.samples_per_period and next_sample * sample_dt < s_step_end:
-                theta = (next_sample * sample_dt - s) / step
-                dense_state(theta, step, y, f, y1, f1, K, ct.dense, z_tmp)  # noqa: F821
-                phase = omega * next_sample * sample_dt
-                observe(z_tmp, math.cos(phase), math.sin(phase), p, cf, obs_tmp)  # noqa: F821
-                n_rhs += 1
-                record_series(out, k * ct.samples_per_period + next_sample, m, obs_tmp)  # noqa: F821
-                record_kv(out, k, m, obs_tmp)  # noqa: F821
-                next_sample += 1
-        n_rhs += record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, omega, s, step, y, f,  # noqa: F821
-                                  y1, f1, K, ct.dense, p, cf, surfaces, z_tmp, obs_tmp)
-        if ct.track_extremes:
-            update_extremes(out, m, tau_step, omega, s, step, obs0, obs1, y, f, y1, f1, K, ct.dense, p, cf,  # noqa: F821
-                            z_tmp, obs_tmp)
-        record_kv(out, k, m, obs1)  # noqa: F821
-        kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
-        n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, recent_tau, recent_kv,  # noqa: F821
-                             recent_kink, n_recent)
-        for r in range(n):
-            y[r] = y1[r]
-            f[r] = f1[r]
+            y[r] = pr.state[r, m]
+        n_tan = pr.tangent.shape[0]
         for t in range(n_tan):
             for r in range(n):
-                W[t, r] = W1[t, r]
-        for q in range(obs1.shape[0]):
-            obs0[q] = obs1[q]
-        if not adaptive and ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
-            record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, obs1)  # noqa: F821
-        if to_boundary:
-            if ct.renormalise and n_tan > 0:
-                renormalise_tangent(out, k, m, W)  # noqa: F821
-            k += 1
-            s = 0.0
-            step_index = 0
-            next_sample = 1
-            record_section(out, k, m, obs1)  # noqa: F821
-            if k < P:
-                record_kv(out, k, m, obs1)  # noqa: F821
-            if adaptive and ct.samples_per_period > 0:
-                record_series(out, k * ct.samples_per_period, m, obs1)  # noqa: F821
-            if not finite_and_bounded(y):
-                status = S_DIVERGED
-                break
+                W[t, r] = pr.tangent[t, r, m]
+        cf = pr.cf
+        omega = p[0]
+        period = 2.0 * math.pi / omega
+        tau_start = pr.tau0[m]
+        n_switch = n_surfaces()  # noqa: F821
+        surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
+        surface_tables(p, surfaces)  # noqa: F821 (events.py)
+        # the constant controller follows the mesh surfaces only (crossings, impacts)
+        n_check = n_switch if ct.adaptive else 2 * N_MESH  # noqa: F821
+        n_recent = 0
+        P = ct.n_periods
+        adaptive = ct.adaptive
+        n_steps = ct.n_steps
+        # the stages are stored only for what reads them after the step: the error estimate and
+        # dense output of embedded pairs, the tangent equations' contacts
+        keep_stages = adaptive or n_tan > 0 or ct.dense.shape[0] > 0
+
+        rhs(y, f, 1.0, 0.0, p, cf)  # noqa: F821
+        observe(y, 1.0, 0.0, p, cf, obs0)  # noqa: F821
+        n_rhs = 1
+        for e in range(n_switch):
+            value, rate = surface(e, obs0, surfaces)  # noqa: F821
+            side[e] = side_of(value, rate, surfaces[3][e], 1)  # noqa: F821
+        record_section(out, 0, m, obs0)  # noqa: F821
+        if ct.track_extremes:
+            start_extremes(out, m, tau_start, obs0)  # noqa: F821
+        if P > 0:
+            record_kv(out, 0, m, obs0)  # noqa: F821
+            n_recent = refine_kv(out, m, 0.0, obs0, -1, period, recent_tau, recent_kv, recent_kink, n_recent)  # noqa: F821
+        if ct.series_stride > 0 or ct.samples_per_period > 0:
+            record_series(out, 0, m, obs0)  # noqa: F821
+        sample_dt = period / ct.samples_per_period if ct.samples_per_period > 0 else 0.0
+        next_sample = 1          # index within the current period of the next series sample
+
+        if not adaptive:
+            h = period / n_steps
+        elif ct.fixed_steps > 0:
+            h = period / ct.fixed_steps
+        elif ct.h0 > 0.0:
+            h = min(ct.h0, period)
         else:
-            s = s_step_end
-            step_index += 1
-
-        if adaptive:
-            if ct.fixed_steps > 0:
-                h = period / ct.fixed_steps
+            h = initial_step(y, f, omega, period, p, cf, z_tmp, f_tmp, ct.error_exponent, ct.rtol, ct.atol)
+            n_rhs += 1
+        accepted = 0
+        rejected = 0
+        events = 0
+        status = S_OK
+        k = 0                    # current period
+        s = 0.0                  # local time within it
+        step_index = 0           # constant controller: step within the period
+        previous_rejected = False
+        while k < P:
+            # ---- propose a step
+            if adaptive:
+                if accepted + rejected >= ct.max_steps:
+                    status = S_MAX_STEPS
+                    break
+                remaining = period - s
+                h_proposed = h
+                to_boundary = remaining <= BOUNDARY_STRETCH * h
+                step = remaining if to_boundary else h
+                stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821 (step.py)
+                s_end = 0.0 if to_boundary else s + step
+                cw_end, sw_end = math.cos(omega * s_end), math.sin(omega * s_end)
             else:
-                factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** -ct.error_exponent))
-                if previous_rejected:
-                    factor = min(factor, 1.0)
-                h = step * factor
-                if step < h_proposed:
-                    # the step was cut short by a boundary or an event, not by its error
-                    h = max(h, h_proposed)
-            previous_rejected = False
+                step = h
+                s = step_index * h
+                to_boundary = step_index + 1 == n_steps
+                for i in range(stages):
+                    cw[i] = ct.table_cos[step_index, i]
+                    sw[i] = ct.table_sin[step_index, i]
+                nxt = 0 if to_boundary else step_index + 1
+                cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
+            rk_step_rk4(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+            n_rhs += stages - 1 if ct.fsal else stages
+            observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
+            err = 0.0
+            event = -1
+            if adaptive:
+                err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
+                if ct.locate_events and math.isfinite(err):
+                    theta_event = 2.0
+                    for e in range(n_switch):
+                        tol = surfaces[3][e]
+                        value, rate = surface(e, obs1, surfaces)  # noqa: F821
+                        if side_of(value, rate, tol, side[e]) != side[e]:  # noqa: F821
+                            theta, n_eval = locate(e, side[e], value, tol, omega, s, step, y, f, y1, f1, K,  # noqa: F821
+                                                   ct.dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+                            n_rhs += n_eval
+                            if 0.0 <= theta < theta_event:
+                                theta_event = theta
+                                event = e
+                    if event >= 0 and theta_event < 1.0:
+                        # redo the step so that it ends on the surface, then Newton on the step length
+                        to_boundary = False
+                        step = theta_event * step
+                        for iteration in range(MAX_REFINEMENTS):
+                            stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
+                            cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
+                            rk_step(ct.method, y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+                            n_rhs += stages - 1 if ct.fsal else stages
+                            observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
+                            err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
+                            value, rate = surface(event, obs1, surfaces)  # noqa: F821
+                            if abs(value) <= surfaces[3][event] or rate == 0.0:
+                                break
+                            if iteration == MAX_REFINEMENTS - 1:
+                                break
+                            corrected = step - value / rate
+                            if not (0.0 < corrected <= remaining):
+                                break
+                            step = corrected
+                if not math.isfinite(err):
+                    err = math.inf
+                if err > 1.0 and ct.fixed_steps <= 0:
+                    rejected += 1
+                    previous_rejected = True
+                    h = step * (MIN_FACTOR if err == math.inf else max(MIN_FACTOR, SAFETY * err ** -ct.error_exponent))
+                    if h < MIN_STEP_FRACTION * period:
+                        status = S_STEP_UNDERFLOW if err < math.inf else S_DIVERGED
+                        break
+                    continue
+                if err == math.inf:
+                    status = S_DIVERGED
+                    break
 
-    if status == S_OK and not finite_and_bounded(y):
-        status = S_DIVERGED
-    for r in range(n):
-        pr.state[r, m] = y[r]
-    for t in range(n_tan):
+            # ---- the step is accepted: tangents, observers, advance
+            accepted += 1
+            if event >= 0:
+                events += 1
+            if n_tan > 0:
+                from_stages = not (adaptive and ct.locate_events)
+                if not from_stages:
+                    engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
+                tangent_step(ct.method, W, step, ct.b, ct.tangent_needed, cw, sw, Z, p, cf, KW, w_stage, W1,  # noqa: F821
+                             ws.engaged, from_stages)
+            s_step_end = s + step
+            tau_step = tau_start + k * period + s
+            if adaptive and ct.samples_per_period > 0:
+                # uniform series samples strictly inside the step (the period end is recorded below)
+                while next_sample < ct.samples_per_period and next_sample * sample_dt < s_step_end:
+                    theta = (next_sample * sample_dt - s) / step
+                    dense_state(theta, step, y, f, y1, f1, K, ct.dense, z_tmp)  # noqa: F821
+                    phase = omega * next_sample * sample_dt
+                    observe(z_tmp, math.cos(phase), math.sin(phase), p, cf, obs_tmp)  # noqa: F821
+                    n_rhs += 1
+                    record_series(out, k * ct.samples_per_period + next_sample, m, obs_tmp)  # noqa: F821
+                    record_kv(out, k, m, obs_tmp)  # noqa: F821
+                    next_sample += 1
+            n_rhs += record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, omega, s, step, y, f,  # noqa: F821
+                                      y1, f1, K, ct.dense, p, cf, surfaces, z_tmp, obs_tmp)
+            if ct.track_extremes:
+                update_extremes(out, m, tau_step, omega, s, step, obs0, obs1, y, f, y1, f1, K, ct.dense, p, cf,  # noqa: F821
+                                z_tmp, obs_tmp)
+            record_kv(out, k, m, obs1)  # noqa: F821
+            kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
+            n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, recent_tau, recent_kv,  # noqa: F821
+                                 recent_kink, n_recent)
+            for r in range(n):
+                y[r] = y1[r]
+                f[r] = f1[r]
+            for t in range(n_tan):
+                for r in range(n):
+                    W[t, r] = W1[t, r]
+            for q in range(obs1.shape[0]):
+                obs0[q] = obs1[q]
+            if not adaptive and ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
+                record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, obs1)  # noqa: F821
+            if to_boundary:
+                if ct.renormalise and n_tan > 0:
+                    renormalise_tangent(out, k, m, W)  # noqa: F821
+                k += 1
+                s = 0.0
+                step_index = 0
+                next_sample = 1
+                record_section(out, k, m, obs1)  # noqa: F821
+                if k < P:
+                    record_kv(out, k, m, obs1)  # noqa: F821
+                if adaptive and ct.samples_per_period > 0:
+                    record_series(out, k * ct.samples_per_period, m, obs1)  # noqa: F821
+                if not finite_and_bounded(y):
+                    status = S_DIVERGED
+                    break
+            else:
+                s = s_step_end
+                step_index += 1
+
+            if adaptive:
+                if ct.fixed_steps > 0:
+                    h = period / ct.fixed_steps
+                else:
+                    factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** -ct.error_exponent))
+                    if previous_rejected:
+                        factor = min(factor, 1.0)
+                    h = step * factor
+                    if step < h_proposed:
+                        # the step was cut short by a boundary or an event, not by its error
+                        h = max(h, h_proposed)
+                previous_rejected = False
+
+        if status == S_OK and not finite_and_bounded(y):
+            status = S_DIVERGED
         for r in range(n):
-            pr.tangent[t, r, m] = W[t, r]
-    out.stats[ST_ACCEPTED, m] = accepted
-    out.stats[ST_REJECTED, m] = rejected
-    out.stats[ST_EVENTS, m] = events
-    out.stats[ST_RHS, m] = n_rhs
-    out.stats[ST_STATUS, m] = status
-
-
-def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
-    """Advance members lo..hi-1 one after another (the GIL is released; callers thread it)."""
-    for m in range(lo, hi):
-        advance_member(m, pr, ct, out, ws, mesh_sign)
+            pr.state[r, m] = y[r]
+        for t in range(n_tan):
+            for r in range(n):
+                pr.tangent[t, r, m] = W[t, r]
+        out.stats[ST_ACCEPTED, m] = accepted
+        out.stats[ST_REJECTED, m] = rejected
+        out.stats[ST_EVENTS, m] = events
+        out.stats[ST_RHS, m] = n_rhs
+        out.stats[ST_STATUS, m] = status
