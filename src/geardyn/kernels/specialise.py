@@ -58,7 +58,7 @@ def module_source(equations: GeneratedEquations) -> str:
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
              "import math", "import numba", "import numpy as np", "", equations.source,
              "# ---- the stage sums and steps of every tableau (kernels/stages.py)", stage_sum_source(METHODS),
-             step_source(METHODS, equations.n_state)]
+             step_source(METHODS, equations)]
     for module in CORE_MODULES:
         parts.append(f"# ---- {module.__name__}\n{inspect.getsource(module)}")
     return _DEF.sub(_decorate, "\n".join(parts))
@@ -69,10 +69,9 @@ _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 
 #: functions inlined by numba itself. A call between two compiled functions goes through a
 #: pointer with an error check and its arguments through memory, which costs more than
-#: these bodies (rhs_values inlined into each stage keeps the stages in registers); and
-#: every function numba compiles on its own costs time, twice when a call site passes a
-#: literal (numba compiles a version for it)
-INLINE = frozenset({"dead_zone", "rhs_values", "record_section", "record_series", "record_kv", "refine_kv", "side_of",
+#: these bodies; and every function numba compiles on its own costs time, twice when a
+#: call site passes a literal (numba compiles a version for it)
+INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv", "refine_kv", "side_of",
                     "surface", "n_surfaces", "surface_tables", "renormalise_tangent", "start_extremes",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
                     "hermite_slope"})

@@ -11,16 +11,18 @@ from it, and `stage_sum` is the one function the stepper calls.
 The sum runs over the terms in stage order, as the loop it replaces did, so the numbers
 do not depend on which form is used.
 
-The step itself is written out the same way, per tableau and per gear train (it needs
-the number of states): `rk_step` reads the state into scalars, forms each stage input
-with the stage sum's expression, calls the generated `rhs_values` (inlined) and writes
-only the solution and its derivative. Stage derivatives and inputs stay in registers;
+The step itself is written out the same way, per tableau and per gear train: `rk_step`
+reads the state into scalars, forms each stage input with the stage sum's expression,
+writes the generated right-hand side's statements in place for each stage (no call, no
+array between stages) and stores only the solution and its derivative. Stage derivatives and inputs stay in registers;
 they are stored into K and Z only when something reads them after the step (the error
 estimate and dense output of embedded pairs, the tangent equations' contacts), which
 halves a fixed RK4 step of the locomotive against the loop over stage arrays.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from geardyn.kernels.tableau import ButcherTableau
 
@@ -63,56 +65,104 @@ def stage_sum_source(methods: dict[str, ButcherTableau]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _step_source(name: str, tableau: ButcherTableau, n: int) -> list[str]:
-    """`rk_step_<name>`: one step of the tableau on n scalar states (see the module docstring)."""
-    def names(prefix: str) -> str:
-        return ", ".join(f"{prefix}{r}" for r in range(n))
+def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
+    """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
+    n = equations.n_state
 
     def stage_input(coefficients, r: int) -> str:
         # the stage sum's expression exactly, so both forms round alike
         return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
 
-    def keep(i: int, stage_input: str, derivative: str) -> list[str]:
+    def derivative(inputs: list[str], cw: str, sw: str, into: str) -> list[str]:
+        body, outputs = equations.rhs_body.render(inputs, cw, sw, suffix=f"_{into}")
+        return body + [f"    {into}{r} = {expression}" for r, expression in enumerate(outputs)]
+
+    def keep(i: int, stage_input_: str, derivative_: str) -> list[str]:
         # stored as soon as made, so that no stage value has to live to the step's end
-        return (["    if keep:"] + [f"        Z[{i}, {r}] = {stage_input}{r}" for r in range(n)]
-                + [f"        K[{i}, {r}] = {derivative}{r}" for r in range(n)])
+        return (["    if keep:"] + [f"        Z[{i}, {r}] = {stage_input_}{r}" for r in range(n)]
+                + [f"        K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
 
     stages = tableau.stages
     lines = [f"def rk_step_{name}(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep):",
-             f'    """One {tableau.name} step: y1, f1 from y, f = f(y); K, Z filled only if keep (generated)."""',
-             f"    {names('u')}, = " + ", ".join(f"y[{r}]" for r in range(n)),
-             f"    {names('k0_')}, = " + ", ".join(f"f[{r}]" for r in range(n))]
+             f'    """One {tableau.name} step: y1, f1 from y, f = f(y); K, Z filled only if keep (generated)."""']
+    lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
+    # every input is read before the first store, which the compiler must assume may alias it
+    lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
         lines += [f"    z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
-        lines.append(f"    {names(f'k{i}_')}, = rhs_values({names(f'z{i}_')}, cw[{i}], sw[{i}], p, cf)")
+        lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
     if tableau.fsal:
-        solution, derivative = f"z{stages - 1}_", f"k{stages - 1}_"
+        solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
         lines += [f"    w{r} = {stage_input(tableau.b, r)}" for r in range(n)]
-        lines.append(f"    {names('g')}, = rhs_values({names('w')}, cw_end, sw_end, p, cf)")
-        solution, derivative = "w", "g"
-    lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {derivative}{r}" for r in range(n)]
+        lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
+        solution, slope = "w", "g"
+    lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
     return lines
 
 
-def step_source(methods: dict[str, ButcherTableau], n_state: int) -> str:
-    """Source of `rk_step(method, y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep)`
-    and of the per-tableau steps it dispatches to, for a system of n_state states.
+def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
+    """`tangent_step_<name>`: the variational equations over the same step, per tangent vector."""
+    n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
+    needed = [int(i) for i in np.flatnonzero(tableau.tangent_stages())]
 
-    cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the
-    method is not FSAL; an FSAL method's last stage is f1). keep: also store the stage
-    derivatives in K and the stage inputs in Z (row i: stage i)."""
+    def stage_input(coefficients, r: int) -> str:
+        return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
+
+    lines = [f"def tangent_step_{name}(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages):",
+             f'    """W1 = W + h sum_i b_i J_i W_i over one {tableau.name} step (generated; see step.py)."""',
+             *[f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in needed],
+             "    if from_stages:"]
+    # the contacts of each stage, once for all tangent vectors
+    for i in needed:
+        body, outputs = equations.engagement_body.render([f"Z[{i}, {r}]" for r in range(n)], f"cw{i}", f"sw{i}",
+                                                         indent="    ")
+        lines += body + [f"        c{i}_{q} = {expression}" for q, expression in enumerate(outputs)]
+    lines.append("    else:")
+    lines += [f"        c{i}_{q} = engaged[{q}]" for i in needed for q in range(n_contacts)]
+    lines.append("    for t in range(W.shape[0]):")
+    lines += [f"        u{r} = W[t, {r}]" for r in range(n)]
+    for i in needed:
+        inputs = [f"u{r}" if i == 0 else f"z{i}_{r}" for r in range(n)]
+        if i > 0:
+            lines += [f"        z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
+        body, outputs = equations.jvp_body.render(inputs, f"cw{i}", f"sw{i}",
+                                                  [f"c{i}_{q}" for q in range(n_contacts)], indent="    ")
+        lines += body + [f"        k{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
+    lines += [f"        W1[t, {r}] = {stage_input(tableau.b, r)}" for r in range(n)]
+    return lines
+
+
+def step_source(methods: dict[str, ButcherTableau], equations) -> str:
+    """Source of `rk_step` and `tangent_step` and of the per-tableau functions they dispatch
+    to, for one gear train's generated equations (model/codegen.py: their bodies on scalars
+    are written into every stage).
+
+    rk_step(method, y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep): cw, sw: the
+    phase at each stage; cw_end, sw_end: at the step end (for f1 when the method is not
+    FSAL; an FSAL method's last stage is f1). keep: also store the stage derivatives in K
+    and the stage inputs in Z (row i: stage i).
+
+    tangent_step(method, W, h, cw, sw, Z, p, cf, W1, engaged, from_stages): W (n_tan, n)
+    tangent vectors over the step just taken; stages the solution does not need are
+    skipped. from_stages: the contacts of stage i from its state Z[i] (fixed steps, which
+    cross surfaces inside a step); otherwise `engaged` holds the contacts of the step's
+    interior (steps that end on the surfaces they meet)."""
     lines = []
     for name, tableau in methods.items():
-        lines += _step_source(name, tableau, n_state) + [""]
-    lines += ["def rk_step(method, y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep):",
-              '    """One step of tableau `method` (its position in the registry; generated)."""']
-    for index, name in enumerate(methods):
-        lines += [f"    {'if' if index == 0 else 'elif'} method == {index}:",
-                  f"        rk_step_{name}(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep)"]
-    return "\n".join(lines) + "\n"
+        lines += _step_source(name, tableau, equations) + [""]
+        lines += _tangent_step_source(name, tableau, equations) + [""]
+    for function, arguments in (("rk_step", "y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep"),
+                                ("tangent_step", "W, h, cw, sw, Z, p, cf, W1, engaged, from_stages")):
+        lines += [f"def {function}(method, {arguments}):",
+                  f'    """{function} of tableau `method` (its position in the registry; generated)."""']
+        for index, name in enumerate(methods):
+            lines += [f"    {'if' if index == 0 else 'elif'} method == {index}:",
+                      f"        {function}_{name}({arguments})"]
+        lines.append("")
+    return "\n".join(lines)
 
 
 def method_index(methods: dict[str, ButcherTableau], name: str) -> int:

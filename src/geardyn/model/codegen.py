@@ -14,9 +14,9 @@ nonzero term, for exactly one sparsity pattern:
 
 The source is plain scalar Python with no imports and no decorators, so it can be
 compiled for any target (numba on the CPU today; a numba.cuda device function would take
-the same text). Five functions per system:
+the same text). Four functions per system, the first three also on scalars (`rhs_values`,
+`jvp_values`, `engagement_values`: the vectors' components in, a tuple out):
 
-    rhs_values(z0, .., cw, sw, p, cf)  the tuple f(z, tau) from the state's components
     rhs(z, dz, cw, sw, p, cf)        dz = f(z, tau)           (cw, sw: cos, sin of omega tau)
     jvp(w, dw, engaged, cw, sw, p, cf)  dw = J w with the given contacts (the variational equations)
     engagement(z, cw, sw, p, cf, engaged)  the contacts at a state (1.0 in contact, 0.0 not)
@@ -36,6 +36,7 @@ hash of its source: the same pattern gives the same key, and the same compiled k
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,38 @@ from geardyn.model.compiled import CompiledSystem
 
 #: version of the generated text; part of every key
 GENERATOR_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ScalarBody:
+    """A generated function's statements on named inputs, for a stepper to write in place.
+
+    `lines` and `outputs` (the result's expressions, one per component) hold the fields
+    {cw}, {sw} (cos, sin of the forcing phase), {in0} .. (the input vector's components)
+    and, in the variational equations, {contact0} .. (1.0 where a dead zone is engaged).
+    A stepper written out per tableau (kernels/stages.py) renders the body once per stage
+    with that stage's scalars, so nothing passes through arrays or calls; the functions on
+    arrays (`rhs`, `jvp`, `engagement`) are the same body rendered on vector elements.
+    """
+
+    lines: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+    def render(self, inputs: list[str], cw: str, sw: str, contacts: list[str] = (),
+               indent: str = "", suffix: str = "") -> tuple[list[str], list[str]]:
+        """(statements, output expressions) with the fields replaced by these expressions;
+        with a suffix, every local the body assigns is renamed name + suffix."""
+        fields = {"cw": cw, "sw": sw}
+        fields.update({f"in{k}": name for k, name in enumerate(inputs)})
+        fields.update({f"contact{q}": name for q, name in enumerate(contacts)})
+        lines = [line.format_map(fields) for line in self.lines]
+        outputs = [expression.format_map(fields) for expression in self.outputs]
+        if suffix:
+            assigned = {line.split("=", 1)[0].strip() for line in self.lines}
+            pattern = re.compile(r"\b(" + "|".join(sorted(assigned, key=len, reverse=True)) + r")\b")
+            lines = [pattern.sub(lambda m: m.group(1) + suffix, line) for line in lines]
+            outputs = [pattern.sub(lambda m: m.group(1) + suffix, expression) for expression in outputs]
+        return [indent + line for line in lines], outputs
 
 
 @dataclass(frozen=True)
@@ -56,6 +89,10 @@ class GeneratedEquations:
     n_coord: int
     n_mesh: int
     n_bearing: int
+    rhs_body: ScalarBody          # f(z)
+    jvp_body: ScalarBody          # J w with given contacts
+    engagement_body: ScalarBody   # the contacts at z
+    observe_body: ScalarBody      # the observed quantities at z
 
     @property
     def n_state(self) -> int:
@@ -120,8 +157,8 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     def phases() -> list[str]:
         out = []
         for j in range(nm):
-            out.append(f"    c{j} = cw * pc{j} - sw * ps{j}")
-            out.append(f"    s{j} = sw * pc{j} + cw * ps{j}")
+            out.append(f"    c{j} = {{cw}} * pc{j} - {{sw}} * ps{j}")
+            out.append(f"    s{j} = {{sw}} * pc{j} + {{cw}} * ps{j}")
             # harmonic h of the mesh angle by angle addition: cos, sin((h-1) theta + theta)
             for h in range(2, max(n_k, n_e) + 1):
                 c_prev, s_prev = (f"c{j}", f"s{j}") if h == 2 else (f"c{j}_{h - 1}", f"s{j}_{h - 1}")
@@ -196,8 +233,9 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     used_coords = sorted({k for row in G for _, k in row} | {int(c) for c in system.bearing_coord})
 
     def state_loads(vector: str) -> list[str]:
-        return ([f"    {vector}p{k} = {vector}[{k}]" for k in used_coords]
-                + [f"    {vector}v{k} = {vector}[{nc + k}]" for k in used_coords])
+        """Locals of the coordinates used, from the input's fields {in<k>}."""
+        return ([f"    {vector}p{k} = {{in{k}}}" for k in used_coords]
+                + [f"    {vector}v{k} = {{in{nc + k}}}" for k in used_coords])
 
     def mesh_kinematics(vector: str, prefix: str, with_excitation: bool) -> list[str]:
         out = []
@@ -238,6 +276,17 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
              "    \"\"\"f(x, b) = x - clip(x, -b, b): zero inside the clearance, linear outside.\"\"\"",
              "    return value - min(max(value, -gap), gap)", ""]
 
+    n_contacts = nm + nb
+    vector = [f"z[{k}]" for k in range(2 * nc)]
+
+    def array_function(signature: str, doc: str, scalar: ScalarBody, out: str, inputs: list[str],
+                       contacts: list[str] = (), order=None) -> list[str]:
+        """The body rendered on vector elements, its outputs stored into `out` (in `order`)."""
+        body, outputs = scalar.render(inputs, "cw", "sw", contacts)
+        order = range(len(outputs)) if order is None else order
+        return [f"def {signature}:", f"    \"\"\"{doc}\"\"\""] + body + [
+            f"    {out}[{k}] = {outputs[k]}" for k in order] + [""]
+
     # ---- rhs
     body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + excitation(True, True, True)
     body += [f"    R{i} = kb{i} * dead_zone(zp{c}, gb{i}) + cb{i} * zv{c}"
@@ -246,58 +295,54 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     body += [f"    P{j} = km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}" for j in range(nm)]
     acc = accelerations("R", "P", True)
     body += [f"    a{k} = p[{force + k}]" + "".join(coefs.term(v, e) for v, e in acc[k]) for k in range(nc)]
-    # the state arrives as scalars z0 .. z{n-1} and the derivative leaves as a tuple, so a
-    # stepper written out per tableau (kernels/stages.py) keeps its stages in registers
-    arguments = ", ".join(f"z{k}" for k in range(2 * nc))
-    body = [line.replace(" = z[", " = z").replace("]", "") if line.startswith(("    zp", "    zv")) else line
-            for line in body]
-    derivative = ", ".join([f"z{nc + k}" for k in range(nc)] + [f"a{k}" for k in range(nc)])
-    lines += [f"def rhs_values({arguments}, cw, sw, p, cf):",
-              "    \"\"\"f(z) at cos, sin(omega tau) = cw, sw, from the state's components, as a tuple.\"\"\""]
-    lines += body + [f"    return ({derivative},)", ""]
-    lines += ["def rhs(z, dz, cw, sw, p, cf):", "    \"\"\"dz = f(z) at cos, sin(omega tau) = cw, sw.\"\"\"",
-              f"    d = rhs_values({', '.join(f'z[{k}]' for k in range(2 * nc))}, cw, sw, p, cf)"]
-    lines += [f"    dz[{k}] = d[{k}]" for k in range(2 * nc)] + [""]
+    rhs_body = ScalarBody(tuple(body), tuple([f"{{in{nc + k}}}" for k in range(nc)] + [f"a{k}" for k in range(nc)]))
+    lines += array_function("rhs(z, dz, cw, sw, p, cf)", "dz = f(z) at cos, sin(omega tau) = cw, sw.", rhs_body,
+                            "dz", vector)
 
     # ---- jvp: the dead zone's derivative is 0 inside the clearance and 1 outside; the
     # field is continuous across the surfaces, so no jump term is needed. Which side a
-    # stage is on comes from `engaged` (mesh j, then bearing i): a step that ends on a
+    # stage is on comes from the contacts (mesh j, then bearing i): a step that ends on a
     # surface must use the side of its interior, not the round-off side of a stage state
     body = header + loads(bearing_params + mesh_params) + state_loads("w") + phases() + excitation(True, False, False)
-    body += [f"    dR{i} = engaged[{nm + i}] * kb{i} * wp{c} + cb{i} * wv{c}"
+    body += [f"    dR{i} = {{contact{nm + i}}} * kb{i} * wp{c} + cb{i} * wv{c}"
              for i, c in enumerate(int(c) for c in system.bearing_coord)]
     body += mesh_kinematics("w", "d", False)
-    body += [f"    dP{j} = engaged[{j}] * km{j} * {stiffness_factor(j)} * dx{j} + cm{j} * dv{j}" for j in range(nm)]
+    body += [f"    dP{j} = {{contact{j}}} * km{j} * {stiffness_factor(j)} * dx{j} + cm{j} * dv{j}" for j in range(nm)]
     acc = accelerations("dR", "dP", False)
     body += [f"    a{k} = {_sum(coefs, acc[k])}" for k in range(nc)]
-    body += [f"    dw[{k}] = w[{nc + k}]" for k in range(nc)]
-    body += [f"    dw[{nc + k}] = a{k}" for k in range(nc)]
-    lines += ["def jvp(w, dw, engaged, cw, sw, p, cf):",
-              "    \"\"\"dw = J w, the variational equations, with the contacts `engaged` (1.0 or 0.0).\"\"\""]
-    lines += body + [""]
+    jvp_body = ScalarBody(tuple(body), tuple([f"{{in{nc + k}}}" for k in range(nc)] + [f"a{k}" for k in range(nc)]))
+    lines += array_function("jvp(w, dw, engaged, cw, sw, p, cf)",
+                            "dw = J w, the variational equations, with the contacts `engaged` (1.0 or 0.0).",
+                            jvp_body, "dw", [f"w[{k}]" for k in range(2 * nc)],
+                            [f"engaged[{q}]" for q in range(n_contacts)])
 
     # ---- engagement: which dead zones are outside their clearance at a state
-    body = (header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + excitation(False, True, False)
-            + mesh_kinematics("z", "", True))
-    body += [f"    engaged[{j}] = 1.0 if abs(x{j}) > gm{j} else 0.0" for j in range(nm)]
-    body += [f"    engaged[{nm + i}] = 1.0 if abs(zp{c}) > gb{i} else 0.0"
-             for i, c in enumerate(int(c) for c in system.bearing_coord)]
-    lines += ["def engagement(z, cw, sw, p, cf, engaged):",
-              "    \"\"\"1.0 where a mesh or bearing is in contact at state z, else 0.0.\"\"\""] + body + [""]
+    body = (header + loads(bearing_params + mesh_params) + state_loads("z") + phases()
+            + excitation(False, True, False) + mesh_kinematics("z", "", True))
+    engagement_body = ScalarBody(tuple(body), tuple(
+        [f"1.0 if abs(x{j}) > gm{j} else 0.0" for j in range(nm)]
+        + [f"1.0 if abs(zp{c}) > gb{i} else 0.0" for i, c in enumerate(int(c) for c in system.bearing_coord)]))
+    lines += array_function("engagement(z, cw, sw, p, cf, engaged)",
+                            "1.0 where a mesh or bearing is in contact at state z, else 0.0.", engagement_body,
+                            "engaged", vector)
 
     # ---- observe
     body = (header + loads(mesh_params) + state_loads("z") + phases() + excitation(True, True, False)
             + mesh_kinematics("z", "", True))
-    out = []
+    observed = [""] * (3 * nm + 2 * nb)
     for j in range(nm):
-        out.append(f"    obs[{j}] = x{j}")
-        out.append(f"    obs[{nm + j}] = v{j}")
-        out.append(f"    obs[{2 * nm + j}] = (km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}) / km{j}")
+        observed[j] = f"x{j}"
+        observed[nm + j] = f"v{j}"
+        observed[2 * nm + j] = f"(km{j} * {stiffness_factor(j)} * dead_zone(x{j}, gm{j}) + cm{j} * v{j}) / km{j}"
     for i, c in enumerate(int(c) for c in system.bearing_coord):
-        out.append(f"    obs[{3 * nm + i}] = zp{c}")
-        out.append(f"    obs[{3 * nm + nb + i}] = zv{c}")
-    lines += ["def observe(z, cw, sw, p, cf, obs):",
-              "    \"\"\"Mesh deformation x, rate v and K_v = P / k; bearing coordinate and rate.\"\"\""] + body + out + [""]
+        observed[3 * nm + i] = f"zp{c}"
+        observed[3 * nm + nb + i] = f"zv{c}"
+    observe_body = ScalarBody(tuple(body), tuple(observed))
+    per_element = [q for j in range(nm) for q in (j, nm + j, 2 * nm + j)] + [
+        q for i in range(nb) for q in (3 * nm + i, 3 * nm + nb + i)]
+    lines += array_function("observe(z, cw, sw, p, cf, obs)",
+                            "Mesh deformation x, rate v and K_v = P / k; bearing coordinate and rate.", observe_body,
+                            "obs", vector, order=per_element)
 
     lines += ["# layout constants read by the core",
               f"N_COORD = {nc}", f"N_STATE = {2 * nc}", f"N_MESH = {nm}", f"N_BEARING = {nb}",
@@ -305,4 +350,4 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     source = "\n".join(lines)
     key = hashlib.sha256(f"{GENERATOR_VERSION}\n{source}".encode()).hexdigest()[:20]
     cf = np.array(coefs.values if coefs.values else [0.0], dtype=float)
-    return GeneratedEquations(source, cf, key, nc, nm, nb)
+    return GeneratedEquations(source, cf, key, nc, nm, nb, rhs_body, jvp_body, engagement_body, observe_body)

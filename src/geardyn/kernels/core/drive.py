@@ -218,8 +218,7 @@ def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
                 from_stages = not (adaptive and ct.locate_events)
                 if not from_stages:
                     engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
-                tangent_step(ct.method, W, step, ct.b, ct.tangent_needed, cw, sw, Z, p, cf, KW, w_stage, W1,  # noqa: F821
-                             ws.engaged, from_stages)
+                tangent_step(ct.method, W, step, cw, sw, Z, p, cf, W1, ws.engaged, from_stages)
             s_step_end = s + step
             tau_step = tau_start + k * period + s
             if adaptive and ct.samples_per_period > 0:

@@ -1,8 +1,8 @@
-"""What a Runge-Kutta step needs besides its stages: phases, tangents, error, continuous extension.
+"""What a Runge-Kutta step needs besides its stages: phases, error, continuous extension.
 
 Part of the integration core: specialise.py compiles this text together with the
 generated equations of one gear train (`rhs`, `jvp`, `observe`) and the steps written out
-per tableau (`rk_step`, `stage_sum`: kernels/stages.py), so these calls are direct calls
+per tableau (`rk_step`, `tangent_step`, `stage_sum`: kernels/stages.py), so these calls are direct calls
 into straight-line code. Nothing here knows the gear train.
 """
 
@@ -15,25 +15,6 @@ def stage_phases(omega, s0, h, c, cw, sw):
         phase = omega * (s0 + c[i] * h)
         cw[i] = math.cos(phase)
         sw[i] = math.sin(phase)
-
-
-def tangent_step(method, W, h, b, needed, cw, sw, Z, p, cf, KW, w_stage, W1, engaged, from_stages):
-    """The variational equations over the same step: W1 = W + h sum_i b_i J_i W_i.
-
-    W (n_tan, n): tangent vectors; stages not `needed` for the solution are skipped.
-    from_stages: take the contacts of J_i from each stage state (fixed steps, which cross
-    surfaces inside a step); otherwise `engaged` holds the contacts of the step's
-    interior (steps that end on the surfaces they meet).
-    """
-    stages = b.shape[0]
-    for t in range(W.shape[0]):
-        for i in range(stages):
-            if needed[i]:
-                if from_stages:
-                    engagement(Z[i], cw[i], sw[i], p, cf, engaged)  # noqa: F821
-                stage_sum(method, i, W[t], h, KW, w_stage)  # noqa: F821
-                jvp(w_stage, KW[i], engaged, cw[i], sw[i], p, cf)  # noqa: F821
-        stage_sum(method, stages, W[t], h, KW, W1[t])  # noqa: F821
 
 
 def error_norm(y, y1, K, h, b_error, rtol, atol):
