@@ -27,6 +27,9 @@ from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, Bu
 from geardyn.model.codegen import GeneratedEquations, generate
 from geardyn.model.compiled import CompiledSystem
 
+#: tableau names by their index in Controls.method
+METHOD_NAMES = tuple(METHODS)
+
 #: steps per forcing period are chosen so that h * omega_max <= this (RK4 accuracy)
 DEFAULT_RESOLUTION = 0.2
 MIN_STEPS_PER_PERIOD = 64
@@ -236,19 +239,20 @@ def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls)
 def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, outputs: Outputs,
                 parallel: bool, min_task: int) -> None:
     """Members in contiguous ranges, one task per core when parallel (same numbers either way)."""
-    module = kernel(system)
+    # one member loop per tableau (kernels/core/drive.py); each compiles on its first call
+    entry = getattr(kernel(system), f"integrate_members_{METHOD_NAMES[controls.method]}")
     mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
     M = problem.state.shape[1]
     n_tasks = min(thread_count(), max(1, M // max(min_task, 1))) if parallel else 1
     if n_tasks <= 1:
-        module.integrate_members(problem, controls, outputs, _workspace(system, problem, controls), mesh_sign, 0, M)
+        entry(problem, controls, outputs, _workspace(system, problem, controls), mesh_sign, 0, M)
         return
     global _pool
     with _pool_lock:
         if _pool is None:
             _pool = ThreadPoolExecutor(max_workers=thread_count(), thread_name_prefix="geardyn-kernel")
     bounds = np.linspace(0, M, n_tasks + 1).astype(int)
-    futures = [_pool.submit(module.integrate_members, problem, controls, outputs,
+    futures = [_pool.submit(entry, problem, controls, outputs,
                             _new_workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
                for lo, hi in zip(bounds[:-1], bounds[1:])]
     for future in futures:

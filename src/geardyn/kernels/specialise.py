@@ -60,7 +60,12 @@ def module_source(equations: GeneratedEquations) -> str:
              "# ---- the stage sums and steps of every tableau (kernels/stages.py)", stage_sum_source(METHODS),
              step_source(METHODS, equations)]
     for module in CORE_MODULES:
-        parts.append(f"# ---- {module.__name__}\n{inspect.getsource(module)}")
+        text = inspect.getsource(module)
+        if module is drive:
+            # the member loop once per tableau, each calling that tableau's step
+            template = inspect.getsource(drive.integrate_members_METHOD)
+            text = text.replace(template, "\n\n".join(template.replace("_METHOD", f"_{name}") for name in METHODS))
+        parts.append(f"# ---- {module.__name__}\n{text}")
     return _DEF.sub(_decorate, "\n".join(parts))
 
 

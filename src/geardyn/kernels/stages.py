@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from geardyn.kernels.tableau import ButcherTableau
+from geardyn.kernels.tableau import ADAPTIVE_METHODS, ButcherTableau
 
 
 def _terms(coefficients, stage=lambda l: f"K[{l}, r]") -> str:
@@ -136,32 +136,27 @@ def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[
 
 
 def step_source(methods: dict[str, ButcherTableau], equations) -> str:
-    """Source of `rk_step` and `tangent_step` and of the per-tableau functions they dispatch
-    to, for one gear train's generated equations (model/codegen.py: their bodies on scalars
-    are written into every stage).
+    """Source of `rk_step_<name>` and `tangent_step_<name>` for every tableau, for one gear
+    train's generated equations (model/codegen.py: their bodies on scalars are written into
+    every stage). The member loop calls them by name (kernels/core/drive.py).
 
-    rk_step(method, y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep): cw, sw: the
+    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep): cw, sw: the
     phase at each stage; cw_end, sw_end: at the step end (for f1 when the method is not
     FSAL; an FSAL method's last stage is f1). keep: also store the stage derivatives in K
     and the stage inputs in Z (row i: stage i).
 
-    tangent_step(method, W, h, cw, sw, Z, p, cf, W1, engaged, from_stages): W (n_tan, n)
+    tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages): W (n_tan, n)
     tangent vectors over the step just taken; stages the solution does not need are
     skipped. from_stages: the contacts of stage i from its state Z[i] (fixed steps, which
     cross surfaces inside a step); otherwise `engaged` holds the contacts of the step's
     interior (steps that end on the surfaces they meet)."""
     lines = []
     for name, tableau in methods.items():
+        # the member loop's controller for this tableau (kernels/core/drive.py), as run_fixed
+        # and run_adaptive choose it
+        lines += [f"IS_ADAPTIVE_{name} = {name in ADAPTIVE_METHODS}", ""]
         lines += _step_source(name, tableau, equations) + [""]
         lines += _tangent_step_source(name, tableau, equations) + [""]
-    for function, arguments in (("rk_step", "y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep"),
-                                ("tangent_step", "W, h, cw, sw, Z, p, cf, W1, engaged, from_stages")):
-        lines += [f"def {function}(method, {arguments}):",
-                  f'    """{function} of tableau `method` (its position in the registry; generated)."""']
-        for index, name in enumerate(methods):
-            lines += [f"    {'if' if index == 0 else 'elif'} method == {index}:",
-                      f"        {function}_{name}({arguments})"]
-        lines.append("")
     return "\n".join(lines)
 
 

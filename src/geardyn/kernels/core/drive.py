@@ -60,13 +60,19 @@ def finite_and_bounded(y):
     return True
 
 
-def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
+def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
     """Advance members lo..hi-1 one after another by ct.n_periods forcing periods; results
     into out, states in place (the GIL is released; callers thread it).
 
     ws: the task's workspace (every scratch array, reused member after member). One function,
     not a loop calling a member function: numba optimises every callee again inside each
     caller, so a call level costs compile time.
+
+    A template: specialise.py writes one copy per tableau, METHOD replaced by its name, so
+    that each calls its own written-out step directly (a step chosen at run time among
+    all of them compiles every one into the loop, and runs slower), and IS_ADAPTIVE_<name>
+    is a constant (embedded pairs take the adaptive controller, the others the constant
+    one), so each copy holds one controller. A process compiles only the copies it calls.
     """
     for m in range(lo, hi):
         n = N_STATE  # noqa: F821 (generated constants)
@@ -92,10 +98,10 @@ def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
         surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
         surface_tables(p, surfaces)  # noqa: F821 (events.py)
         # the constant controller follows the mesh surfaces only (crossings, impacts)
-        n_check = n_switch if ct.adaptive else 2 * N_MESH  # noqa: F821
+        n_check = n_switch if IS_ADAPTIVE_METHOD else 2 * N_MESH  # noqa: F821
         n_recent = 0
         P = ct.n_periods
-        adaptive = ct.adaptive
+        adaptive = IS_ADAPTIVE_METHOD  # noqa: F821 (a constant per copy: the other controller is left out)
         n_steps = ct.n_steps
         # the stages are stored only for what reads them after the step: the error estimate and
         # dense output of embedded pairs, the tangent equations' contacts
@@ -157,7 +163,7 @@ def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
                     sw[i] = ct.table_sin[step_index, i]
                 nxt = 0 if to_boundary else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-            rk_step_rk4(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
             n_rhs += stages - 1 if ct.fsal else stages
             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
             err = 0.0
@@ -183,7 +189,7 @@ def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
                         for iteration in range(MAX_REFINEMENTS):
                             stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
                             cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                            rk_step(ct.method, y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+                            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
                             n_rhs += stages - 1 if ct.fsal else stages
                             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
                             err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
@@ -218,7 +224,7 @@ def integrate_members(pr, ct, out, ws, mesh_sign, lo, hi):
                 from_stages = not (adaptive and ct.locate_events)
                 if not from_stages:
                     engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
-                tangent_step(ct.method, W, step, cw, sw, Z, p, cf, W1, ws.engaged, from_stages)
+                tangent_step_METHOD(W, step, cw, sw, Z, p, cf, W1, ws.engaged, from_stages)
             s_step_end = s + step
             tau_step = tau_start + k * period + s
             if adaptive and ct.samples_per_period > 0:
