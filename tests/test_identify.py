@@ -57,6 +57,47 @@ def test_identification_recovers_a_planted_per_gear_factor(base):
     assert result.best_points["grazing_located"]
 
 
+def test_identification_recovers_two_planted_factors_at_once(base):
+    """Two factors changed at once: every rotating inertia x 2.0 and gear 2's share of the input
+    line force 0.5. The copy's own located points are the targets: its first grazing of mesh 12
+    (located on the branch) and its onsets of bilateral impact at b = 0.2 and 0.35 (bisected to
+    4e-4), three points the two factors move in different proportions (the inertia moves the
+    onsets about as much as the grazing, the share mostly the grazing). A seeded search, 8 TPE
+    trials and then 24 Nelder-Mead trials from the best (`polish`), over both factors in a
+    narrowed box, recovers both within 3 %."""
+    planted = with_unknowns(base, inertia=2.0, share_2=0.5)
+    keys = ("grazing", "bilateral_0.2", "bilateral_0.35")
+    got = located_points(planted, "windows", tolerance=1e-4, target=0.0, gate=math.inf, folds=False)
+    preset = located_points(base, "windows", tolerance=1e-4, target=0.0, gate=math.inf, folds=False)
+    targets = {k: got[k] for k in keys}
+    assert got["grazing_located"] and all(targets[k] - preset[k] > 0.1 for k in keys)   # both moved far
+    result = identify(base, budget=8, seed=3, variants=("derived",), unknowns=("inertia", "share_2"),
+                      level="windows", targets=targets, tolerance=1e-4, polish=24,
+                      bounds={"inertia": (1.0, 4.0), "share_2": (0.2, 0.8)})
+    assert 8 < len(result.trials) <= 32                 # x0 of the simplex is the best trial: not rerun
+    assert result.best.values["inertia"] == pytest.approx(2.0, rel=0.03)
+    assert result.best.values["share_2"] == pytest.approx(0.5, rel=0.03)
+    assert set(result.best_terms) == set(keys) and result.best_value < 0.5
+
+
+def test_search_options_refuse_bad_input(base):
+    from geardyn.report.identify import Candidate
+
+    with pytest.raises(GeardynInputError, match=r"bounds\['inertia'\]"):
+        identify(base, budget=1, unknowns=("inertia",), level="grazing", bounds={"inertia": (0.1, 2.0)})
+    with pytest.raises(GeardynInputError, match="bounds = 'mass'"):
+        identify(base, budget=1, unknowns=("inertia",), level="grazing", bounds={"mass": (1.0, 2.0)})
+    with pytest.raises(GeardynInputError, match="polish"):
+        identify(base, budget=1, level="grazing", polish=-2)
+    with pytest.raises(GeardynInputError, match="start"):
+        identify(base, budget=1, variants=("derived",), unknowns=("inertia",), level="grazing",
+                 start=[Candidate("paper-mass-identity", {"inertia": 2.0})])
+    # a start candidate is the first trial
+    first = identify(base, budget=1, variants=("derived",), unknowns=("inertia",), level="grazing",
+                     start=[Candidate("derived", {"inertia": 1.7})])
+    assert [t["values"] for t in first.trials] == [{"inertia": 1.7}]
+
+
 def test_per_gear_shorthands_expand_to_every_gear(base):
     from geardyn.report.identify import DEFAULT_UNKNOWNS, expand_unknowns
 
@@ -78,8 +119,10 @@ def test_located_points_come_from_the_continuation(base):
     fine = located_points(base, "grazing", tolerance=2e-4, target=0.0, gate=math.inf)
     assert coarse["grazing_located"] and fine["grazing_located"]
     assert coarse["grazing"] == pytest.approx(fine["grazing"], abs=1e-6)    # both the located event
-    far = located_points(base, "grazing", tolerance=2e-4)                   # 0.29 from the paper: not continued
-    assert not far["grazing_located"] and far["grazing"] == pytest.approx(fine["grazing"], abs=2e-4)
+    far = located_points(base, "cheap", tolerance=2e-4)     # 0.29 from the paper: grazing located, no folds
+    assert far["grazing_located"] and far["grazing"] == pytest.approx(fine["grazing"], abs=1e-6)
+    assert far["fold_weight"] == 0.0 and "saddle_nodes" not in far
+    assert abs(far["grazing_bracket"] - far["grazing"]) <= 1e-4 + 2e-3
     branch = continuation(base, "omega", fine["grazing"] - 0.01, fine["grazing"] + 0.01, events=("grazing",),
                           event_tolerance=1e-9, step=0.04, max_step=0.2)
     hits = [float(v) for k, v, s in zip(branch["event_kind"].values, branch["event_value"].values,
@@ -148,6 +191,7 @@ def test_preset_toml_holds_the_candidate(base, tmp_path):
 
 
 @pytest.mark.parametrize("args, field", [(["--budget", "0"], "--budget"), (["--level", "all"], "--level"),
+                                         (["--polish", "-1"], "--polish"),
                                          (["--unknowns", "mass,stiffness"], "--unknowns")])
 def test_cli_refuses_bad_identify_options(tmp_path, capsys, args, field):
     from geardyn.cli import main
@@ -157,3 +201,53 @@ def test_cli_refuses_bad_identify_options(tmp_path, capsys, args, field):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert field in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_objective_is_continuous_across_the_former_gate():
+    """The saddle-node and hysteresis terms used to switch from located to missing (30, weight
+    0.25) where the grazing left the gate (0.05 from the target): a jump of about 7 in the
+    objective. They are now blended by `fold_weight`. On the single pair, with the target put
+    0.05 below its grazing at e_m2 = 0.1, a TE amplitude 5e-4 either side moves the located
+    grazing across the former gate: the objective changes by the grazing term's own change
+    (about 0.2), where the hard gate (blend 0) jumps by more than 5."""
+    from geardyn.report.identify import BLEND, GATE, fold_weight
+
+    s = geardyn.load("single-pair")
+    g0 = located_points(s, "grazing", target=0.0, gate=math.inf)["grazing"]
+    target = g0 - GATE
+    targets = {"grazing": target, "saddle_node": 0.8448, "hysteresis": (0.712, 0.72)}
+    outside = located_points(s.with_params(e_m2=0.0995), "cheap", target=target)   # grazing rises as e_m2 falls
+    inside = located_points(s.with_params(e_m2=0.1005), "cheap", target=target)
+    d_out, d_in = outside["grazing"] - target, inside["grazing"] - target
+    assert GATE < d_out < GATE + 0.002 and GATE - 0.002 < d_in < GATE
+    assert 0.99 < outside["fold_weight"] < 1.0 and inside["fold_weight"] == 1.0
+    assert outside["saddle_nodes"] and inside["saddle_nodes"]            # located on both sides now
+    j_out, j_in = objective(outside, targets)[0], objective(inside, targets)[0]
+    grazing_change = abs(d_out - d_in) / 0.01
+    assert abs(j_out - j_in) < grazing_change + 0.1
+    hard = objective({**outside, "fold_weight": fold_weight(d_out, GATE, 0.0)}, targets)[0]   # the former gate
+    assert abs(hard - j_in) > 5.0
+    # at the far edge the blend meets the terms without saddle-nodes (weight 0, not located)
+    far = {k: v for k, v in outside.items() if k != "saddle_nodes"}
+    edge = objective({**outside, "fold_weight": fold_weight(GATE + BLEND - 1e-9)}, targets)[0]
+    assert edge == pytest.approx(objective({**far, "fold_weight": 0.0}, targets)[0], abs=1e-6)
+
+
+def test_settler_compiles_once_and_changes_nothing(base):
+    """The brackets settle each omega on the system compiled once (omega is row 0 of the column):
+    the same final state, bit for bit, as compiling `with_params(omega=w)` for every point."""
+    import numpy as np
+
+    from geardyn.analysis.attractor import omega_max, settle_points
+    from geardyn.model.states import initial_state
+    from geardyn.report.calibration import _Settler
+    from geardyn.report.identify import CONFIG
+
+    settle = _Settler(base)
+    for w in (0.3, 0.6):
+        state = initial_state(base.with_params(omega=w), "reduced")
+        p = base.with_params(omega=w)
+        cs = p.compile("reduced")
+        want = settle_points(cs, cs.column[:, None], state[:, None], omega_max(p), CONFIG)[0]
+        got = settle(w, state, CONFIG)
+        assert np.array_equal(got.final_state, want.final_state) and got.motion == want.motion

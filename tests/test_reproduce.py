@@ -17,8 +17,11 @@ VERDICT_PREFIXES = ("reproduced", "reproduced with a shift of", "partly reproduc
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
+    # with an identification of two trials (the end-to-end test of --identify): the search adds its
+    # best set to the table of models and writes its journal, everything else is the plain report
     proc = subprocess.run([sys.executable, "-m", "geardyn", "reproduce", "--resolution", "tiny", "--out", str(out),
-                           "--quiet"], capture_output=True, text=True, timeout=900)
+                           "--quiet", "--identify", "--budget", "2", "--seed", "1", "--level", "grazing",
+                           "--unknowns", "inertia"], capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc
 
@@ -103,3 +106,51 @@ def test_model_table(reproduced):
 def bucket(verdict: str) -> str:
     return ("reproduced" if verdict == "reproduced" else "shifted" if verdict.startswith("reproduced with")
             else "partly" if verdict == "partly reproduced" else "not")
+
+
+def test_identify_end_to_end(reproduced):
+    """`geardyn reproduce --identify --budget 2`: the trials are in the journal and in claims.json, the
+    best of them is the objective's minimum, and its study is the last row of the table of models."""
+    out, proc = reproduced
+    claims = json.loads((out / "claims.json").read_text())
+    ident = claims["identification"]
+    trials = ident["trials"]
+    assert len(trials) == 2 and {t["number"] for t in trials} == {0, 1}
+    assert ident["best_value"] == min(t["value"] for t in trials)
+    best = min(trials, key=lambda t: t["value"])
+    assert ident["best_variant"] == best["variant"] and ident["best_values"] == best["values"]
+    assert set(best["values"]) == {"inertia"} and 0.5 <= best["values"]["inertia"] <= 8.0
+    assert set(ident["skipped"]) == {"eq11-as-printed", "eq11-sign-fixed+paper-mass-identity"}   # computed
+    assert all("linearly unstable" in why for why in ident["skipped"].values())
+    journal = out / "identify.journal"
+    assert ident["journal"] == str(journal) and journal.stat().st_size > 0
+    row = claims["models"][-1]
+    assert row["name"] == "identified (this run)" and row["description"].startswith("best of 2 trials: ")
+    assert sum(row["counts"].values()) == len(CLAIMS)
+    # the table's grazing of the identified set (its study's) is the search's located point
+    assert row["grazing"] == pytest.approx(ident["best_points"]["grazing"], abs=2e-3)
+    assert "| identified (this run) |" in (out / "report.md").read_text()
+    assert (f"identified: {ident['best_variant']} " in proc.stdout and f"(objective {ident['best_value']:.4g}, "
+            f"2 trials in {journal})" in " ".join(proc.stdout.split()))
+
+
+def test_claims_only_study_has_the_whole_studys_verdicts(reproduced):
+    """The table's studies compute only what the claims read (no Fig. 2 down sweep, no Fig. 3 down
+    sweep when the branch exists, one Fig. 4 simulation, no PDs on the branch): on the locomotive
+    at tiny every verdict, value and located point is the whole study's (the report's own)."""
+    import geardyn
+    from geardyn.report.claims import evaluate_all
+    from geardyn.report.study import RESOLUTIONS, run_study
+
+    out, _ = reproduced
+    claims = json.loads((out / "claims.json").read_text())
+    study = run_study(geardyn.load("locomotive"), RESOLUTIONS["tiny"], claims_only=True)
+    assert set(study.fig2["direction"].values) == {"up"} and set(study.fig3["direction"].values) == {"up"}
+    assert sorted(study.fig4) == [0.5] and "PD" not in study.branch["event_kind"].values.astype(str)
+    rows = evaluate_all(study)
+    assert [r["verdict"] for r in rows] == [r["verdict"] for r in claims["default"]]
+    got = json.loads(json.dumps([r["value"] for r in rows], default=float))     # as claims.json stores them
+    for key, g, w in zip([r["key"] for r in rows], got, [r["value"] for r in claims["default"]]):
+        assert g == w or (isinstance(g, float) and isinstance(w, float) and g != g and w != w), key
+    derived = claims["models"][0]
+    assert study.grazing == derived["grazing"] and study.located("SN") == derived["saddle_nodes"]

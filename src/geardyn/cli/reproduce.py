@@ -29,6 +29,9 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
                                                  "the paper (Optuna TPE, seeded; resumable through --journal)"),
               budget: int = typer.Option(40, "--budget", help="--identify: trials to run (added to a resumed journal)"),
               seed: int = typer.Option(0, "--seed", help="--identify: seed of the sampler"),
+              polish: int = typer.Option(0, "--polish",
+                                         help="--identify: Nelder-Mead trials after the sampler's, from the best "
+                                              "trial (journaled too; docs/variants.md)"),
               journal: Path = typer.Option(None, "--journal",
                                            help="--identify: Optuna journal file (default OUT/identify.journal); "
                                                 "running again with the same file continues the search"),
@@ -64,6 +67,8 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     if identify:
         if budget < 1:
             raise GeardynInputError("--budget", budget, "must be >= 1")
+        if polish < 0:
+            raise GeardynInputError("--polish", polish, "must be >= 0")
         if level_id not in LEVELS:
             raise GeardynInputError("--level", level_id, f"must be one of {', '.join(LEVELS)}")
         from geardyn.report.identify import expand_unknowns
@@ -73,10 +78,10 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
         except GeardynInputError as exc:
             raise GeardynInputError("--unknowns", exc.value, exc.rule) from None
         ident = dict(budget=budget, seed=seed, journal=journal or out / "identify.journal", level=level_id,
-                     unknowns=tuple(names))
+                     unknowns=tuple(names), polish=polish)
     n_models = (len(TABLE_VARIANTS) + len(model_extras(s)) + (1 if identify else 0)) if (models or identify) else 0
     total = steps(RESOLUTIONS[res_level]) * (2 if calibrate else 1) + \
-        n_models * steps(RESOLUTIONS[MODEL_RESOLUTION[res_level]]) + (budget if identify else 0)
+        n_models * steps(RESOLUTIONS[MODEL_RESOLUTION[res_level]]) + (budget + polish if identify else 0)
     with progress_bar(total, f"reproduce ({res_level})", quiet) as advance:
         result = run(s, out, res_level, calibrate, progress=advance,
                      status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")),

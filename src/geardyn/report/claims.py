@@ -517,6 +517,8 @@ def measure_hysteresis(study, claim) -> Measurement:
 
 def _sweep_coexistence(study, claim) -> str:
     bd = study.fig3
+    if "down" not in bd["direction"].values.astype(str):
+        return "not swept down (a study of the table of models: the verdict reads the branch)"
     n = bd.sizes.get("interval", 0)
     rows = [(float(a), float(b), str(u), str(d)) for a, b, u, d, p in zip(
         bd["coexistence_start"].values, bd["coexistence_end"].values, bd["coexistence_up"].values,
@@ -892,6 +894,18 @@ CLAIMS: list[Claim] = [
           {"band": band}, measure_band, FractionJudge(threshold=0.7, window=SHIFT_WINDOW))
     for k, band in enumerate(P.IRREGULAR_BANDS)
 ]
+
+
+def simulated_omegas(claims: list[Claim] | None = None) -> tuple[float, ...]:
+    """The Fig. 4 omegas whose simulations a claim reads (``study.fig4``).
+
+    Examples
+    --------
+    >>> simulated_omegas()
+    (0.5,)
+    """
+    return tuple(sorted({float(c.paper["omega"]) for c in (CLAIMS if claims is None else claims)
+                         if c.measure is measure_low_omega}))
 
 
 def evaluate_all(study, claims: list[Claim] | None = None) -> list[dict]:

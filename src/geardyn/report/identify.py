@@ -18,7 +18,10 @@ near the target, the points geardyn's continuation locates on the period-1 branc
 - the motion labels of mesh 12 at the omegas of Fig. 4, with level ``"labels"``.
 
 Each term is a distance over a scale (``|computed - paper| / scale``, capped), so the
-objective is continuous in the unknowns wherever the located points are. The search
+objective is continuous in the unknowns wherever the located points are. The saddle-nodes,
+the costly part, are located only for candidates whose grazing is near the target; their
+terms are blended with the terms without them by a weight that falls smoothly from 1 to 0
+(:func:`fold_weight`), so the objective has no jump where they start to be located. The search
 space is the declared box of :func:`geardyn.model.variants.unknowns_of` together with
 the discrete choice of variant; variants whose meshing state is linearly unstable
 (computed, :func:`geardyn.model.variants.linear_stability`) are left out, since their
@@ -28,6 +31,7 @@ journal file: a search run again with the same journal continues where it stoppe
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +46,7 @@ from geardyn.model.states import initial_state
 from geardyn.model.variants import linear_stability, parse_variant, unknowns_of, variant_label, with_unknowns
 from geardyn.options import SolverOptions
 from geardyn.report import paper
+from geardyn.report.calibration import _Settler
 from geardyn.schema import Motion, MotionKind
 
 CONFIG = SolverOptions(transient_max=128, max_period=8, record_min=8, lyapunov=False, samples=16)
@@ -67,9 +72,7 @@ DEFAULT_UNKNOWNS = ("mass", "inertia", "per-gear", "share_2", "share_3", "bearin
 
 # ------------------------------------------------------------------------- located points
 def _settle(system: DimensionlessSystem, omega: float, state: np.ndarray, config: SolverOptions):
-    p = system.with_params(omega=float(omega))
-    cs = p.compile("reduced")
-    return settle_points(cs, cs.column[:, None], state[:, None], omega_max(p), config)[0]
+    return _Settler(system)(omega, state, config)
 
 
 def _onset(system, j: int, hit: Callable, lo: float, hi: float, step: float, tolerance: float,
@@ -81,7 +84,8 @@ def _onset(system, j: int, hit: Callable, lo: float, hi: float, step: float, tol
     end = lo if down else hi
     if state is None:
         state = initial_state(system.with_params(omega=start), "reduced")
-    res = _settle(system, start, state, config)
+    settle = _Settler(system)          # compiled once: omega is only row 0 of the column
+    res = settle(start, state, config)
     if res.failed:
         return math.nan, None, None
     if hit(res, j):
@@ -89,7 +93,7 @@ def _onset(system, j: int, hit: Callable, lo: float, hi: float, step: float, tol
     before, state_before = start, res.final_state
     while sign * (end - before) > 1e-12:
         after = before + sign * min(step, abs(end - before))
-        res = _settle(system, after, state_before, config)
+        res = settle(after, state_before, config)
         if res.failed:
             return math.nan, None, None
         if hit(res, j):
@@ -100,7 +104,7 @@ def _onset(system, j: int, hit: Callable, lo: float, hi: float, step: float, tol
     state_after = res.final_state
     while abs(after - before) > tolerance:
         mid = 0.5 * (before + after)
-        res = _settle(system, mid, state_before, config)
+        res = settle(mid, state_before, config)
         if not res.failed and hit(res, j):
             after, state_after = mid, res.final_state
         else:
@@ -126,9 +130,47 @@ BRANCH = dict(step=0.04, max_step=0.2)
 EVENT_TOLERANCE = 1e-6
 #: the Fig. 3 window the report continues the period-1 branch over: [g - 0.04, g + 0.16]
 WINDOW = (0.04, 0.16)
-#: the grazing and the saddle-nodes are located (continued) only for candidates whose
-#: bracketed grazing is this close to the target grazing; the others are far from it anyway
+#: the saddle-nodes (the costly continuation over the Fig. 3 window) count fully for candidates
+#: whose located grazing is within GATE of the target grazing; their weight then falls smoothly
+#: (smoothstep) to 0 at GATE + BLEND, beyond which they are not located (fold_weight)
 GATE = 0.05
+BLEND = 0.05
+
+
+def fold_weight(distance: float, gate: float = GATE, blend: float = BLEND) -> float:
+    """Weight of the located saddle-node terms for a grazing `distance` from the target.
+
+    1 up to `gate`, 0 from ``gate + blend`` on, and the smoothstep
+    ``1 - (3 t^2 - 2 t^3)``, ``t = (distance - gate) / blend``, in between: continuous with
+    its first derivative, so the objective's blend of located and unlocated terms
+    (:func:`objective`) has no jump where the saddle-nodes start to be located.
+
+    Parameters
+    ----------
+    distance : float
+        ``|grazing - target grazing|`` (NaN: no grazing, weight 0).
+    gate, blend : float
+        Where the weight starts to fall, and over how much it falls to 0
+        (``gate = math.inf``: always 1; ``blend = 0``: the hard gate).
+
+    Returns
+    -------
+    float
+        In [0, 1].
+
+    Examples
+    --------
+    >>> fold_weight(0.03), fold_weight(0.075), fold_weight(0.1), fold_weight(float("nan"))
+    (1.0, 0.5, 0.0, 0.0)
+    """
+    if not math.isfinite(distance):
+        return 0.0
+    if distance <= gate:
+        return 1.0
+    if blend <= 0 or distance >= gate + blend:
+        return 0.0
+    t = (distance - gate) / blend
+    return float(1.0 - t * t * (3.0 - 2.0 * t))
 
 
 def _located_grazing(system, surface: str, before: float, after: float, state_before):
@@ -190,20 +232,21 @@ def located_folds(system: DimensionlessSystem, start: float, stop: float, guess=
 
 def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str = "12", tolerance: float = 5e-4,
                    config: SolverOptions = CONFIG, folds: bool = True, target: float | None = None,
-                   gate: float = GATE) -> dict:
+                   gate: float = GATE, blend: float = BLEND) -> dict:
     """The located points of the objective for one system.
 
     The first grazing is bracketed by continuation of settled runs (steps of 0.02, then
-    bisection to `tolerance`). For a candidate whose bracket lies within `gate` of the
-    `target` grazing it is then located on the period-1 branch by geardyn's continuation
-    (:func:`geardyn.analysis.branches.continuation`, grazing event to
-    :data:`EVENT_TOLERANCE`), and at level ``cheap`` and above the saddle-nodes of the
-    period-1 branch over the report's Fig. 3 window are located too
-    (:func:`located_folds`, from the last non-impacting orbit below the grazing, through
-    the folds, until omega passes the end of the report's window, grazing + 0.16). Farther candidates keep the bisected grazing
-    (``grazing_located`` False) and have no saddle-nodes (a missing point in the
-    objective): the gate keeps the continuation, the costly part, to the candidates
-    where its precision matters.
+    bisection to `tolerance`), then located on the period-1 branch by geardyn's
+    continuation (:func:`geardyn.analysis.branches.continuation`, grazing event to
+    :data:`EVENT_TOLERANCE`; about 0.7 s), for every candidate. At level ``cheap`` and
+    above the saddle-nodes of the period-1 branch over the report's Fig. 3 window are
+    located too (:func:`located_folds`, from the last non-impacting orbit below the
+    grazing, through the folds, until omega passes the end of the report's window,
+    grazing + 0.16; 3 to 10 s), but only where they count: their weight in the objective,
+    ``fold_weight`` (:func:`fold_weight` of the located grazing's distance to `target`), is
+    1 within `gate`, falls smoothly to 0 at ``gate + blend``, and beyond that they are not
+    located (the continuation, the costly part, is kept to the candidates where it
+    matters, and the objective stays continuous across that edge).
 
     Parameters
     ----------
@@ -223,16 +266,18 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
         Locate the saddle-nodes (level ``cheap`` and above).
     target : float, optional
         The grazing the gate is measured from (the paper's 0.7164 by default).
-    gate : float
-        Points are located only if ``|bracketed grazing - target| <= gate``
-        (``math.inf``: always).
+    gate, blend : float
+        The saddle-nodes' weight (``fold_weight``) is 1 for ``|grazing - target| <= gate``
+        and falls to 0 at ``gate + blend`` (:func:`fold_weight`; ``gate = math.inf``: always
+        located, weight 1).
 
     Returns
     -------
     dict
         ``grazing`` (located, else bisected; NaN where not found), ``grazing_located``,
-        ``return`` (the settled impacting branch's return to non-impacting motion),
-        ``saddle_nodes`` (list, in branch order; absent when not located),
+        ``grazing_bracket`` (the bisected one), ``fold_weight``, ``return`` (the settled
+        impacting branch's return to non-impacting motion), ``saddle_nodes`` (list, in
+        branch order; absent when not located, i.e. where ``fold_weight`` is 0),
         ``bilateral_0.2``, ``bilateral_0.35``, ``labels`` ({omega: label}), as far as the
         level asks.
 
@@ -249,14 +294,15 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
     j = labels.index(pair)
     out: dict = {}
     g, state_hit, state_before = _onset(system, j, _impacting, 0.1, 2.0, 0.02, tolerance, config)
-    out["grazing"], out["grazing_located"] = g, False
+    out["grazing"], out["grazing_located"], out["grazing_bracket"] = g, False, g
     target = paper.GRAZING_OMEGA if target is None else float(target)
-    near = math.isfinite(g) and abs(g - target) <= gate
     start = g - 0.5 * tolerance - 1e-3        # just below the bracket's non-impacting end
-    if near and state_before is not None:
+    if math.isfinite(g) and state_before is not None:
         located = _located_grazing(system, f"{pair} drive", start, g + 0.5 * tolerance, state_before)
         if math.isfinite(located) and abs(located - g) <= tolerance + 2e-3:
             out["grazing"], out["grazing_located"] = located, True
+    weight = fold_weight(abs(out["grazing"] - target), gate, blend)
+    out["fold_weight"] = weight
     if level == "grazing":
         return out
     ret = math.nan
@@ -267,7 +313,7 @@ def located_points(system: DimensionlessSystem, level: str = "cheap", pair: str 
             ret, _, _ = _onset(system, j, _not_impacting, 0.1, top, 0.01, tolerance, config,
                                state=res.final_state, down=True)
     out["return"] = ret
-    if folds and near:
+    if folds and weight > 0:
         # from the non-impacting orbit below the grazing, through the folds, to the end of
         # the report's Fig. 3 window (grazing + 0.16)
         out["saddle_nodes"] = located_folds(system, start, out["grazing"] + WINDOW[1], state_before)
@@ -342,7 +388,11 @@ def objective(points: dict, targets: dict | None = None) -> tuple[float, dict]:
     Returns
     -------
     (float, dict)
-        The weighted sum, and each term.
+        The weighted sum, and each term. The saddle-node and hysteresis terms are
+        ``w * (term with the located saddle-nodes) + (1 - w) * (term without them)`` with
+        ``w = points["fold_weight"]`` (:func:`fold_weight`; without that key, 1 if
+        saddle-nodes are given, else 0): a missing saddle-node costs :data:`CAP`, the zone
+        without them is the grazing to the return point.
 
     Examples
     --------
@@ -356,17 +406,25 @@ def objective(points: dict, targets: dict | None = None) -> tuple[float, dict]:
             v = points[key]
             terms[key] = CAP if not math.isfinite(v) else min(CAP, abs(v - targets[key]) / SCALES[key])
     folds = [w for w in points.get("saddle_nodes") or [] if math.isfinite(w)]
+    # the located saddle-nodes' terms are blended with the terms without them (a missing
+    # saddle-node, the zone from the grazing and the return point) by their weight: no jump
+    # where the saddle-nodes start to be located (fold_weight)
+    weight = float(points.get("fold_weight", 1.0 if "saddle_nodes" in points else 0.0))
     if "return" in points and "saddle_node" in targets:     # level cheap and above
-        terms["saddle_node"] = (min(CAP, min(abs(w - targets["saddle_node"]) for w in folds) / SCALES["saddle_node"])
-                                if folds else CAP)
+        near = (min(CAP, min(abs(w - targets["saddle_node"]) for w in folds) / SCALES["saddle_node"])
+                if folds else CAP)
+        terms["saddle_node"] = weight * near + (1.0 - weight) * CAP
     if "return" in points and "hysteresis" in targets:
         lo, hi = targets["hysteresis"]
-        zone = hysteresis_zone(points)
-        if zone is not None:
+
+        def miss(zone):
+            if zone is None:
+                return CAP
             a, b = zone
-            terms["hysteresis"] = min(CAP, (max(0.0, a - hi) + max(0.0, lo - b)) / SCALES["hysteresis"])
-        else:
-            terms["hysteresis"] = CAP
+            return min(CAP, (max(0.0, a - hi) + max(0.0, lo - b)) / SCALES["hysteresis"])
+
+        without = miss(hysteresis_zone({k: v for k, v in points.items() if k != "saddle_nodes"}))
+        terms["hysteresis"] = weight * miss(hysteresis_zone(points)) + (1.0 - weight) * without
     if "labels" in points and "labels" in targets:
         want = targets["labels"]
         terms["labels"] = sum(_label_distance(points["labels"].get(w, ""), want[w]) for w in want)
@@ -471,7 +529,8 @@ def expand_unknowns(system: DimensionlessSystem, names) -> tuple[str, ...]:
 def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal: str | Path | None = None,
              variants=DEFAULT_VARIANTS, unknowns=DEFAULT_UNKNOWNS, level: str = "cheap", targets: dict | None = None,
              tolerance: float = 5e-4, progress: Callable[[int], None] = lambda n=1: None,
-             study_name: str = "geardyn-identify", gate: float = GATE) -> Identification:
+             study_name: str = "geardyn-identify", gate: float = GATE, blend: float = BLEND,
+             bounds: dict | None = None, multivariate: bool = False, start=(), polish: int = 0) -> Identification:
     """Search variants and the box of unknowns for the set closest to the paper.
 
     Parameters
@@ -501,9 +560,28 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
         Called with 1 after every trial.
     study_name : str
         Name of the study in the journal.
-    gate : float
-        Candidates whose bracketed grazing lies within `gate` of the target grazing get
-        the continuation's located points (:func:`located_points`).
+    bounds : dict, optional
+        ``{name: (low, high)}``: a narrower box for some of the searched unknowns (inside
+        the declared one).
+    start : sequence of Candidate
+        Candidates evaluated first when the journal holds no trial yet (e.g. a preset's
+        set, so that the search starts from it; they count in `budget`). Their values
+        must lie in the box, their variant among the searched ones.
+    polish : int
+        After the sampler's trials, this many more: a Nelder-Mead search
+        (``scipy.optimize.minimize``) over the numeric unknowns from the best trial so far
+        (its variant and discrete choices kept; log-scaled factors in their logarithm,
+        every coordinate clipped to the box, first simplex 5 % of the box wide). Each of
+        its evaluations is a trial of the journal like the others (resumable; a resumed
+        search polishes from the best stored trial). TPE finds the valley, Nelder-Mead its
+        floor: it is what recovers two planted factors in a few dozen trials.
+    multivariate : bool
+        Optuna's multivariate TPE (a joint density of the parameters: better where the
+        unknowns act together on the same points, as mass and inertia factors do).
+    gate, blend : float
+        The saddle-nodes' weight in the objective is 1 for candidates whose located grazing
+        lies within `gate` of the target grazing and falls smoothly to 0 at
+        ``gate + blend`` (:func:`fold_weight`, :func:`located_points`).
 
     Returns
     -------
@@ -520,21 +598,48 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
 
     if isinstance(budget, bool) or not isinstance(budget, (int, np.integer)) or budget < 0:
         raise GeardynInputError("budget", budget, "must be a non-negative whole number of trials")
+    if isinstance(polish, bool) or not isinstance(polish, (int, np.integer)) or polish < 0:
+        raise GeardynInputError("polish", polish, "must be a non-negative whole number of trials")
     if level not in LEVELS:
         raise GeardynInputError("level", level, f"must be one of {', '.join(LEVELS)}")
     box = unknowns_of(base)
     unknowns = expand_unknowns(base, unknowns)
+    for name, lim in (bounds or {}).items():
+        u = box.get(name)
+        if name not in unknowns or u is None or u.choices:
+            raise GeardynInputError("bounds", name, "must name a searched unknown with a numeric box")
+        try:
+            low, high = (float(v) for v in lim)
+        except (TypeError, ValueError):
+            raise GeardynInputError(f"bounds[{name!r}]", lim, "must be a pair (low, high)") from None
+        if not (u.low <= low < high <= u.high):
+            raise GeardynInputError(f"bounds[{name!r}]", lim, f"must satisfy {u.low:g} <= low < high <= {u.high:g}")
+        box[name] = dataclasses.replace(u, low=low, high=high)
     keep, skipped = searchable_variants(base, variants)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = None
     if journal is not None:
         Path(journal).parent.mkdir(parents=True, exist_ok=True)
         storage = JournalStorage(JournalFileBackend(str(journal)))
-    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, max(3, budget // 3)))
+    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, max(3, budget // 3)),
+                                         multivariate=multivariate)
     study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler, direction="minimize",
                                 load_if_exists=True)
+    if start and not study.trials:
+        for cand in start:
+            label = variant_label(parse_variant(cand.variant))
+            if label not in keep:
+                raise GeardynInputError("start", cand.variant, f"must be a searched variant ({', '.join(keep)})")
+            params = {k: v for k, v in cand.values.items() if k in unknowns}
+            for k, v in params.items():
+                u = box[k]
+                if (v not in u.choices) if u.choices else not (u.low <= v <= u.high):
+                    raise GeardynInputError(f"start[{k!r}]", v, "must lie in the searched box")
+            study.enqueue_trial({**params, **({"variant": label} if len(keep) > 1 else {})})
     cache: dict = {}
-    goal = (PAPER_TARGETS if targets is None else targets).get("grazing", paper.GRAZING_OMEGA)
+    wanted = PAPER_TARGETS if targets is None else targets
+    goal = wanted.get("grazing", paper.GRAZING_OMEGA)
+    folds = "saddle_node" in wanted or "hysteresis" in wanted    # else no term reads the saddle-nodes
 
     def run(trial):
         variant = trial.suggest_categorical("variant", keep) if len(keep) > 1 else keep[0]
@@ -547,7 +652,8 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
                 values[name] = trial.suggest_float(name, u.low, u.high, log=u.log)
         try:
             system = Candidate(variant, values).system(base)
-            points = located_points(system, level, tolerance=tolerance, target=goal, gate=gate)
+            points = located_points(system, level, tolerance=tolerance, target=goal, gate=gate, blend=blend,
+                                    folds=folds)
         except GeardynInputError as exc:      # e.g. shares leaving nothing to the last gear
             trial.set_user_attr("error", str(exc))
             return CAP * 10
@@ -564,6 +670,8 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
 
     if budget:
         study.optimize(run, n_trials=int(budget), callbacks=[callback])
+    if polish:
+        _polish(study, run, callback, box, unknowns, keep, int(polish))
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     if not done:
         raise GeardynInputError("budget", budget, "no trial has completed (give a budget > 0)")
@@ -577,6 +685,50 @@ def identify(base: DimensionlessSystem, budget: int = 40, seed: int = 0, journal
     best = min(rows, key=lambda r: r["value"])
     return Identification(Candidate(best["variant"], best["values"]), best["value"], best["points"], best["terms"],
                           rows, skipped, None if journal is None else str(journal))
+
+
+def _polish(study, run, callback, box: dict, unknowns, keep, evaluations: int) -> None:
+    """Nelder-Mead from the best complete trial over the numeric unknowns, every evaluation an
+    enqueued trial of `study` (so journaled)."""
+    import optuna
+    from scipy.optimize import minimize
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    if not done:
+        raise GeardynInputError("polish", evaluations, "needs a completed trial to start from (give a budget > 0)")
+    best = min(done, key=lambda t: t.value)
+    numeric = [n for n in unknowns if not box[n].choices and n in best.params]
+    if not numeric:
+        return
+    fixed = {k: v for k, v in best.params.items() if k not in numeric}
+    if len(keep) > 1:
+        fixed.setdefault("variant", keep[0])
+
+    def to_x(name, v):
+        return math.log(v) if box[name].log else float(v)
+
+    def from_x(name, x):
+        u = box[name]
+        lo, hi = to_x(name, u.low), to_x(name, u.high)
+        x = min(max(float(x), lo), hi)
+        return math.exp(x) if u.log else x
+
+    x0 = np.array([to_x(n, best.params[n]) for n in numeric])
+    width = np.array([to_x(n, box[n].high) - to_x(n, box[n].low) for n in numeric])
+    simplex = np.vstack([x0] + [x0 + 0.05 * width[i] * np.eye(len(x0))[i] for i in range(len(x0))])
+    left = [evaluations]
+
+    def f(x):
+        if left[0] <= 0 or np.array_equal(x, x0):     # scipy may ask once more than maxfev; x0 is known
+            return float(best.value)
+        left[0] -= 1
+        study.enqueue_trial({**fixed, **{n: from_x(n, xi) for n, xi in zip(numeric, x)}})
+        study.optimize(run, n_trials=1, callbacks=[callback])
+        value = study.trials[-1].value
+        return float(value) if value is not None else CAP * 10
+
+    minimize(f, x0, method="Nelder-Mead", options={"maxfev": evaluations, "initial_simplex": simplex,
+                                                    "xatol": 1e-5, "fatol": 1e-6})
 
 
 # ------------------------------------------------------------------------- a preset from a candidate

@@ -64,7 +64,8 @@ def _score(row: ModelRow) -> tuple:
 
 def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
                 executor=None, variants=TABLE_VARIANTS, extra: dict | None = None,
-                status: Callable[[str], None] = lambda s: None, studies: dict | None = None) -> list[ModelRow]:
+                status: Callable[[str], None] = lambda s: None, studies: dict | None = None,
+                grazings: dict | None = None) -> list[ModelRow]:
     """Every claim under each variant of `system`, and the located points.
 
     Parameters
@@ -86,6 +87,12 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
     studies : dict, optional
         Studies already run at `resolution`, by model name (the report's own study of the
         derived model when its resolution is the table's): read instead of rerun.
+    grazings : dict, optional
+        The sweeps' brackets of the first grazing already computed, by model name (the
+        report's own study's, for the derived model): not computed again.
+
+    Each study is run with ``claims_only`` (:func:`geardyn.report.study.run_study`): the
+    table shows no figure, so only what the claims' verdicts read is computed.
 
     Returns
     -------
@@ -111,7 +118,8 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
             todo.append(row)
     for row in todo:
         status(f"model {row.name}")
-        _fill(row, _outcome(run_study(row.system, resolution, progress, executor)))
+        _fill(row, _outcome(run_study(row.system, resolution, progress, executor, claims_only=True,
+                                      grazing_sweep=(grazings or {}).get(row.name))))
     return rows
 
 

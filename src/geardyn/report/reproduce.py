@@ -86,7 +86,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     figures = make_figures(study, out)
     rows_default = evaluate_all(study)
     status("sensitivity of the first grazing")
-    sens = sensitivity(system, "12")
+    sens = sensitivity(system, "12", known=study.grazing_sweep)
     calibration, rows_cal = None, None
     if calibrate:
         status("calibration")
@@ -118,7 +118,9 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         # at the tiny resolution the table's derived model is this report's own study
         same = MODEL_RESOLUTION[res.name] == res.name and not system.variant
         model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
-                                 extra=extra, status=status, studies={"derived": study} if same else None)
+                                 extra=extra, status=status, studies={"derived": study} if same else None,
+                                 # first_grazing does not depend on the resolution: the report's own serves
+                                 grazings={"derived": study.grazing_sweep} if not system.variant else None)
     units = engineering_units(system)
     from geardyn import __version__
 

@@ -128,12 +128,45 @@ def steps(res: Resolution, with_maps: bool = True) -> int:
 
 
 def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[int], None] = lambda n=1: None,
-              executor=None) -> Study:
+              executor=None, claims_only: bool = False, grazing_sweep: float | None = None) -> Study:
+    """Every dataset behind the paper's figures and claims, for `system` at resolution `res`.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+    res : Resolution
+        Grids and settling (:data:`RESOLUTIONS`).
+    progress : callable
+        Advanced by units of work; :func:`steps` in all (also with `claims_only`).
+    executor : optional
+        Executor of the sweeps.
+    claims_only : bool
+        Compute only what the claims' verdicts read (the studies of the table of models,
+        which shows no figure): the Fig. 2 sweep up only (every claim reads the up
+        sweeps), the Fig. 3 sweep up only when the period-1 branch was found (its down
+        sweep then feeds only the text of the hysteresis claim, whose verdict reads the
+        branch's saddle-nodes), the Fig. 4 simulations only at the omegas a claim reads
+        (:func:`geardyn.report.claims.simulated_omegas`), and on the branch only the
+        grazings and saddle-nodes are located (no claim reads its period doublings; the
+        cascade is its own stage). The verdicts are those of the whole study
+        (``tests/test_reproduce.py``); the computed texts say what was not computed.
+    grazing_sweep : float, optional
+        The sweeps' bracket of the first grazing of mesh 12
+        (:func:`geardyn.report.calibration.first_grazing` of `system`, which does not
+        depend on the resolution) when already computed: not computed again.
+
+    Returns
+    -------
+    Study
+    """
     cfg = res.config
     study = Study(system, res)
     omegas = np.linspace(0.1, 3.1, res.sweep_points)
-    study.fig2 = bifurcation(system, "omega", omegas, "both", options=cfg, executor=executor, progress=progress)
-    study.grazing_sweep = first_grazing(system, "12")
+    study.fig2 = bifurcation(system, "omega", omegas, "up" if claims_only else "both", options=cfg,
+                             executor=executor, progress=progress)
+    if claims_only:
+        progress(res.sweep_points)          # the down sweep not run
+    study.grazing_sweep = first_grazing(system, "12") if grazing_sweep is None else float(grazing_sweep)
     progress(40)
     # the Fig. 3 window is centred on the sweeps' bracket of the grazing; without one, on the first
     # impact of mesh 12 in the Fig. 2 up sweep (never on the paper's value)
@@ -141,19 +174,28 @@ def run_study(system: DimensionlessSystem, res: Resolution, progress: Callable[[
     fine = np.linspace(max(0.05, g - 0.04), g + 0.16, res.fine_points)
     # the period-1 branch through the window, from the non-impacting orbit: the grazing and the
     # saddle-nodes of the S-shaped branch located on it
-    study.branch = _branch(system, float(fine[0]), float(fine[-1]), res)
+    study.branch = _branch(system, float(fine[0]), float(fine[-1]), res,
+                           events=("grazing", "SN") if claims_only else None)
     progress(10)
     located = study.located("grazing", "12 drive")
     study.grazing = min(located, key=lambda w: abs(w - g)) if located else study.grazing_sweep
     # a coarse lead-in from omega = 0.1 puts the up sweep on the non-impacting branch that
     # grazes (a start from the static state can land on a coexisting impacting orbit)
     lead_in = np.arange(0.1, fine[0] - 1e-9, 0.02)
-    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "both", options=cfg,
-                             executor=executor, progress=progress)
+    up_only = claims_only and study.branch is not None
+    study.fig3 = bifurcation(system, "omega", np.concatenate([lead_in, fine]), "up" if up_only else "both",
+                             options=cfg, executor=executor, progress=progress)
+    if up_only:
+        progress(len(lead_in) + len(fine))
     study.fig3.attrs["window_start"] = float(fine[0])
     study.grazing_jump = _jump(study.fig3, g)
+    if claims_only:
+        from geardyn.report.claims import simulated_omegas
+
+        read = set(simulated_omegas())
     for w in FIG4_OMEGAS:
-        study.fig4[w] = simulate(system, w, transient=res.transient, periods=res.periods)
+        if not claims_only or w in read:
+            study.fig4[w] = simulate(system, w, transient=res.transient, periods=res.periods)
         progress(1)
     study.maps = _map(system, omegas=np.linspace(0.1, 3.1, res.map_omega), bs=np.linspace(0.0, 1.0, res.map_b),
                       options=cfg, executor=executor, progress=progress)
@@ -186,11 +228,12 @@ SHOOTING = {"full": None, "quick": {"rtol": 1e-9, "atol": 1e-11, "tolerance": 1e
 CURVE_STEPS = {"full": 12, "quick": 3, "tiny": 2}
 
 
-def _branch(system, lo: float, hi: float, res: Resolution):
-    """The period-1 branch from the settled orbit at `lo` to `hi` (None if no orbit is found there)."""
+def _branch(system, lo: float, hi: float, res: Resolution, events=None):
+    """The period-1 branch from the settled orbit at `lo` to `hi` (None if no orbit is found there);
+    `events`: the kinds located (None: all)."""
     try:
         # only mesh 12's grazings are read (claims, curves): the other surfaces' are not located
-        return continuation(system, "omega", lo, hi, period=1, surfaces=("12 drive", "12 back"),
+        return continuation(system, "omega", lo, hi, period=1, surfaces=("12 drive", "12 back"), events=events,
                             options=SHOOTING.get(res.name), **BRANCH_STEPS.get(res.name, BRANCH_STEPS["quick"]))
     except (ShootingError, GeardynInputError):
         return None
