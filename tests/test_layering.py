@@ -15,21 +15,27 @@ import ast
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import geardyn
 
 SRC = Path(geardyn.__file__).resolve().parent
 
 
-def _modules():
+@pytest.fixture(scope="module")
+def modules():
+    """(path relative to the package, AST, every node of it) of each module: parsed once per file."""
+    out = []
     for path in sorted(SRC.rglob("*.py")):
         rel = path.relative_to(SRC).as_posix()
-        yield rel, ast.parse(path.read_text(), filename=rel)
+        tree = ast.parse(path.read_text(), filename=rel)
+        out.append((rel, tree, list(ast.walk(tree))))
+    return out
 
 
-def _imports(tree):
-    """(module, name) of every import in a module (name None for `import x`)."""
-    for node in ast.walk(tree):
+def _imports(nodes):
+    """(module, name) of every import among a module's nodes (name None for `import x`)."""
+    for node in nodes:
         if isinstance(node, ast.Import):
             for alias in node.names:
                 yield alias.name, None
@@ -38,9 +44,9 @@ def _imports(tree):
                 yield node.module, alias.name
 
 
-def test_only_integrate_imports_the_kernels():
-    offenders = sorted({rel for rel, tree in _modules() if not rel.startswith("kernels/") and rel != "integrate.py"
-                        for module, name in _imports(tree)
+def test_only_integrate_imports_the_kernels(modules):
+    offenders = sorted({rel for rel, _, nodes in modules if not rel.startswith("kernels/") and rel != "integrate.py"
+                        for module, name in _imports(nodes)
                         if module.startswith("geardyn.kernels") or (module == "geardyn" and name == "kernels")})
     assert offenders == []
 
@@ -49,16 +55,16 @@ DATASET_IO = {"to_netcdf", "to_zarr", "open_dataset", "load_dataset", "open_zarr
 IO_MODULES = {"io.py", "sweeps/store.py", "analysis/basins.py"}
 
 
-def test_dataset_files_go_through_io():
-    offenders = sorted({rel for rel, tree in _modules() if rel not in IO_MODULES for node in ast.walk(tree)
+def test_dataset_files_go_through_io(modules):
+    offenders = sorted({rel for rel, _, nodes in modules if rel not in IO_MODULES for node in nodes
                         if isinstance(node, ast.Attribute) and node.attr in DATASET_IO})
     assert offenders == []
 
 
-def test_model_helpers_and_coexistence_have_one_home():
+def test_model_helpers_and_coexistence_have_one_home(modules):
     defined = {}
-    for rel, tree in _modules():
-        for node in ast.walk(tree):
+    for rel, _, nodes in modules:
+        for node in nodes:
             if isinstance(node, ast.FunctionDef) and node.name in ("initial_state", "coexistence_intervals",
                                                                     "add_coexistence", "write_dataset"):
                 defined.setdefault(node.name, []).append(rel)
@@ -68,15 +74,15 @@ def test_model_helpers_and_coexistence_have_one_home():
     assert defined["write_dataset"] == ["io.py"]
 
 
-def test_the_report_uses_public_plot_functions_only():
-    for rel, tree in _modules():
+def test_the_report_uses_public_plot_functions_only(modules):
+    for rel, _, nodes in modules:
         if not rel.startswith("report/"):
             continue
-        for module, name in _imports(tree):
+        for module, name in _imports(nodes):
             if module.startswith("geardyn.plots"):
                 assert not any(part.startswith("_") for part in module.split(".")), (rel, module)
                 assert name is None or not name.startswith("_"), (rel, module, name)
-        for node in ast.walk(tree):
+        for node in nodes:
             if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "plots":
                 assert not node.attr.startswith("_"), (rel, node.attr)
             if isinstance(node, ast.Attribute):
