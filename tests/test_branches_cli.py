@@ -89,3 +89,17 @@ def test_no_orbit_at_the_start(single_pair, capsys, monkeypatch):
         main(["continue", "--system", "single-pair", "--start", "0.5", "--stop", "0.6"])
     err = capsys.readouterr().err
     assert exit_info.value.code == 1 and "no periodic orbit" in err and "Traceback" not in err
+
+
+def test_cli_continue_reports_a_branch_the_corrector_gave_up(tmp_path, capsys):
+    """A first step of 0.2 that the corrector cannot follow, with no room to halve it
+    (min_step 0.15): the branch ends at its start with end_status not_converged, said so."""
+    out = tmp_path / "short.nc"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["continue", "--system", "single-pair", "--start", "0.58", "--stop", "0.8", "--step", "0.2",
+              "--max-step", "0.2", "--min-step", "0.15", "-o", str(out), "-q"])
+    assert exit_info.value.code == 0
+    text = capsys.readouterr().out
+    assert "ended early: not_converged" in text and "step below min_step" in text
+    ds = xr.open_dataset(out)
+    assert ds.attrs["end_status"] == "not_converged" and ds["status"].values.tolist() == ["ok"]

@@ -128,8 +128,8 @@ def test_status_enumeration_matches_the_integrator():
              if hasattr(integrate, f"STATUS_{name}")}
     for name, code in codes.items():
         assert Status[name] == code
-    assert schema.STATUS_NAMES == ("ok", "diverged", "max_steps", "step_underflow", "not_settled")
-    assert all(Status(c).message for c in range(5))
+    assert schema.STATUS_NAMES == ("ok", "diverged", "max_steps", "step_underflow", "not_settled", "not_converged")
+    assert all(Status(c).message for c in range(6))
 
 
 def test_solver_config_is_a_deprecated_alias(single_pair):

@@ -107,7 +107,10 @@ class Status(enum.IntEnum):
     (``geardyn.integrate.STATUS_*``). ``NOT_SETTLED`` is the analysis' verdict: the run
     completed, but its sigma_n points do not repeat within ``max_period`` although the
     largest Lyapunov exponent is negative (the transient has not died out, or the period
-    is longer than the limit). Only :attr:`failed` statuses leave a point unclassified.
+    is longer than the limit). ``NOT_CONVERGED`` is the periodic-orbit verbs' verdict
+    (:func:`geardyn.periodic_orbit`, :func:`geardyn.continuation`,
+    :func:`geardyn.bifurcation_curve`): Newton shooting or the continuation corrector did
+    not reach its tolerance. Only :attr:`failed` statuses leave a point unclassified.
 
     Parameters
     ----------
@@ -124,7 +127,7 @@ class Status(enum.IntEnum):
     >>> Status.from_name("max_steps") is Status.MAX_STEPS
     True
     >>> [s.name.lower() for s in Status if s.failed]
-    ['diverged', 'max_steps', 'step_underflow']
+    ['diverged', 'max_steps', 'step_underflow', 'not_converged']
     """
 
     OK = 0
@@ -132,6 +135,7 @@ class Status(enum.IntEnum):
     MAX_STEPS = 2
     STEP_UNDERFLOW = 3
     NOT_SETTLED = 4
+    NOT_CONVERGED = 5
 
     @property
     def label(self) -> str:
@@ -146,7 +150,7 @@ class Status(enum.IntEnum):
     @property
     def failed(self) -> bool:
         """True when the run did not complete (the point carries no classification)."""
-        return self in (Status.DIVERGED, Status.MAX_STEPS, Status.STEP_UNDERFLOW)
+        return self in (Status.DIVERGED, Status.MAX_STEPS, Status.STEP_UNDERFLOW, Status.NOT_CONVERGED)
 
     @classmethod
     def from_name(cls, name) -> "Status":
@@ -167,8 +171,14 @@ STATUS_MESSAGES = {
     Status.STEP_UNDERFLOW: "the adaptive step size fell below its floor (stiff or singular dynamics)",
     Status.NOT_SETTLED: "the run completed, but no period was found although the motion is stable "
                         "(longer transient or larger max_period needed)",
+    Status.NOT_CONVERGED: "Newton shooting (or the continuation corrector) did not reach its tolerance within "
+                          "max_iterations: no periodic orbit was found there",
 }
 STATUS_NAMES = tuple(s.label for s in Status)
+#: the statuses of a simulation's points (simulate, bifurcation, parameter_map, runup, attractors)
+RUN_STATUS_NAMES = tuple(s.label for s in Status if s is not Status.NOT_CONVERGED)
+#: the statuses of a periodic orbit's points (periodic_orbit, continuation, bifurcation_curve)
+ORBIT_STATUS_NAMES = tuple(s.label for s in Status if s is not Status.NOT_SETTLED)
 #: how rows of a parameter map that were never computed are labelled
 PENDING = "pending"
 
@@ -227,9 +237,20 @@ def failures(ds) -> tuple[int, str]:
         return 0, ""
     idx = np.unravel_index(int(np.flatnonzero(failed.ravel())[0]), failed.shape)
     dims = ds["status"].dims
-    where = ", ".join(f"{d} {ds[d].values[i]!s}" if d == DIRECTION else f"{d} = {float(ds[d].values[i]):.6g}"
-                      for d, i in zip(dims, idx))
+    where = ", ".join(_where(ds, d, i) for d, i in zip(dims, idx))
+    if not dims and "omega" in ds.attrs:          # a periodic orbit: its operating point
+        where = f"omega = {float(ds.attrs['omega']):.6g}"
     return int(failed.sum()), where
+
+
+def _where(ds, dim: str, i: int) -> str:
+    if dim == DIRECTION:
+        return f"{dim} {ds[dim].values[i]!s}"
+    if dim == POINT:            # a branch or curve point: the value of its parameter(s)
+        names = [n for n in str(ds.attrs.get("parameters", ds.attrs.get("parameter", ""))).split(",") if n in ds]
+        if names:
+            return ", ".join(f"{n} = {float(ds[n].values[i]):.6g}" for n in names)
+    return f"{dim} = {float(ds[dim].values[i]):.6g}"
 
 
 def raise_on_failure(ds) -> None:
@@ -461,7 +482,7 @@ LEAD = "..."
 _V = Variable
 VARIABLES: dict[str, Variable] = {v.name: v for v in [
     # per point (every verb)
-    _V("status", (LEAD,), "", "ok, or why the point failed: " + ", ".join(STATUS_NAMES)),
+    _V("status", (LEAD,), "", "ok, or why the point failed: " + ", ".join(RUN_STATUS_NAMES)),
     _V("motion", (LEAD, PAIR), "", "motion n-p-q (or chaos, QP, long-period, aperiodic, diverged)"),
     _V("motion_nti", (LEAD, PAIR), "", "motion nT-I (or the same words)"),
     _V("motion_kind", (LEAD, PAIR), "", "periodic, long-period, quasi-periodic, chaotic, aperiodic or diverged"),
@@ -522,6 +543,7 @@ POINT_VARIABLES = tuple(n for n, v in VARIABLES.items() if v.dims[:1] == (LEAD,)
 #: and ``k`` bifurcation_curve (lead dim ``point``). ``<parameter>`` is the variable named
 #: after the continued parameter (``<p1>``, ``<p2>``: the curve's two parameters).
 ORBIT_VARIABLES: dict[str, Variable] = {v.name: v for v in [
+    _V("status", (LEAD,), "", "ok, or why the point failed: " + ", ".join(ORBIT_STATUS_NAMES), "ock"),
     _V("<parameter>", (POINT,), "1", "value of the continued parameter", "c"),
     _V("<p1>", (POINT,), "1", "first parameter (the branch's) at the located event; NaN where not found", "k"),
     _V("<p2>", (POINT,), "1", "second parameter", "k"),

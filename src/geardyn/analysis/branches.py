@@ -38,6 +38,7 @@ from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, a
                                      MONODROMY_METHOD)
 from geardyn import schema
 from geardyn.errors import GeardynInputError, require_finite, require_positive
+from geardyn.schema import RunFailed, Status
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
 
@@ -58,6 +59,7 @@ class BranchPoint:
     tangent: np.ndarray | None = None
     multipliers: np.ndarray | None = None
     summary: dict | None = None
+    status: Status = Status.OK          # why the orbit's sampled run failed (summary None), else ok
 
     def u(self) -> np.ndarray:
         return np.append(self.y, self.p)
@@ -280,8 +282,10 @@ class Continuer:
         if point.summary is None:
             try:
                 point.summary = orbit_summary(self.shooter, point.y, self.column(point.p))
-            except ShootingError:
+                point.status = Status.OK
+            except ShootingError as exc:
                 point.summary = None
+                point.status = exc.status
         return point
 
     def tests(self, point: BranchPoint) -> dict:
@@ -444,6 +448,7 @@ class Branch:
     points: list = field(default_factory=list)
     events: list = field(default_factory=list)     # (kind, surface index, BranchPoint)
     stop_reason: str = ""
+    end_status: Status = Status.OK     # NOT_CONVERGED: the corrector failed before the branch reached its end
 
 
 def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, tangent=None,
@@ -470,6 +475,7 @@ def follow(cont: Continuer, first: BranchPoint, stop: float, direction: float, t
             ds /= 2
             if ds < st.min_step:
                 branch.stop_reason = f"step below min_step at {cont.parameter} = {current.p:.10g}"
+                branch.end_status = Status.NOT_CONVERGED
                 break
             continue
         nxt.arclength = current.arclength + float(t @ (nxt.u() - current.u()))
@@ -521,7 +527,7 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
                  guess=None, step: float | None = None, min_step: float | None = None,
                  max_step: float | None = None, max_points: int | None = None, events=None,
                  event_tolerance: float | None = None, surfaces=None, options=None, progress=None,
-                 **fixed) -> xr.Dataset:
+                 throw: bool = False, **fixed) -> xr.Dataset:
     """Follow a branch of n-periodic orbits in one dimensionless parameter, through folds.
 
     Parameters
@@ -551,6 +557,9 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every branch point.
+    throw : bool
+        Raise :class:`geardyn.RunFailed` when a point failed or the corrector gave up
+        before `stop` (see Returns); by default the branch is returned with its statuses.
     **fixed : float
         Other dimensionless parameters to set first, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
         ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
@@ -560,11 +569,14 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     Returns
     -------
     xarray.Dataset
-        Dimension `point`: the parameter (variable named after it), `stable`, `multipliers`,
-        `x_min`, `x_max`, `kv_max` (point, pair), `motion`, `clearance_distance`
-        (point, surface), `orbit_state`, `arclength`. Dimension `event`: `event_kind`,
-        `event_value`, `event_surface`, `event_multipliers`, `event_state`. Names and
-        units from geardyn.schema (product "continuation").
+        Dimension `point`: `status` (geardyn.Status: ``ok``, or why the sampled orbit
+        run of a corrected point failed), the parameter (variable named after it),
+        `stable`, `multipliers`, `x_min`, `x_max`, `kv_max` (point, pair), `motion`,
+        `clearance_distance` (point, surface), `orbit_state`, `arclength`. Dimension
+        `event`: `event_kind`, `event_value`, `event_surface`, `event_multipliers`,
+        `event_state`. Attributes `stop_reason` and `end_status`: ``ok``, or
+        ``not_converged`` when the corrector failed (step below `min_step`) before
+        `stop`. Names and units from geardyn.schema (product "continuation").
 
     Raises
     ------
@@ -572,7 +584,10 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
         For an unknown parameter, equal or invalid start and stop, a bad period, step,
         event kind or option.
     ShootingError
-        When no periodic orbit is found at `start`.
+        A :class:`geardyn.RunFailed` (status ``not_converged``, or the integration's
+        failure): when no periodic orbit is found at `start` (whatever `throw`).
+    RunFailed
+        With ``throw=True``: a point with a failed status, or ``end_status`` not ``ok``.
 
     Examples
     --------
@@ -618,10 +633,21 @@ def continuation(system: DimensionlessSystem, parameter: str, start: float, stop
     first = cont.solve_fixed(y0, start)
     if first is None:
         raise ShootingError(f"no periodic orbit of period {period} found at {parameter} = {start} from the "
-                            "given start; give a guess or another start")
+                            "given start; give a guess or another start", Status.NOT_CONVERGED)
     direction = 1.0 if stop > start else -1.0
     branch = follow(cont, first, stop, direction, progress=progress)
-    return branch_dataset(cont, branch)
+    return _finish(branch_dataset(cont, branch), throw)
+
+
+def _finish(ds: xr.Dataset, throw: bool) -> xr.Dataset:
+    """throw=True: RunFailed for the first failed point, else for a branch or curve that
+    ended because the corrector failed (``end_status``)."""
+    if throw:
+        schema.raise_on_failure(ds)
+        end = Status.from_name(ds.attrs.get("end_status", "ok"))
+        if end.failed:
+            raise RunFailed(end, ds.attrs["stop_reason"])
+    return ds
 
 
 # ---------------------------------------------------------------------- datasets
@@ -650,6 +676,7 @@ def branch_dataset(cont: Continuer, branch: Branch) -> xr.Dataset:
     ev_mu = np.array([e[2].multipliers for e in ev]).reshape(len(ev), n)
     failed = ["failed"] * nm
     data = {
+        "status": ((PT,), np.array([p.status.label for p in pts], dtype=object), a("status")),
         cont.parameter: ((PT,), np.array([p.p for p in pts]), a("<parameter>", long_name=cont.parameter)),
         "arclength": ((PT,), np.array([p.arclength for p in pts]), a("arclength")),
         "stable": ((PT,), stable, a("stable")),
@@ -680,6 +707,7 @@ def branch_dataset(cont: Continuer, branch: Branch) -> xr.Dataset:
                                   ST: labels, EV: np.arange(len(ev))},
                     attrs={**dataset_attrs(cont.system), "kind": "continuation", "parameter": cont.parameter,
                            "period": int(sh.period), "form": FORM, "stop_reason": branch.stop_reason,
+                           "end_status": branch.end_status.label,
                            "rtol": sh.options.rtol, "event_tolerance": cont.settings.event_tolerance,
                            "monodromy_method": MONODROMY_METHOD})
     ds[ST].attrs = dict(schema.STATE_ATTRS)
@@ -702,7 +730,7 @@ def storable(ds: xr.Dataset) -> xr.Dataset:
 def period_doubling_branch(system: DimensionlessSystem, branch: xr.Dataset, event: int, stop: float, *,
                            step: float | None = None, min_step: float | None = None, max_step: float | None = None,
                            max_points: int | None = None, events=None, event_tolerance: float | None = None,
-                           options=None, progress=None) -> xr.Dataset:
+                           options=None, progress=None, throw: bool = False) -> xr.Dataset:
     """Switch at a located period doubling onto the doubled orbit and follow it to `stop`.
 
     Parameters
@@ -713,7 +741,7 @@ def period_doubling_branch(system: DimensionlessSystem, branch: xr.Dataset, even
         A `continuation` result; `event` indexes its events table (must be "PD").
     stop : float
         The doubled branch is followed until the parameter passes `stop`.
-    step, min_step, max_step, max_points, events, event_tolerance, options, progress
+    step, min_step, max_step, max_points, events, event_tolerance, options, progress, throw
         As in `continuation`.
 
     The doubled branch leaves the PD point along the eigenvector v of the multiplier -1,
@@ -732,6 +760,8 @@ def period_doubling_branch(system: DimensionlessSystem, branch: xr.Dataset, even
     GeardynInputError
         For a `branch` that is not a continuation result or an `event` that is not the
         index of one of its PD events.
+    RunFailed
+        With ``throw=True``, as in `continuation`.
 
     Examples
     --------
@@ -773,7 +803,7 @@ def period_doubling_branch(system: DimensionlessSystem, branch: xr.Dataset, even
     result = follow(cont, first, stop, direction, tangent=np.append(v, 0.0), progress=progress, skip_first=True)
     ds = branch_dataset(cont, result)
     ds.attrs["switched_from"] = f"PD at {parameter} = {p_pd:.12g} of the period-{n} branch"
-    return ds
+    return _finish(ds, throw)
 
 
 def sigma_split(branch: xr.Dataset, system: DimensionlessSystem, options=None) -> np.ndarray:
@@ -810,7 +840,7 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
     options : dict, ShootingOptions or SolverOptions, optional
         As in `continuation`.
     **kwargs
-        Further `continuation` settings (step, max_points, ...).
+        Further `continuation` settings (step, max_points, throw, ...).
 
     Returns
     -------
@@ -826,6 +856,8 @@ def cascade(system: DimensionlessSystem, parameter: str, start: float, stop: flo
         For `levels` that is not a positive integer, or bad `continuation` input.
     ShootingError
         When no orbit is found at `start`.
+    RunFailed
+        With ``throw=True``, as in `continuation`.
 
     Examples
     --------
@@ -986,7 +1018,7 @@ def _locate_on_line(system, names, origin, direction, width, period, options, to
 def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: int, parameters: tuple[str, str],
                       values, *, first_range: tuple[float, float] | None = None, step: float | None = None,
                       min_step: float | None = None, max_points: int = 200, options=None,
-                      progress=None) -> xr.Dataset:
+                      progress=None, throw: bool = False) -> xr.Dataset:
     """Continue a located SN, PD, NS or grazing point in two parameters, through turns.
 
     The curve is followed by pseudo-arclength in the plane of the two parameters: from
@@ -1024,20 +1056,27 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
         Integration and Newton settings (see `periodic_orbit`).
     progress : callable, optional
         Called with 1 after every curve point.
+    throw : bool
+        Raise :class:`geardyn.RunFailed` when a side of the curve ended because the
+        event was no longer found (``end_status`` ``not_converged``).
 
     Returns
     -------
     xarray.Dataset
-        Over `point` (ordered along the curve): both parameters, `arclength` (in the
-        plane), `found`, `orbit_state` (point, state), `multipliers`; scalars
-        `curve_event_kind`, `curve_event_surface`; attributes `parameters`,
-        `event_kind`, `event_surface`, `stop_reason`.
+        Over `point` (ordered along the curve): `status` (``ok``: every point kept is
+        a located event), both parameters, `arclength` (in the plane), `found`,
+        `orbit_state` (point, state), `multipliers`; scalars `curve_event_kind`,
+        `curve_event_surface`; attributes `parameters`, `event_kind`, `event_surface`,
+        `stop_reason` and `end_status` (``ok``, or ``not_converged`` when a side ended
+        with the step below `min_step`: the event was not located any more).
 
     Raises
     ------
     GeardynInputError
         For a `branch` that is not a continuation result, an `event` that is not an index
         of its events, unknown or equal parameters, or an empty or non-finite `values`.
+    RunFailed
+        With ``throw=True``, when ``end_status`` is not ``ok``.
 
     Examples
     --------
@@ -1096,6 +1135,8 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
     def inside(P):
         return lo - 1e-12 <= P[1] <= hi + 1e-12 and f_lo <= P[0] <= f_hi
 
+    gave_up = []        # a side whose event was lost (step below min_step)
+
     def side(sign: float) -> tuple[list[_CurvePoint], str]:
         pts = [start]
         eps = 1e-12 * max(1.0, abs(p2_0))
@@ -1127,6 +1168,7 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
             if point is None or (len(pts) >= 2 and float((point.plane - P) @ T) <= 0):
                 ds /= 2
                 if ds < ds_min:
+                    gave_up.append(True)
                     return pts[1:], f"step below min_step at ({p1}, {p2}) = ({P[0]:.8g}, {P[1]:.8g})"
                 continue
             if not inside(point.plane):
@@ -1160,7 +1202,8 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
         return schema.attrs(name, product="bifurcation_curve", **extra)
 
     PT = schema.POINT
-    ds = xr.Dataset({p2: ((PT,), plane[:, 1], a("<p2>", long_name=p2)),
+    ds = xr.Dataset({"status": ((PT,), np.full(len(rows), Status.OK.label, dtype=object), a("status")),
+                     p2: ((PT,), plane[:, 1], a("<p2>", long_name=p2)),
                      p1: ((PT,), plane[:, 0], a("<p1>", long_name=f"{p1} at the located {kind}")),
                      "arclength": ((PT,), arc, a("arclength", long_name="arclength along the curve in the plane")),
                      "found": ((PT,), np.ones(len(rows), dtype=bool), a("found")),
@@ -1174,6 +1217,7 @@ def bifurcation_curve(system: DimensionlessSystem, branch: xr.Dataset, event: in
                     attrs={**dataset_attrs(system), "kind": "bifurcation_curve", "parameters": f"{p1},{p2}",
                            "period": period, "event_tolerance": tol, "event_kind": kind,
                            "event_surface": surface_label,
-                           "stop_reason": f"decreasing {p2}: {why_down}; increasing {p2}: {why_up}"})
+                           "stop_reason": f"decreasing {p2}: {why_down}; increasing {p2}: {why_up}",
+                           "end_status": (Status.NOT_CONVERGED if gave_up else Status.OK).label})
     ds[schema.STATE].attrs = dict(schema.STATE_ATTRS)
-    return ds
+    return _finish(ds, throw)

@@ -34,6 +34,7 @@ from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
+from geardyn.schema import RunFailed, Status, raise_on_failure
 
 FORM = "reduced"
 
@@ -329,7 +330,8 @@ class Shooter:
             return run_adaptive(self.compiled, np.ascontiguousarray(columns), np.ascontiguousarray(states), P,
                                 rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel)
         except ZeroDivisionError:   # a wild Newton trial state (e.g. along a neutral direction)
-            raise ShootingError("the integration failed (division by zero in the step control)") from None
+            raise ShootingError("the integration failed (division by zero in the step control)",
+                                Status.STEP_UNDERFLOW) from None
 
     def residual(self, y: np.ndarray, column: np.ndarray) -> np.ndarray:
         run = self.map(y[:, None], column[:, None])
@@ -356,13 +358,25 @@ def _check_status(run, what: str):
     status = np.asarray(run.stats["status"])
     bad = status != 0
     if bad.any() or not np.isfinite(run.state).all():
-        code = int(status[bad][0]) if bad.any() else 3
-        names = {1: "max_steps reached", 2: "step-size underflow", 3: "non-finite state"}
-        raise ShootingError(f"{what}: the integration failed ({names.get(code, code)})")
+        code = Status(int(status[bad][0])) if bad.any() else Status.DIVERGED    # non-finite: diverged
+        raise ShootingError(f"{what}: the integration failed ({code.label}: {code.message})", code)
 
 
-class ShootingError(RuntimeError):
-    """The integration of a stroboscopic map failed (divergence, step underflow)."""
+class ShootingError(RunFailed):
+    """A periodic-orbit computation failed: a map's integration (divergence, max_steps,
+    step underflow) or no orbit to start from (not converged).
+
+    A :class:`geardyn.RunFailed`, whose ``status`` says why. Raised where there is no
+    orbit to return (the settling run or a map integration failed, no orbit at the
+    start of a branch); a Newton iteration that merely does not converge is reported in
+    the result's ``status`` instead (``throw=True`` raises it).
+    """
+
+    def __init__(self, message: str, status: Status = Status.DIVERGED):
+        RuntimeError.__init__(self, message)
+        self.status = Status(status)
+        self.where = ""
+        self.count = 1
 
 
 def probe_system(cs: CompiledSystem) -> CompiledSystem:
@@ -454,7 +468,8 @@ def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_col
     except ZeroDivisionError:
         if side is not None:
             side.exception()
-        raise ShootingError("the integration failed (division by zero in the step control)") from None
+        raise ShootingError("the integration failed (division by zero in the step control)",
+                            Status.STEP_UNDERFLOW) from None
     finally:
         pm = side.result() if side is not None else None
     _check_status(run, "shooting")
@@ -709,7 +724,7 @@ def _guess_state(shooter: Shooter, guess, column) -> np.ndarray:
 
 # -------------------------------------------------------------------- public verb
 def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, period: int = 1, guess=None,
-                   options=None, **overrides) -> xr.Dataset:
+                   options=None, *, throw: bool = False, **overrides) -> xr.Dataset:
     """Find an n-periodic orbit by Newton shooting and its Floquet stability.
 
     Parameters
@@ -727,6 +742,10 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
         Integration (rtol, atol), Newton (tolerance, max_iterations) and settling
         (transient) settings; a SolverOptions must name ``method="dopri5"``, and its
         fields that shooting does not use warn (see :func:`shooting_options`).
+    throw : bool
+        Raise :class:`geardyn.RunFailed` when Newton does not converge (status
+        ``not_converged``), as the sweep verbs do for a failed point; by default the
+        result is returned with that status.
     **overrides : float
         Dimensionless parameters by name, and ``rpm=`` (shaft speed of ``gear=``, default the input gear; sets omega), ``torque=`` (N m of
         ``torque_gear=``; scales every f_m), ``backlash_um=`` (half backlash; sets b): the operating
@@ -736,7 +755,8 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     Returns
     -------
     xarray.Dataset
-        `orbit_state` (state), `multipliers` (complex, largest modulus first), `stable`,
+        `status` (``ok`` or ``not_converged``, geardyn.Status), `orbit_state` (state),
+        `multipliers` (complex, largest modulus first), `stable`,
         `residual`, `converged`, `motion` per pair, the orbit series `x`, `v`, `kv`
         (pair, tau), `x_min`, `x_max`, `kv_max` per pair, and per clearance surface
         `clearance_distance` (signed: negative where the orbit crosses it) with
@@ -748,15 +768,18 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     GeardynInputError
         For a bad omega, period, guess, option or parameter name.
     ShootingError
-        When the settling simulation or a map integration fails (divergence, step
-        underflow).
+        A :class:`geardyn.RunFailed` whose ``status`` is ``diverged``, ``max_steps`` or
+        ``step_underflow``: when the settling simulation or a map integration fails, so
+        that there is no orbit to return (whatever `throw`).
+    RunFailed
+        With ``throw=True``, when Newton did not converge (status ``not_converged``).
 
     Examples
     --------
     >>> import geardyn
     >>> orbit = geardyn.periodic_orbit(geardyn.load("single-pair"), omega=0.75)
-    >>> str(orbit["motion"].values[0]), bool(orbit["stable"]), bool(orbit["residual"] < 1e-9)
-    ('1-1-0', True, True)
+    >>> str(orbit["status"].values), str(orbit["motion"].values[0]), bool(orbit["stable"])
+    ('ok', '1-1-0', True)
     """
     from geardyn.units import engineering_keywords
 
@@ -770,7 +793,10 @@ def periodic_orbit(system: DimensionlessSystem, omega: float | None = None, peri
     column = shooter.compiled.column.copy()
     y0 = _guess_state(shooter, guess, column)
     result = newton(shooter, y0, column)
-    return orbit_dataset(shooter, result, column)
+    ds = orbit_dataset(shooter, result, column)
+    if throw:
+        raise_on_failure(ds)
+    return ds
 
 
 def orbit_summary(shooter: Shooter, y: np.ndarray, column: np.ndarray) -> dict:
@@ -833,6 +859,7 @@ def orbit_dataset(shooter: Shooter, result: NewtonResult, column: np.ndarray) ->
     P, ST, SU, M = schema.PAIR, schema.STATE, schema.SURFACE, schema.MULTIPLIER
     ds = xr.Dataset(
         {
+            "status": ((), (Status.OK if result.converged else Status.NOT_CONVERGED).label, a("status")),
             "orbit_state": ((ST,), result.state, a("orbit_state")),
             "multipliers": ((M,), mu, a("multipliers")),
             "multiplier_modulus": ((M,), np.abs(mu), a("multiplier_modulus")),

@@ -19,6 +19,14 @@ def summary(ds, console_=console):
     stable = ds["stable"].values
     console_.print(f"{ds.sizes['point']} points, {parameter} from {p.min():.6g} to {p.max():.6g} "
                    f"({int(stable.sum())} stable, {int((~stable).sum())} unstable); {ds.attrs['stop_reason']}")
+    from geardyn.schema import Status, status_failed
+
+    failed = int(status_failed(ds["status"].values).sum()) if "status" in ds else 0
+    if failed:
+        console_.print(f"[yellow]{failed} point(s) failed (see the status variable)[/yellow]")
+    end = Status.from_name(ds.attrs.get("end_status", "ok"))
+    if end.failed:
+        console_.print(f"[yellow]the branch ended early: {end.label} ({end.message})[/yellow]")
     n = ds.sizes.get("event", 0)
     if not n:
         console_.print("No events located on the branch.")
@@ -53,6 +61,9 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
               backlash_um: float = typer.Option(None, "--backlash-um", help=BACKLASH_HELP),
               step: float = typer.Option(None, help="first arclength step (default 0.01)"),
               max_step: float = typer.Option(None, "--max-step", help="largest arclength step (default 0.1)"),
+              min_step: float = typer.Option(None, "--min-step", help="smallest arclength step: the branch ends "
+                                             "(end_status not_converged) when the corrector fails below it "
+                                             "(default 1e-6)"),
               max_points: int = typer.Option(None, "--max-points", help="points at most (default 400)"),
               output: Path = typer.Option(None, "-o", "--output", help="write the dataset (.nc or .zarr)"),
               mat: Path = typer.Option(None, "--mat", help="also write the branch as a MATLAB .mat file"),
@@ -95,7 +106,8 @@ def continue_(system: str = typer.Option("locomotive", "--system", help=SYSTEM_H
     from geardyn.cli.common import err_console
 
     try:
-        ds = continuation(s, parameter, start, stop, period, step=step, max_step=max_step, max_points=max_points)
+        ds = continuation(s, parameter, start, stop, period, step=step, min_step=min_step, max_step=max_step,
+                          max_points=max_points)
     except ShootingError as exc:           # no orbit at the start: one line, exit code 1
         err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
         raise typer.Exit(1)
