@@ -85,6 +85,48 @@ def test_verb_specific_options_warn(single_pair):
         geardyn.bifurcation(single_pair, "omega", [0.5], options=SolverOptions(transient=16, transient_max=32))
 
 
+@pytest.fixture(scope="module")
+def si_negative_damping(single_pair):
+    """The single pair built in SI from the model classes (geardyn.Gear, Mesh, GearTrain),
+    with its mesh damping ratio made negative past the checks: the element and the
+    parameter checks refuse it (``Mesh(damping_ratio=-1)``, ``with_params``), but the
+    DimensionlessSystem constructor takes dimensionless values as given, with no file in
+    between. The rest equals the preset (same kernel: nothing compiles)."""
+    from geardyn import DimensionlessSystem, Gear, GearTrain, Mesh
+
+    gears = (Gear("1", mass=1.0, inertia=0.0025, base_radius=0.05, torque=10.0, role="input"),
+             Gear("2", mass=1.0, inertia=0.0025, base_radius=0.05, torque=10.0))
+    mesh = dict(name="12", gear_a="1", gear_b="2", projection=(0.0, 1.0, 1.0), mean_stiffness=2e8,
+                stiffness_variation=0.1, backlash=1e-5, te_amplitude=1e-6)
+    with pytest.raises(GeardynInputError, match="damping_ratio = -0.2: must be >= 0"):
+        Mesh(**mesh, damping_ratio=-0.2)
+    train = GearTrain(gears, (Mesh(**mesh, damping_ratio=0.05),), nominal_length=1e-5)
+    sound = DimensionlessSystem(train)
+    for name, value in single_pair.params.items():
+        assert sound[name] == pytest.approx(value, abs=1e-12), name
+    with pytest.raises(GeardynInputError, match="xi_n2 = -0.2: must be >= 0"):
+        sound.with_params(xi_n2=-0.2)
+    bad = DimensionlessSystem(train, values={"xi_n2": -0.2})
+    assert bad["xi_n2"] == -0.2
+    return sound, bad
+
+
+@pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
+def test_negative_damping_in_si_diverges_in_every_verb(si_negative_damping, verb):
+    """x'' - 0.4 x' + ... grows like exp(0.2 tau) (exp(2.5) per forcing period at omega = 0.5)
+    once in contact: every point of every verb is status diverged, with no classification;
+    the same train with its damping ratio 0.05 is ok everywhere."""
+    sound, bad = si_negative_damping
+    ds = _verbs(bad)[verb](_for(verb))
+    assert set(np.atleast_1d(ds["status"].values).ravel().tolist()) == {"diverged"}
+    assert set(np.asarray(ds["motion_kind"].values).ravel().tolist()) == {"diverged"}
+    assert np.isnan(ds["kv_max"].values).all() and (np.asarray(ds["impact_state"].values) == -1).all()
+    with pytest.raises(RunFailed, match="run diverged"):
+        _verbs(bad)[verb](_for(verb), throw=True)
+    ok = _verbs(sound)[verb](_for(verb), throw=True)
+    assert set(np.atleast_1d(ok["status"].values).ravel().tolist()) <= {"ok", "not_settled"}
+
+
 @pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
 def test_forced_divergence_is_reported_by_every_verb(single_pair, verb):
     """RK4 with 2 steps per forcing period at omega ~ 0.5: h = 2 pi / (0.5 * 2) = 6.3, far
