@@ -160,8 +160,8 @@ def fold_weight(distance: float, gate: float = GATE, blend: float = BLEND) -> fl
 
     Examples
     --------
-    >>> fold_weight(0.03), fold_weight(0.075), fold_weight(0.1), fold_weight(float("nan"))
-    (1.0, 0.5, 0.0, 0.0)
+    >>> [round(fold_weight(d), 12) for d in (0.03, 0.075, 0.1)], fold_weight(float("nan"))
+    ([1.0, 0.5, 0.0], 0.0)
     """
     if not math.isfinite(distance):
         return 0.0
