@@ -313,8 +313,8 @@ def _damaged_open(workdir):
     import tempfile
     from pathlib import Path
 
-    from geardyn.sweeps.store import MapStore, open_map
-    from geardyn.sweeps.parameter_map import map_layout, parse_axes
+    from geardyn.sweeps.parameter_map import map_layout, open_map, parse_axes
+    from geardyn.sweeps.store import MapStore
 
     system = geardyn.load("single-pair")
     s, x, xs, y, ys = parse_axes(system, dict(omega=np.array([0.5, 1.0]), b=np.array([0.1])))

@@ -1,8 +1,10 @@
 """The layering rules of issue 9, read from the source (AST), so a violation fails:
 
 - only ``geardyn/integrate.py`` imports the kernel layer (``geardyn.kernels``);
-- datasets are written and read through ``geardyn.io`` (the stores keep their own
-  layout: ``sweeps/store.py`` and the census store of ``analysis/basins.py``);
+- datasets are written and read through ``geardyn.io`` (the map store keeps its own
+  layout in ``sweeps/store.py``; the census store is in ``geardyn.io``), and neither
+  store computes: ``sweeps/store.py`` imports no analysis (the coexistence a map carries
+  is added by the reader ``parameter_map.open_map`` and the verb);
 - model helpers live in ``model/`` (``initial_state`` is defined there only);
 - coexistence is computed in ``analysis/hysteresis.py`` only;
 - the report uses only public plot functions (no ``_private`` name, no ``plots._common``)
@@ -52,13 +54,21 @@ def test_only_integrate_imports_the_kernels(modules):
 
 
 DATASET_IO = {"to_netcdf", "to_zarr", "open_dataset", "load_dataset", "open_zarr", "open_mfdataset"}
-IO_MODULES = {"io.py", "sweeps/store.py", "analysis/basins.py"}
+IO_MODULES = {"io.py", "sweeps/store.py"}
 
 
 def test_dataset_files_go_through_io(modules):
     offenders = sorted({rel for rel, _, nodes in modules if rel not in IO_MODULES for node in nodes
                         if isinstance(node, ast.Attribute) and node.attr in DATASET_IO})
     assert offenders == []
+
+
+def test_the_stores_store_and_load_only(modules):
+    """Neither the map store nor the I/O module imports the analysis layer (no
+    hysteresis computed on read), and the map store's reader gives no coexistence."""
+    for rel, _, nodes in modules:
+        if rel in IO_MODULES:
+            assert not [m for m, _ in _imports(nodes) if m.startswith("geardyn.analysis")], rel
 
 
 def test_model_helpers_and_coexistence_have_one_home(modules):

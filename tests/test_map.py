@@ -15,7 +15,8 @@ import geardyn
 from geardyn.analysis.attractor import SolverConfig
 from geardyn.errors import GeardynInputError
 from geardyn.sweeps.parameter_map import parameter_map
-from geardyn.sweeps.store import compare_stores, open_map
+from geardyn.sweeps.parameter_map import open_map
+from geardyn.sweeps.store import compare_stores
 
 CFG = SolverConfig(transient_max=32, transient_min=16, chunk=16, max_period=8, record_min=8, samples=16)
 AXES = dict(omega=np.linspace(0.1, 3.1, 4), b=np.linspace(0.0, 1.0, 3))

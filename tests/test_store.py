@@ -13,7 +13,8 @@ import geardyn
 from geardyn.analysis.attractor import SolverConfig
 from geardyn.errors import GeardynInputError
 from geardyn.sweeps.parameter_map import map_layout, parameter_map, parse_axes
-from geardyn.sweeps.store import STRING_WIDTH, MapStore, compare_stores, export_netcdf, open_map
+from geardyn.sweeps.parameter_map import export_netcdf, open_map
+from geardyn.sweeps.store import STRING_WIDTH, MapStore, compare_stores
 
 CFG = SolverConfig(transient_max=32, transient_min=16, chunk=16, max_period=8, record_min=8, samples=16)
 AXES = dict(omega=np.linspace(0.1, 3.1, 3), b=np.linspace(0.0, 1.0, 3))
@@ -147,3 +148,19 @@ def test_netcdf_round_trip(full, tmp_path):
     back.close()
     with pytest.raises(GeardynInputError, match=".nc"):
         export_netcdf(full, tmp_path / "map.zarr")
+
+
+def test_the_store_loads_and_the_reader_adds_the_coexistence(full):
+    """Layering (issue 9): the store holds no coexistence and computes none on read
+    (load_map); the reader open_map adds the schema's intervals and mask from the
+    analysis, the same as add_coexistence on the stored arrays; the old import path works."""
+    from geardyn.analysis.hysteresis import add_coexistence
+    from geardyn.sweeps import store
+    from geardyn.sweeps.store import load_map
+
+    raw = load_map(full)
+    assert "coexist" not in raw and "coexistence_start" not in raw
+    ds = open_map(full)
+    assert "coexist" in ds and ds.sizes["interval"] == 0 and not ds["coexist"].any()   # one direction
+    xr.testing.assert_identical(ds, add_coexistence(raw))
+    assert store.open_map is open_map and store.export_netcdf is export_netcdf

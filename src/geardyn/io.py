@@ -314,3 +314,189 @@ def write_text(text: str, path) -> Path:
     finally:
         _discard(tmp)
     return p
+
+
+# ----------------------------------------------------------------------------- census stores
+#: ``store_kind`` of a census store (``attractors`` / ``basins`` / ``basin_fractions``, ``store=``)
+CENSUS_STORE_KIND = "basin-census"
+#: what a census store keeps per start state: dims after the row dims (parameter value,
+#: task, slot) and dtype ("str": fixed-width strings of the map store)
+CENSUS_MEMBER_FIELDS = {
+    "status": ((), "str"), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), "str"),
+    "motion_nti": (("pair",), "str"), "motion_kind": (("pair",), "str"), "period": (("pair",), "int64"),
+    "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"), "impact_state": (("pair",), "int64"),
+    "kv_max": (("pair",), "float64"), "lyapunov": ((), "float64"), "poincare_x": (("pair", "sample"), "float64"),
+    "poincare_v": (("pair", "sample"), "float64"), "transient_periods": ((), "int64"),
+    "final_state": (("state",), "float64"),
+}
+
+
+def census_layout(parameter: str, values, n_batches: int, batch: int, pairs, states, samples: int,
+                  settings: dict, form: str = "reduced"):
+    """The on-disk layout of a census store: rows (parameter value, task), ``batch`` slots each.
+
+    Parameters
+    ----------
+    parameter : str
+        Name of the swept parameter (``"omega"`` for one census).
+    values : array of float
+        Its values (the first row dimension).
+    n_batches, batch : int
+        Tasks per value (the second row dimension) and start states per task.
+    pairs, states : sequence of str
+        Mesh labels and state labels of the compiled form.
+    samples : int
+        sigma_n points kept per start state.
+    settings : dict
+        What the store was made with (compared on resume).
+    form : str
+        The form of the states (for the ``state`` coordinate's description).
+
+    Returns
+    -------
+    geardyn.sweeps.store.Layout
+        Coordinates, one variable per :data:`CENSUS_MEMBER_FIELDS` entry, attributes.
+
+    Raises
+    ------
+    GeardynInputError
+        Never for valid arguments (a layout is only a description).
+
+    Examples
+    --------
+    >>> lay = census_layout("omega", [0.5], 1, 64, ["12"], ["x12", "dx12/dtau"], 8, {})
+    >>> [v.name for v in lay.variables][:3], lay.variables[0].dims
+    (['status', 'failed', 'irregular'], ('omega', 'batch', 'slot'))
+    """
+    import numpy as np
+
+    from geardyn.sweeps.store import STRING_DTYPE, Layout, Variable
+
+    coords = {
+        parameter: ((parameter,), np.asarray(values, dtype=float), {"long_name": parameter, "units": "1"}),
+        "batch": (("batch",), np.arange(n_batches), {"long_name": "task of start states"}),
+        "slot": (("slot",), np.arange(batch), {"long_name": "start state within the task"}),
+        "pair": (("pair",), list(pairs), {"long_name": "gear mesh"}),
+        "sample": (("sample",), np.arange(samples), {"long_name": "sigma_n point index"}),
+        "state": (("state",), list(states), {"long_name": f"state vector of the {form} form"}),
+    }
+    variables = [Variable(name, (parameter, "batch", "slot") + dims, STRING_DTYPE if dtype == "str" else dtype, {})
+                 for name, (dims, dtype) in CENSUS_MEMBER_FIELDS.items()]
+    return Layout(coords=coords, variables=variables, constants={},
+                  attrs={"kind": CENSUS_STORE_KIND, "parameter": parameter}, settings=settings)
+
+
+class CensusStore:
+    """A census store on disk: per-task member results in a map store (rows = (parameter
+    value, task)), and the finished census as the group ``census``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.zarr`` folder.
+    layout : geardyn.sweeps.store.Layout
+        From :func:`census_layout`.
+    resume, overwrite : bool
+        Continue an existing store (its settings must match), or replace one geardyn wrote.
+
+    Raises
+    ------
+    GeardynInputError
+        When the store exists and neither is given, or its settings differ (resume).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> lay = census_layout("omega", [0.5], 1, 2, ["12"], ["x12", "dx12/dtau"], 1, {"store_kind": CENSUS_STORE_KIND})
+    >>> store = CensusStore(folder / "c.zarr", lay, resume=False, overwrite=False)
+    >>> store.done().tolist()
+    [[False]]
+    """
+
+    def __init__(self, path, layout, resume: bool, overwrite: bool):
+        from geardyn.sweeps.store import MapStore
+
+        if path is not None and Path(path).exists() and not resume and not overwrite:
+            raise GeardynInputError("store", str(path), "exists; pass resume=True (--resume) to continue it or "
+                                    "overwrite=True (--overwrite) to start again")
+        # resume: settings compared (a map store or another census is refused), damaged rows repaired
+        self.ms = MapStore.create_or_resume(path, layout, resume=resume, overwrite=overwrite)
+        self.path = path
+        self.batch = int(layout.coords["slot"][1].size)
+
+    def done(self):
+        """Boolean array over (parameter value, task): which tasks are stored."""
+        return self.ms.done()
+
+    def write(self, index, record: dict) -> None:
+        """Store one task's member results (arrays over its start states) at (value, task)."""
+        import numpy as np
+
+        iv, ib = index
+        B = len(record["status"])
+        values = {}
+        for name in CENSUS_MEMBER_FIELDS:
+            arr = np.asarray(record[name])
+            if B < self.batch:                  # last task: pad to the row width
+                fill = "" if arr.dtype.kind in "OU" else (-1 if arr.dtype.kind in "iu" else np.nan)
+                pad = np.full((self.batch - B,) + arr.shape[1:], fill,
+                              dtype=object if arr.dtype.kind in "OU" else arr.dtype)
+                arr = np.concatenate([arr.astype(pad.dtype), pad], axis=0)
+            values[name] = arr
+        self.ms.write_row(iv, ib, values)
+
+    def read(self, index, size: int) -> dict:
+        """The member results of the stored task at (value, task): its first `size` slots."""
+        iv, ib = index
+        out = {}
+        for name in CENSUS_MEMBER_FIELDS:
+            arr = self.ms.group[name][iv, ib][:size]
+            out[name] = arr.astype(object) if arr.dtype.kind == "U" else arr
+        return out
+
+    def write_result(self, ds) -> None:
+        """Store the finished census (its strings as fixed-width text) as the group ``census``."""
+        if self.path is None:
+            return
+        out = ds.copy()
+        for name, var in out.variables.items():
+            if var.dtype == object:
+                out[name] = var.astype(str)
+        out.to_zarr(str(self.path), group="census", mode="w", zarr_format=2, consolidated=False)
+
+
+def open_census(path):
+    """The finished census (attractors / basins / basin_fractions) of a Zarr store written with `store=`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The store folder.
+
+    Returns
+    -------
+    xarray.Dataset
+        The census, as the verb returned it (loaded into memory).
+
+    Raises
+    ------
+    GeardynInputError
+        When the folder does not exist or holds no finished census.
+
+    Examples
+    --------
+    >>> open_census("missing.zarr")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: store = 'missing.zarr': does not exist
+    """
+    import xarray as xr
+
+    p = Path(path)
+    if not p.exists():
+        raise GeardynInputError("store", str(path), "does not exist")
+    try:
+        return xr.open_zarr(str(p), group="census", zarr_format=2, consolidated=False).load()
+    except (OSError, KeyError, ValueError, FileNotFoundError):
+        raise GeardynInputError("store", str(path), "holds no finished census (run again with resume=True)") from None

@@ -29,7 +29,6 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -37,6 +36,7 @@ import xarray as xr
 
 from geardyn.analysis.attractor import omega_max, settle_points
 from geardyn.errors import GeardynInputError, require_finite, require_positive
+from geardyn.io import CENSUS_MEMBER_FIELDS, CENSUS_STORE_KIND, CensusStore, census_layout, open_census  # noqa: F401
 from geardyn.options import SolverOptions, resolve_options
 from geardyn.schema import Status, state_labels
 from geardyn.sweeps.store import holds_store_lock
@@ -60,7 +60,7 @@ CONFIDENCE = 0.95
 IRREGULAR_ORBIT_PERIODS = 8
 ORBIT_SAMPLES_PER_PERIOD = 64
 
-STORE_KIND = "basin-census"
+STORE_KIND = CENSUS_STORE_KIND
 
 
 def census_config() -> SolverOptions:
@@ -230,8 +230,7 @@ def confirm_attractors(system, form: str, config: SolverOptions, found: list, re
     return label, atts, confirmed
 
 
-MEMBER_FIELDS = ("status", "failed", "irregular", "motion", "motion_nti", "motion_kind", "period", "impacts_drive", "impacts_back", "impact_state",
-                 "kv_max", "lyapunov", "poincare_x", "poincare_v", "transient_periods", "final_state")
+MEMBER_FIELDS = tuple(CENSUS_MEMBER_FIELDS)
 
 
 def _concat(records: list[dict], n: int) -> dict:
@@ -461,26 +460,9 @@ def _hex(values) -> list[str]:
 
 
 def _store_layout(system, compiled, parameter: str, values: np.ndarray, n_batches: int, config, settings: dict):
-    from geardyn.sweeps.store import STRING_DTYPE, Layout, Variable
-
-    S = option(config, "samples")
-    coords = {
-        parameter: ((parameter,), values, {"long_name": parameter, "units": "1"}),
-        "batch": (("batch",), np.arange(n_batches), {"long_name": "task of start states"}),
-        "slot": (("slot",), np.arange(BATCH), {"long_name": "start state within the task"}),
-        "pair": (("pair",), list(compiled.mesh_labels), {"long_name": "gear mesh"}),
-        "sample": (("sample",), np.arange(S), {"long_name": "sigma_n point index"}),
-        "state": (("state",), state_names(compiled), {"long_name": f"state vector of the {compiled.kind} form"}),
-    }
-    per = {"status": ((), STRING_DTYPE), "failed": ((), "bool"), "irregular": ((), "bool"), "motion": (("pair",), STRING_DTYPE), "motion_nti": (("pair",), STRING_DTYPE),
-           "motion_kind": (("pair",), STRING_DTYPE), "period": (("pair",), "int64"), "impacts_drive": (("pair",), "int64"), "impacts_back": (("pair",), "int64"),
-           "impact_state": (("pair",), "int64"), "kv_max": (("pair",), "float64"), "lyapunov": ((), "float64"),
-           "poincare_x": (("pair", "sample"), "float64"), "poincare_v": (("pair", "sample"), "float64"),
-           "transient_periods": ((), "int64"), "final_state": (("state",), "float64")}
-    # the store's rows are (parameter value, batch); slot is inside a row
-    variables = [Variable(name, (parameter, "batch", "slot") + dims, dtype, {}) for name, (dims, dtype) in per.items()]
-    return Layout(coords=coords, variables=variables, constants={},
-                  attrs={"kind": STORE_KIND, "parameter": parameter}, settings=settings)
+    """The census store's layout (geardyn.io.census_layout) for this system and options."""
+    return census_layout(parameter, values, n_batches, BATCH, compiled.mesh_labels, state_names(compiled),
+                         option(config, "samples"), settings, form=compiled.kind)
 
 
 def _settings(system, form, parameter, values, starts_digest, config, extra: dict) -> dict:
@@ -499,62 +481,8 @@ def _digest(array: np.ndarray) -> str:
     return hashlib.sha256(np.ascontiguousarray(array, dtype=float).tobytes()).hexdigest()
 
 
-class _Store:
-    """Per-task member results in a MapStore (rows = (parameter value, batch))."""
-
-    def __init__(self, path, layout, resume: bool, overwrite: bool):
-        from geardyn.sweeps.store import MapStore
-
-        if path is not None and Path(path).exists() and not resume and not overwrite:
-            raise GeardynInputError("store", str(path), "exists; pass resume=True (--resume) to continue it or "
-                                    "overwrite=True (--overwrite) to start again")
-        # resume: settings compared (a map store or another census is refused), damaged rows repaired
-        self.ms = MapStore.create_or_resume(path, layout, resume=resume, overwrite=overwrite)
-        self.path = path
-
-    def done(self) -> np.ndarray:
-        return self.ms.done()
-
-    def write(self, index, record: dict):
-        iv, ib = index
-        B = len(record["status"])
-        values = {}
-        for name in MEMBER_FIELDS:
-            arr = np.asarray(record[name])
-            if B < BATCH:                  # last task: pad to the row width
-                fill = "" if arr.dtype.kind in "OU" else (-1 if arr.dtype.kind in "iu" else np.nan)
-                pad = np.full((BATCH - B,) + arr.shape[1:], fill, dtype=object if arr.dtype.kind in "OU" else arr.dtype)
-                arr = np.concatenate([arr.astype(pad.dtype), pad], axis=0)
-            values[name] = arr
-        self.ms.write_row(iv, ib, values)
-
-    def read(self, index, size: int) -> dict:
-        iv, ib = index
-        out = {}
-        for name in MEMBER_FIELDS:
-            arr = self.ms.group[name][iv, ib][:size]
-            out[name] = arr.astype(object) if arr.dtype.kind == "U" else arr
-        return out
-
-    def write_result(self, ds: xr.Dataset):
-        if self.path is None:
-            return
-        out = ds.copy()
-        for name, var in out.variables.items():
-            if var.dtype == object:
-                out[name] = var.astype(str)
-        out.to_zarr(str(self.path), group="census", mode="w", zarr_format=2, consolidated=False)
-
-
-def open_census(path) -> xr.Dataset:
-    """The finished census (attractors / basins / basin_fractions) of a Zarr store written with `store=`."""
-    p = Path(path)
-    if not p.exists():
-        raise GeardynInputError("store", str(path), "does not exist")
-    try:
-        return xr.open_zarr(str(p), group="census", zarr_format=2, consolidated=False).load()
-    except (OSError, KeyError, ValueError, FileNotFoundError):
-        raise GeardynInputError("store", str(path), "holds no finished census (run again with resume=True)") from None
+#: the on-disk part (a map store of member results, and the finished census) is geardyn.io's
+_Store = CensusStore
 
 
 def _compute_records(system, form, parameter, values, starts_per_value: list[np.ndarray], config, executor,

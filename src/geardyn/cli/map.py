@@ -216,7 +216,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     from geardyn.io import check_output
     from geardyn.sizes import check_memory, map_bytes
     from geardyn.sweeps.parameter_map import DIRECTIONS, parameter_map
-    from geardyn.sweeps.store import export_netcdf
+    from geardyn.sweeps.parameter_map import export_netcdf
 
     if verify is not None:
         raise typer.Exit(_verify(verify, quiet))

@@ -422,13 +422,90 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
 
 
 def _finish(ms, throw: bool):
-    """The map as a dataset of the schema (coexistence added by open_map); throw=True raises."""
+    """The map as a dataset of the schema (the store's arrays, with the coexistence the
+    analysis computes from them); throw=True raises."""
+    from geardyn.analysis.hysteresis import add_coexistence
     from geardyn.schema import raise_on_failure
 
-    ds = ms.to_dataset()
+    ds = add_coexistence(ms.to_dataset())
     if throw:
         raise_on_failure(ds)
     return ds
+
+
+def open_map(path):
+    """A parameter-map store (written by parameter_map / geardyn map) as the verb returns it.
+
+    The store holds the arrays (:func:`geardyn.sweeps.store.load_map` reads them as
+    stored); the coexistence intervals and mask of the schema are computed from them
+    here (``geardyn.analysis.hysteresis.add_coexistence``), not by the store.
+
+    Parameters
+    ----------
+    path : str or Path
+        The store folder (finished or not).
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims: direction (always, length 1 or 2), the y parameter, the x parameter,
+        pair, sample, state, interval (see geardyn.schema). Rows not yet computed have
+        row_done False, status "pending" and fill values (NaN, -1, "").
+
+    Raises
+    ------
+    GeardynInputError
+        For a missing, foreign or damaged store.
+
+    Examples
+    --------
+    >>> open_map("missing.zarr")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: store = 'missing.zarr': does not exist
+    """
+    from geardyn.analysis.hysteresis import add_coexistence
+    from geardyn.sweeps.store import load_map
+
+    return add_coexistence(load_map(path))
+
+
+def export_netcdf(ds, path, *, overwrite: bool = False) -> None:
+    """Write a map Dataset (or the store at `ds` if it is a path, read by :func:`open_map`)
+    to a NetCDF file, atomically.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset, str or Path
+        A map result, or a store folder.
+    path : str or Path
+        The ``.nc`` file.
+    overwrite : bool
+        Replace an existing NetCDF file written by geardyn (never another file).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    GeardynInputError
+        For a path not ending in ``.nc``, or an existing file not to be replaced.
+
+    Examples
+    --------
+    >>> export_netcdf("missing.zarr", "map.txt")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: netcdf = 'map.txt': must end in .nc
+    """
+    from geardyn.io import write_dataset
+
+    if Path(path).suffix != ".nc":
+        raise GeardynInputError("netcdf", str(path), "must end in .nc")
+    if isinstance(ds, (str, Path)):
+        ds = open_map(ds)
+    write_dataset(ds, path, overwrite=overwrite, field="netcdf")  # booleans: int8 with dtype="bool"
 
 
 def _on_event(tracker: _Tracker, event):

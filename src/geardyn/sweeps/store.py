@@ -25,7 +25,11 @@ Layout (Zarr format 2, one group; docs/maps.md):
 * motion labels and status are fixed-width unicode (``<U32``), which Zarr format 2
   stores natively.
 
-``open_map(path)`` reads a store as the documented xarray Dataset.
+The store only stores and loads: :func:`load_map` gives the arrays as stored (rows not
+done labelled ``pending``). The documented reader
+``geardyn.sweeps.parameter_map.open_map(path)`` adds the coexistence (intervals and mask,
+``geardyn.analysis.hysteresis``) to that, as the verb does; ``open_map`` and
+``export_netcdf`` are still importable from here.
 """
 
 from __future__ import annotations
@@ -95,10 +99,6 @@ def _sizes(layout: Layout) -> dict:
         for d, n in zip(dims, np.shape(values)):
             sizes[d] = n
     return sizes
-
-
-def _is_local(path) -> bool:
-    return isinstance(path, (str, os.PathLike))
 
 
 def _json_attrs(attrs: dict) -> dict:
@@ -675,33 +675,49 @@ def _dataset(group):
     ydim, ddim = ds["row_done"].dims
     done = ds["row_done"]
     ds["status"] = ds["status"].where(done, "pending")
-    from geardyn.analysis.hysteresis import add_coexistence   # the schema's intervals and mask
-
-    return add_coexistence(ds.transpose(ddim, ...))
+    return ds.transpose(ddim, ...)
 
 
-def open_map(path):
-    """A parameter-map store (directory written by parameter_map / geardyn map) as an xarray Dataset.
+def load_map(path):
+    """A parameter-map store as stored: its arrays, rows not done labelled ``pending``.
 
-    Dims: direction (always, length 1 or 2), the y parameter, the x parameter, pair,
-    sample, state, interval (see geardyn.schema). Rows not yet
-    computed have row_done False, status "pending" and fill values (NaN, -1, "").
+    The coexistence of the schema (intervals and mask) is not in the store; it is
+    computed from these arrays by ``geardyn.analysis.hysteresis.add_coexistence``, which
+    ``geardyn.sweeps.parameter_map.open_map`` (the documented reader) and the verb call.
+
+    Parameters
+    ----------
+    path : str or Path
+        A store written by ``parameter_map(..., store=)`` or ``geardyn map``.
+
+    Returns
+    -------
+    xarray.Dataset
+        Dims direction (length 1 or 2), the y parameter, the x parameter, pair, sample, state.
+
+    Raises
+    ------
+    GeardynInputError
+        For a missing, foreign or damaged store.
+
+    Examples
+    --------
+    >>> load_map("missing.zarr")
+    Traceback (most recent call last):
+    ...
+    geardyn.errors.GeardynInputError: store = 'missing.zarr': does not exist
     """
     return MapStore.open(path, mode="r").to_dataset()
 
 
-def export_netcdf(ds, path, *, overwrite: bool = False) -> None:
-    """Write a map Dataset (or the store at `ds` if it is a path) to a NetCDF file (atomically).
+def __getattr__(name):
+    """``open_map`` and ``export_netcdf`` moved to geardyn.sweeps.parameter_map (they add the
+    coexistence, an analysis); importable from here as before."""
+    if name in ("open_map", "export_netcdf"):
+        from geardyn.sweeps import parameter_map
 
-    overwrite: replace an existing NetCDF file written by geardyn (never another file).
-    """
-    from geardyn.io import write_dataset
-
-    if Path(path).suffix != ".nc":
-        raise GeardynInputError("netcdf", str(path), "must end in .nc")
-    if _is_local(ds):
-        ds = open_map(ds)
-    write_dataset(ds, path, overwrite=overwrite, field="netcdf")  # booleans: int8 with dtype="bool"
+        return getattr(parameter_map, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def compare_stores(a, b) -> list[str]:
