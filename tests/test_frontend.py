@@ -229,6 +229,52 @@ def test_coexistence_is_the_same_in_bifurcation_and_map(products, single_pair):
     np.testing.assert_array_equal(bd["coexist"].sel(pair="12").values, (omega >= s) & (omega <= e))
 
 
+CENSUS_PRODUCTS = ["runup", "attractors", "basins", "basin_fractions"]
+
+
+@pytest.fixture(scope="module")
+def census_products(single_pair):
+    """Real outputs of the run-up and census verbs, small: a 0.1-wide ramp, 16 random
+    starts, a 3 x 3 grid, two values with the up/down sweep (every optional variable)."""
+    few = dict(confirm=16, options=SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8))
+    return {
+        "runup": geardyn.runup(single_pair, 0.5, 0.6, rate=1e-3, settle=10, samples_per_period=8, windows=4),
+        "attractors": geardyn.attractors(single_pair, 0.75, samples=16, **few),
+        "basins": geardyn.basins(single_pair, 0.75, x=("x12", -2, 2, 3), y=("dx12/dtau", -1, 1, 3), **few),
+        "basin_fractions": geardyn.basin_fractions(single_pair, "omega", [0.7, 0.75], samples=16, sweep=True,
+                                                   sweep_options=_sweep_opts(), **few),
+    }
+
+
+@pytest.mark.parametrize("product", CENSUS_PRODUCTS)
+def test_runup_and_census_outputs_satisfy_the_schema(census_products, product):
+    ds = census_products[product]
+    assert schema.check_dataset(ds, product) == []
+    for name, var in schema.CENSUS_VARIABLES[product].items():      # units from the schema, scale too
+        key = ds.attrs.get("parameter") if name == "<parameter>" else name
+        assert key in ds.variables or var.optional, name
+        if key in ds.variables and var.units:
+            assert ds[key].attrs["units"] == var.units, name
+    if "state" in ds.coords:
+        assert ds["state"].values.tolist() == schema.state_labels(["x12"])
+    status = ds["status"] if product == "runup" else ds.get("start_status")
+    if status is not None:
+        assert set(status.values.tolist()) <= set(schema.RUN_STATUS_NAMES)
+
+
+def test_check_dataset_sees_a_departure_of_a_census(census_products):
+    ds = census_products["attractors"].copy()
+    ds["fraction"] = ds["fraction"].copy()
+    ds["fraction"].attrs["units"] = "%"
+    ds["extra"] = ("attractor", np.zeros(ds.sizes["attractor"]))
+    assert schema.check_dataset(ds.drop_vars("basin"), "attractors") == [
+        "fraction: units '%', schema '1'", "basin: missing", "extra: not in the schema of attractors"]
+    ramp = census_products["runup"]
+    assert schema.check_dataset(ramp.drop_vars(["spectrum_x", "spectrum_kv"]), "runup") == []     # optional
+    with pytest.raises(RuntimeError, match="runup result departs from geardyn.schema: status: missing"):
+        schema.conform(ramp.drop_vars("status"), "runup")
+
+
 def _doc_table(text: str, heading: str) -> str:
     block = text.split(heading, 1)[1]
     lines = block.splitlines()
@@ -237,9 +283,8 @@ def _doc_table(text: str, heading: str) -> str:
     return "\n".join(lines[start:end])
 
 
-@pytest.mark.parametrize("product, heading", [("simulate", "<!-- schema: simulate -->"),
-                                              ("bifurcation", "<!-- schema: bifurcation -->"),
-                                              ("parameter_map", "<!-- schema: parameter_map -->")])
+@pytest.mark.parametrize("product, heading", [(p, f"<!-- schema: {p} -->") for p in
+                                              ["simulate", "bifurcation", "parameter_map"] + CENSUS_PRODUCTS])
 def test_docs_outputs_tables_are_the_schema(product, heading):
     text = (DOCS / "outputs.md").read_text()
     assert _doc_table(text, heading) == schema.markdown_table(product), \

@@ -88,6 +88,10 @@ def test_runup_takes_the_options_object_and_reports_divergence(single_pair):
     assert blown.attrs["status"] == "diverged" and 0 <= done < blown.sizes["segment"]
     assert np.isnan(blown["kv_max"].values[done:]).all()
     assert blown.attrs["status_message"].startswith("the state grew without bound")
+    # per segment, the one status: ok up to the failure, diverged there, pending after it
+    seg = blown["status"].values.tolist()
+    assert seg == ["ok"] * done + ["diverged"] + ["pending"] * (blown.sizes["segment"] - done - 1)
+    assert set(a["status"].values.tolist()) == {"ok"}
     with pytest.raises(RunFailed, match=f"run diverged at segment {done}, omega = 0.2"):
         runup(single_pair, **slow, options=blow, throw=True)
     runup(single_pair, **ends, options=SolverOptions(transient=2, samples_per_period=8), throw=True)   # a sound ramp passes

@@ -141,8 +141,10 @@ def test_a_slow_ramp_follows_the_sweep_branch_and_jumps_at_its_jump(pair, statio
 def test_dataset_units_impacts_per_revolution_and_spectra():
     loco = geardyn.load("locomotive")
     ds = runup(loco, 0.9, 0.95, rate=1e-3, periods_per_segment=2, settle=50, windows=4)
-    for name in list(ds.data_vars) + ["omega", "rpm", "series_tau", "frequency", "frequency_hz"]:
+    for name in [n for n in ds.data_vars if n != "status"] + ["omega", "rpm", "series_tau", "frequency",
+                                                               "frequency_hz"]:     # status: a label, no units
         assert "units" in ds[name].attrs, name
+    assert set(ds["status"].values.tolist()) == {"ok"}
     teeth = loco.train.gear(loco.train.mesh(loco.train.reference_mesh).gear_a).teeth
     assert ds.attrs["input_teeth"] == teeth > 0
     np.testing.assert_array_equal(ds["impacts_drive_per_rev"].values, ds["impacts_drive"].values / 2 * teeth)

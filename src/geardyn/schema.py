@@ -470,9 +470,15 @@ class Variable:
     long_name: str
     products: str = "sbm"
     group: str = ""
+    #: units of a variable that is not a dimensionless number (rpm, Hz, 1/rev)
+    unit: str = ""
+    #: the census and run-up products: present only in some results (checked when present)
+    optional: bool = False
 
     @property
     def units(self) -> str:
+        if self.unit:
+            return self.unit
         if self.scale in ("", "flag"):
             return ""
         return "1/tau" if self.scale == "1/tau" else "1"
@@ -591,8 +597,117 @@ ORBIT_VARIABLES: dict[str, Variable] = {v.name: v for v in [
 ]}
 ORBIT_PRODUCTS = {"periodic_orbit": "o", "continuation": "c", "bifurcation_curve": "k"}
 
+#: the run-up and census products: ``r`` runup (dims segment, time, window, frequency),
+#: ``a`` attractors and ``g`` basins (dims attractor, start; basins adds the grid), ``f``
+#: basin_fractions (dims ``<parameter>`` (the attribute ``parameter``), branch, start).
+#: Variables marked optional are present only in some results (the run-up's spectra when
+#: the ramp is long enough, the fractions' sweep with ``sweep=True``).
+_CENSUS_LIST = [
+    # runup: per segment of the ramp
+    _V("status", ("segment",), "", "ok, or why the segment failed: " + ", ".join(RUN_STATUS_NAMES)
+       + "; pending for the segments after a failed one", "r"),
+    _V("omega", ("segment",), "1", "mesh frequency of the segment (ramp midpoint)", "r"),
+    _V("rpm", ("segment",), "", "input gear speed", "r", unit="rpm"),
+    _V("tau_start", ("segment",), "1/omega_n", "segment start time tau", "r"),
+    _V("x_max", ("segment", PAIR), "b_c", "largest mesh deformation x (envelope)", "r"),
+    _V("x_min", ("segment", PAIR), "b_c", "smallest mesh deformation x (envelope)", "r"),
+    _V("kv_max", ("segment", PAIR), "Km_j b_c", "largest K_v in the segment", "r"),
+    _V("kv_min", ("segment", PAIR), "Km_j b_c", "smallest K_v in the segment", "r"),
+    _V("impacts_drive", ("segment", PAIR), "1", "drive-flank impacts in the segment", "r"),
+    _V("impacts_back", ("segment", PAIR), "1", "back-flank impacts in the segment", "r"),
+    _V("impacts_drive_per_rev", ("segment", PAIR), "", "drive-flank impacts per revolution of the input gear", "r",
+       unit="1/rev"),
+    _V("impacts_back_per_rev", ("segment", PAIR), "", "back-flank impacts per revolution of the input gear", "r",
+       unit="1/rev"),
+    _V("series_tau", ("time",), "1/omega_n", "time tau of the series samples", "r"),
+    _V("series_x", ("time", PAIR), "b_c", "mesh deformation x", "r"),
+    _V("series_kv", ("time", PAIR), "Km_j b_c", "dynamic load coefficient K_v", "r"),
+    _V("window_tau", ("window",), "1/omega_n", "window centre time tau", "r", optional=True),
+    _V("window_omega", ("window",), "1", "mesh frequency at the centre", "r", optional=True),
+    _V("window_rpm", ("window",), "", "input speed at the centre", "r", unit="rpm", optional=True),
+    _V("frequency", ("frequency",), "omega_n", "angular frequency / omega_n", "r", optional=True),
+    _V("frequency_hz", ("frequency",), "", "frequency in hertz", "r", unit="Hz", optional=True),
+    _V("spectrum_x", (PAIR, "window", "frequency"), "b_c", "amplitude spectrum of the mesh deformation x", "r",
+       optional=True),
+    _V("spectrum_kv", (PAIR, "window", "frequency"), "Km_j b_c", "amplitude spectrum of K_v", "r", optional=True),
+    # attractors / basins: per attractor
+    _V("motion", ("attractor", PAIR), "", "motion n-p-q of the attractor", "ag"),
+    _V("motion_nti", ("attractor", PAIR), "", "motion nT-I of the attractor", "ag"),
+    _V("motion_kind", ("attractor", PAIR), "", "kind of motion (schema.MotionKind)", "ag"),
+    _V("period", ("attractor", PAIR), "forcing periods", "response period n (0: none within the limit)", "ag"),
+    _V("impact_state", ("attractor", PAIR), "1", "impact state I (0 none, 1 one flank, 2 both)", "ag"),
+    _V("impacts_drive", ("attractor", PAIR), "1", "drive-flank impacts p per response period", "ag"),
+    _V("impacts_back", ("attractor", PAIR), "1", "back-flank impacts q per response period", "ag"),
+    _V("irregular", ("attractor",), "flag", "no period within the limit (chaos, QP, long-period)", "ag"),
+    _V("kv_max", ("attractor", PAIR), "Km_j b_c", "K_vmax: largest drive-flank load on the attractor", "ag"),
+    _V("lyapunov", ("attractor",), "1/tau", "largest Lyapunov exponent", "ag"),
+    _V("poincare_x", ("attractor", PAIR, SAMPLE), "b_c", "sigma_n points on the attractor: x", "ag"),
+    _V("poincare_v", ("attractor", PAIR, SAMPLE), "b_c/tau", "sigma_n points on the attractor: dx/dtau", "ag"),
+    _V("orbit_tau", ("attractor", "orbit_time"), "1/omega_n",
+       "time along the representative orbit (from its sigma_n point)", "ag"),
+    _V("orbit_x", ("attractor", PAIR, "orbit_time"), "b_c", "representative orbit: x", "ag"),
+    _V("orbit_v", ("attractor", PAIR, "orbit_time"), "b_c/tau", "representative orbit: dx/dtau", "ag"),
+    _V("count", ("attractor",), "1", "start states reaching the attractor", "ag"),
+    _V("fraction", ("attractor",), "1", "basin fraction (share of the sampled start states)", "ag"),
+    _V("fraction_low", ("attractor",), "1", "basin fraction, lower end of the 95% Wilson interval", "ag"),
+    _V("fraction_high", ("attractor",), "1", "basin fraction, upper end of the 95% Wilson interval", "ag"),
+    _V("representative", ("attractor",), "", "index of the first start state reaching the attractor", "ag"),
+    _V("representative_start", ("attractor", STATE), "b_c, b_c/tau", "start state of the representative member", "ag"),
+    _V("representative_state", ("attractor", STATE), "b_c, b_c/tau", "state on the attractor (at a sigma_n point)",
+       "ag"),
+    _V("failed_count", (), "1", "start states that failed (diverged)", "ag"),
+    _V("failed_fraction", (), "1", "share of start states that failed (attributes low, high: its Wilson interval)",
+       "ag"),
+    # attractors / basins: per start state
+    _V("start_state", ("start", STATE), "b_c, b_c/tau", "start state", "ag"),
+    _V("basin", ("start",), "", "attractor reached from the start state (-1: failed)", "ag"),
+    _V("start_status", ("start",), "", "ok, or why the member failed: " + ", ".join(RUN_STATUS_NAMES), "ag"),
+    _V("transient_periods", ("start",), "forcing periods", "transient forcing periods run before the motion repeated",
+       "ag"),
+    _V("box_low", (STATE,), "b_c, b_c/tau", "lower bound of the sampled box", "a"),
+    _V("box_high", (STATE,), "b_c, b_c/tau", "upper bound of the sampled box", "a"),
+    _V("grid_x", ("grid_x",), "b_c, b_c/tau", "grid values of the x coordinate (long_name: its state label)", "g"),
+    _V("grid_y", ("grid_y",), "b_c, b_c/tau", "grid values of the y coordinate (long_name: its state label)", "g"),
+    _V("basin_image", ("grid_y", "grid_x"), "", "attractor reached from the grid point (-1: failed)", "g"),
+    _V("reference_state", (STATE,), "b_c, b_c/tau", "state of the coordinates not on the grid", "g"),
+    # basin_fractions: per value of the parameter and branch of attractors
+    _V("<parameter>", ("<parameter>",), "1", "value of the swept parameter", "f"),
+    _V("fraction", ("<parameter>", "branch"), "1", "basin fraction", "f"),
+    _V("fraction_low", ("<parameter>", "branch"), "1", "lower end of the 95% Wilson interval", "f"),
+    _V("fraction_high", ("<parameter>", "branch"), "1", "upper end of the 95% Wilson interval", "f"),
+    _V("count", ("<parameter>", "branch"), "1", "start states reaching the branch's attractor", "f"),
+    _V("present", ("<parameter>", "branch"), "flag", "the census found the branch at this value", "f"),
+    _V("motion", ("<parameter>", "branch", PAIR), "", "motion n-p-q ('' where absent)", "f"),
+    _V("impact_state", ("<parameter>", "branch", PAIR), "1", "impact state I (-1 where absent)", "f"),
+    _V("irregular", ("<parameter>", "branch"), "flag", "no period within the limit", "f"),
+    _V("kv_max", ("<parameter>", "branch", PAIR), "Km_j b_c", "K_vmax of the attractor", "f"),
+    _V("poincare_x", ("<parameter>", "branch", PAIR, SAMPLE), "b_c", "sigma_n points: x", "f"),
+    _V("poincare_v", ("<parameter>", "branch", PAIR, SAMPLE), "b_c/tau", "sigma_n points: dx/dtau", "f"),
+    _V("failed_fraction", ("<parameter>",), "1", "share of start states that failed (diverged)", "f"),
+    _V("basin", ("<parameter>", "start"), "", "branch reached from the start state (-1: failed)", "f"),
+    _V("coexistence_start", (INTERVAL,), "1", "sweep=True: first value where the up and down sweeps differ", "f",
+       optional=True),
+    _V("coexistence_end", (INTERVAL,), "1", "sweep=True: last value where the up and down sweeps differ", "f",
+       optional=True),
+    _V("coexistence_pair", (INTERVAL,), "", "sweep=True: the mesh of the interval", "f", optional=True),
+    _V("coexistence_up", (INTERVAL,), "", "sweep=True: motion n-p-q of the up sweep at the interval's start", "f",
+       optional=True),
+    _V("coexistence_down", (INTERVAL,), "", "sweep=True: motion n-p-q of the down sweep at the interval's start", "f",
+       optional=True),
+    _V("sweep_motion", (DIRECTION, "<parameter>", PAIR), "", "sweep=True: motion of the up / down continuation sweep",
+       "f", optional=True),
+    _V("sweep_poincare_x", (DIRECTION, "<parameter>", PAIR), "b_c", "sweep=True: last sigma_n x of the sweep", "f",
+       optional=True),
+]
+CENSUS_PRODUCTS = {"runup": "r", "attractors": "a", "basins": "g", "basin_fractions": "f"}
+#: per product, its variables (one name may mean different dims in different products)
+CENSUS_VARIABLES: dict[str, dict[str, Variable]] = {
+    product: {v.name: v for v in _CENSUS_LIST if letter in v.products} for product, letter in CENSUS_PRODUCTS.items()}
+
 
 def _table(product: str) -> dict[str, Variable]:
+    if product in CENSUS_PRODUCTS:
+        return CENSUS_VARIABLES[product]
     return ORBIT_VARIABLES if product in ORBIT_PRODUCTS else VARIABLES
 
 
@@ -644,6 +759,8 @@ def lead_dims(product: str, ds=None) -> tuple[str, ...]:
         return ()
     if product in ("continuation", "bifurcation_curve"):
         return (POINT,)
+    if product in CENSUS_PRODUCTS:
+        return ()
     if product == "bifurcation":
         return (DIRECTION, ds.attrs["parameter"]) if ds is not None else (DIRECTION, "<parameter>")
     if product == "parameter_map":
@@ -653,7 +770,7 @@ def lead_dims(product: str, ds=None) -> tuple[str, ...]:
     raise ValueError(product)
 
 
-_PRODUCT_LETTER = {"simulate": "s", "bifurcation": "b", "parameter_map": "m", **ORBIT_PRODUCTS}
+_PRODUCT_LETTER = {"simulate": "s", "bifurcation": "b", "parameter_map": "m", **ORBIT_PRODUCTS, **CENSUS_PRODUCTS}
 
 
 def expected_dims(name: str, product: str, ds=None) -> tuple[str, ...]:
@@ -667,6 +784,8 @@ def expected_dims(name: str, product: str, ds=None) -> tuple[str, ...]:
             out.extend(lead)
         elif d == "<y>":
             out.append(ds.attrs["y_parameter"] if ds is not None else d)
+        elif d == "<parameter>":
+            out.append(ds.attrs["parameter"] if ds is not None else d)
         else:
             out.append(d)
     return tuple(out)
@@ -707,6 +826,8 @@ def check_dataset(ds, product: str) -> list[str]:
     """
     letter = _PRODUCT_LETTER[product]
     table = _table(product)
+    if product in CENSUS_PRODUCTS:
+        return _check_census(ds, product, letter)
     problems = []
     names = {}
     groups = {VERIFIED_LABELS} if ds.attrs.get("labels") == VERIFIED_LABELS else set()
@@ -759,6 +880,75 @@ def check_dataset(ds, product: str) -> list[str]:
     return problems
 
 
+def _check_census(ds, product: str, letter: str) -> list[str]:
+    """check_dataset for the run-up and census products (no lead dims; optional variables)."""
+    problems = []
+    stored = {}
+    for name, var in CENSUS_VARIABLES[product].items():
+        key = ds.attrs.get("parameter") if name == "<parameter>" else name
+        stored[key] = name
+        if key is None or key not in ds.variables:
+            if not var.optional:
+                problems.append(f"{name}: missing")
+            continue
+        dims, want = tuple(ds[key].dims), expected_dims(name, product, ds)
+        if dims != want:
+            problems.append(f"{name}: dims {dims}, schema {want}")
+        if var.units and ds[key].attrs.get("units") != var.units:
+            problems.append(f"{name}: units {ds[key].attrs.get('units')!r}, schema {var.units!r}")
+    for name in ds.data_vars:
+        if name not in stored:
+            problems.append(f"{name}: not in the schema of {product}")
+    if STATE in ds.coords and list(ds[STATE].values[:1]) and not str(ds[STATE].values[-1]).endswith("/dtau"):
+        problems.append("state: labels must end with the d<q>/dtau velocities")
+    return problems
+
+
+def conform(ds, product: str):
+    """Give a producer's dataset the schema's units (and long names where it has none),
+    then check it: every producer of the run-up and census products ends with this.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        The result, modified in place (attributes only).
+    product : str
+        ``"runup"``, ``"attractors"``, ``"basins"`` or ``"basin_fractions"``.
+
+    Returns
+    -------
+    xarray.Dataset
+        `ds`.
+
+    Raises
+    ------
+    RuntimeError
+        When the dataset departs from the schema (a geardyn defect, never bad input).
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> conform(xr.Dataset(), "runup")
+    Traceback (most recent call last):
+    ...
+    RuntimeError: runup result departs from geardyn.schema: status: missing; omega: missing; ...
+    """
+    for name, var in CENSUS_VARIABLES[product].items():
+        key = ds.attrs.get("parameter") if name == "<parameter>" else name
+        if key not in ds.variables:
+            continue
+        attrs = ds[key].attrs
+        if var.units:
+            attrs["units"] = var.units
+        if var.scale not in ("", "flag", "1", var.units):
+            attrs["scale"] = var.scale
+        attrs.setdefault("long_name", var.long_name)
+    problems = check_dataset(ds, product)
+    if problems:
+        raise RuntimeError(f"{product} result departs from geardyn.schema: " + "; ".join(problems))
+    return ds
+
+
 SAMPLE_ATTRS = {"long_name": "index of a sigma_n point of the recorded window, oldest first (NaN-padded at the end)"}
 STATE_ATTRS = {"long_name": "state vector of the form used: positions, then velocities d<q>/dtau"}
 DIRECTION_ATTRS = {"long_name": "continuation direction of the sweep"}
@@ -789,6 +979,7 @@ def markdown_table(product: str) -> str:
         if letter not in var.products:
             continue
         dims = ", ".join(expected_dims(name, product)) or "(scalar)"
-        scale = "" if var.scale in ("flag", "1") else var.scale
-        lines.append(f"| `{name}` | {dims} | {scale} | {var.long_name} |")
+        scale = var.unit or ("" if var.scale in ("flag", "1") else var.scale)
+        meaning = var.long_name + (" (optional)" if var.optional else "")
+        lines.append(f"| `{name}` | {dims} | {scale} | {meaning} |")
     return "\n".join(lines)

@@ -38,6 +38,7 @@ from geardyn.analysis.attractor import omega_max, settle_points
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.io import CENSUS_MEMBER_FIELDS, CENSUS_STORE_KIND, CensusStore, census_layout, open_census  # noqa: F401
 from geardyn.options import SolverOptions, resolve_options
+from geardyn import schema
 from geardyn.schema import Status, state_labels
 from geardyn.sweeps.store import holds_store_lock
 
@@ -739,6 +740,7 @@ def attractors(system, omega: float | None = None, *, samples: int = 256, region
                         {"seed": seed, "sampling": "uniform in box", "spread": spread, "confirm": confirm}, confirm)
     ds["box_low"] = (("state",), low, {"long_name": "lower bound of the sampled box", "units": "1"})
     ds["box_high"] = (("state",), high, {"long_name": "upper bound of the sampled box", "units": "1"})
+    schema.conform(ds, "attractors")
     if st is not None:
         st.write_result(ds)
     return ds
@@ -830,6 +832,7 @@ def basins(system, omega: float | None = None, *, x, y, state=None, options: Sol
     ds["basin_image"] = (("grid_y", "grid_x"), ds["basin"].values.reshape(len(ys), len(xs)),
                          {"long_name": "attractor reached from the grid point (-1: diverged)"})
     ds["reference_state"] = (("state",), ref, {"long_name": "state of the coordinates not on the grid", "units": "1"})
+    schema.conform(ds, "basins")
     if st is not None:
         st.write_result(ds)
     return ds
@@ -963,6 +966,7 @@ def basin_fractions(system, parameter: str = "omega", values=None, *, samples: i
         ds["sweep_poincare_x"] = (("direction", parameter, "pair"), bif["poincare_x"].values[..., -1],
                                   {"long_name": "last sigma_n x of the sweep", "units": "1"})
         ds = ds.assign_coords(direction=("direction", bif["direction"].values))
+    schema.conform(ds, "basin_fractions")
     if st is not None:
         st.write_result(ds)
     return ds

@@ -269,6 +269,7 @@ def runup(system, omega_start: float | None = None, omega_stop: float | None = N
                   x_max, x_min, kv_max, kv_min, imp_d, imp_b, series_tau, series_x, series_kv, status, done,
                   spectrum_window, windows, wall)
     ds.attrs.update(method=method, status_message=schema.Status.from_name(status).message)
+    schema.conform(ds, "runup")
     if throw and status != "ok":
         raise schema.RunFailed(schema.Status.from_name(status), f"segment {done}, omega = {float(omegas[done]):.6g}")
     return ds
@@ -430,7 +431,10 @@ def _dataset(system, cs, form, omegas, taus, n, rate, start, stop, spp, x_max, x
         win_coords, freq_coords = {}, {}
     per_rev = float(teeth) if teeth else float("nan")
     periods = float(n)
+    seg_status = np.array([schema.Status.OK.label] * done + [status] * (done < len(omegas))
+                          + [schema.PENDING] * (len(omegas) - done - 1), dtype=object)
     ds_vars.update({
+        "status": (("segment",), seg_status, {"long_name": "ok, or why the segment failed (pending: not run)"}),
         "x_max": (("segment", schema.PAIR), x_max, {"units": "1", "long_name": "largest mesh deformation x (envelope)"}),
         "x_min": (("segment", schema.PAIR), x_min, {"units": "1", "long_name": "smallest mesh deformation x (envelope)"}),
         "kv_max": (("segment", schema.PAIR), kv_max, {"units": "1", "long_name": "largest K_v in the segment"}),
