@@ -67,3 +67,11 @@ def test_public_docstrings_have_the_numpydoc_sections(name):
     assert not missing, f"{name}: no {', '.join(missing)} section"
     # every example module is run above
     assert obj.__module__ in MODULES or inspect.isclass(obj) and obj.__module__ in MODULES, obj.__module__
+
+
+@pytest.mark.parametrize("name", sorted(n for n, o in PUBLIC.items() if inspect.isclass(o)))
+def test_public_methods_of_exported_classes_are_documented(name):
+    cls = PUBLIC[name]
+    undocumented = [m for m, f in vars(cls).items() if not m.startswith("_") and inspect.isfunction(f)
+                    and not (f.__doc__ or "").strip()]
+    assert undocumented == [], f"{name}: {', '.join(undocumented)} without a docstring"

@@ -252,6 +252,14 @@ class DimensionlessSystem:
         return dict(self._values)
 
     def parameter_names(self) -> list[str]:
+        """Every name ``system[name]`` and ``with_params(name=...)`` accept (the aliases last).
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").parameter_names()[:3]
+        ['omega', 'f_m1', 'f_m2']
+        """
         return list(self._info) + list(ALIASES)
 
     def __getitem__(self, name: str) -> float:
@@ -553,6 +561,14 @@ class DimensionlessSystem:
         return np.sort(w[w > 1e-8])
 
     def mesh_sign(self) -> np.ndarray:
+        """Per mesh, the sign of its static load: the drive flank is x = mesh_sign * b.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").mesh_sign().tolist()
+        [1.0]
+        """
         return self._compile_full().mesh_sign
 
     def __repr__(self) -> str:

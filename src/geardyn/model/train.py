@@ -120,10 +120,60 @@ class GearTrain:
 
     # ------------------------------------------------------------------ structure
     def gear(self, name: str) -> Gear:
-        return next(g for g in self.gears if g.name == name)
+        """The gear called `name`.
+
+        Parameters
+        ----------
+        name : str
+            A gear name of the train.
+
+        Returns
+        -------
+        Gear
+
+        Raises
+        ------
+        GeardynInputError
+            For a name that is not one of the train's gears.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").train.gear("1").role
+        'input'
+        """
+        for g in self.gears:
+            if g.name == name:
+                return g
+        raise GeardynInputError("gear", name, f"no such gear (gears are {', '.join(g.name for g in self.gears)})")
 
     def mesh(self, name: str) -> Mesh:
-        return next(m for m in self.meshes if m.name == name)
+        """The mesh called `name`.
+
+        Parameters
+        ----------
+        name : str
+            A mesh name of the train.
+
+        Returns
+        -------
+        Mesh
+
+        Raises
+        ------
+        GeardynInputError
+            For a name that is not one of the train's meshes.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").train.mesh("12").gear_b
+        '2'
+        """
+        for m in self.meshes:
+            if m.name == name:
+                return m
+        raise GeardynInputError("mesh", name, f"no such mesh (meshes are {', '.join(m.name for m in self.meshes)})")
 
     @property
     def coordinates(self) -> tuple[Coordinate, ...]:
@@ -140,6 +190,15 @@ class GearTrain:
         return (max(m.n_stiffness_harmonics for m in self.meshes), max(m.n_te_harmonics for m in self.meshes))
 
     def coordinate_index(self, gear: str, kind: str) -> int | None:
+        """Index of the coordinate of `gear` of `kind` ("x", "y" or "theta") in
+        :attr:`coordinates`, or None when the gear has no such coordinate (rigid bearing).
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").train.coordinate_index("2", "x") is None
+        True
+        """
         for i, c in enumerate(self.coordinates):
             if c.gear == gear and c.kind == kind:
                 return i
