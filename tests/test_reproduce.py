@@ -120,7 +120,8 @@ def test_identify_end_to_end(reproduced):
     best = min(trials, key=lambda t: t["value"])
     assert ident["best_variant"] == best["variant"] and ident["best_values"] == best["values"]
     assert set(best["values"]) == {"inertia"} and 0.5 <= best["values"]["inertia"] <= 8.0
-    assert set(ident["skipped"]) == {"eq11-as-printed", "eq11-sign-fixed+paper-mass-identity"}   # computed
+    skipped = {frozenset(name.split("+")) for name in ident["skipped"]}                  # computed unstable
+    assert skipped == {frozenset({"eq11-as-printed"}), frozenset({"eq11-sign-fixed", "paper-mass-identity"})}
     assert all("linearly unstable" in why for why in ident["skipped"].values())
     journal = out / "identify.journal"
     assert ident["journal"] == str(journal) and journal.stat().st_size > 0
