@@ -108,6 +108,8 @@ def si_negative_damping(single_pair):
         sound.with_params(xi_n2=-0.2)
     bad = DimensionlessSystem(train, values={"xi_n2": -0.2})
     assert bad["xi_n2"] == -0.2
+    with pytest.raises(GeardynInputError, match="values = 'xi_n12': is not a parameter of the train"):
+        DimensionlessSystem(train, values={"xi_n12": -0.2})     # the mesh's key is 2: one line, not a KeyError later
     return sound, bad
 
 

@@ -62,12 +62,16 @@ class DimensionlessSystem:
     train : GearTrain
         The physical train (SI units).
     values : dict, optional
-        Dimensionless parameter values replacing those computed from the train.
+        Dimensionless parameter values replacing those computed from the train, taken
+        as given: unlike :meth:`with_params` their ranges are not checked (a negative
+        damping here builds a system whose runs diverge, as the divergence tests do).
+        Their names must be the train's parameters.
 
     Raises
     ------
     GeardynInputError
-        For values that break the torque balance or an unknown reference mesh.
+        For values that break the torque balance, an unknown reference mesh, or a name
+        in `values` that is not one of the train's parameters.
 
     Examples
     --------
@@ -95,6 +99,10 @@ class DimensionlessSystem:
         self._info = self._parameter_info()
         physical = self._from_physical()
         if values is not None:
+            for name in values:
+                if name not in physical:
+                    raise GeardynInputError("values", name, "is not a parameter of the train (its parameters: "
+                                            + ", ".join(physical) + ")")
             physical.update(values)
         self._values = physical
         self._check_balance()
