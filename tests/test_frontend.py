@@ -85,6 +85,50 @@ def test_verb_specific_options_warn(single_pair):
         geardyn.bifurcation(single_pair, "omega", [0.5], options=SolverOptions(transient=16, transient_max=32))
 
 
+@pytest.fixture(scope="module")
+def si_negative_damping(single_pair):
+    """The single pair built in SI from the model classes (geardyn.Gear, Mesh, GearTrain),
+    with its mesh damping ratio made negative past the checks: the element and the
+    parameter checks refuse it (``Mesh(damping_ratio=-1)``, ``with_params``), but the
+    DimensionlessSystem constructor takes dimensionless values as given, with no file in
+    between. The rest equals the preset (same kernel: nothing compiles)."""
+    from geardyn import DimensionlessSystem, Gear, GearTrain, Mesh
+
+    gears = (Gear("1", mass=1.0, inertia=0.0025, base_radius=0.05, torque=10.0, role="input"),
+             Gear("2", mass=1.0, inertia=0.0025, base_radius=0.05, torque=10.0))
+    mesh = dict(name="12", gear_a="1", gear_b="2", projection=(0.0, 1.0, 1.0), mean_stiffness=2e8,
+                stiffness_variation=0.1, backlash=1e-5, te_amplitude=1e-6)
+    with pytest.raises(GeardynInputError, match="damping_ratio = -0.2: must be >= 0"):
+        Mesh(**mesh, damping_ratio=-0.2)
+    train = GearTrain(gears, (Mesh(**mesh, damping_ratio=0.05),), nominal_length=1e-5)
+    sound = DimensionlessSystem(train)
+    for name, value in single_pair.params.items():
+        assert sound[name] == pytest.approx(value, abs=1e-12), name
+    with pytest.raises(GeardynInputError, match="xi_n2 = -0.2: must be >= 0"):
+        sound.with_params(xi_n2=-0.2)
+    bad = DimensionlessSystem(train, values={"xi_n2": -0.2})
+    assert bad["xi_n2"] == -0.2
+    with pytest.raises(GeardynInputError, match="values = 'xi_n12': is not a parameter of the train"):
+        DimensionlessSystem(train, values={"xi_n12": -0.2})     # the mesh's key is 2: one line, not a KeyError later
+    return sound, bad
+
+
+@pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
+def test_negative_damping_in_si_diverges_in_every_verb(si_negative_damping, verb):
+    """x'' - 0.4 x' + ... grows like exp(0.2 tau) (exp(2.5) per forcing period at omega = 0.5)
+    once in contact: every point of every verb is status diverged, with no classification;
+    the same train with its damping ratio 0.05 is ok everywhere."""
+    sound, bad = si_negative_damping
+    ds = _verbs(bad)[verb](_for(verb))
+    assert set(np.atleast_1d(ds["status"].values).ravel().tolist()) == {"diverged"}
+    assert set(np.asarray(ds["motion_kind"].values).ravel().tolist()) == {"diverged"}
+    assert np.isnan(ds["kv_max"].values).all() and (np.asarray(ds["impact_state"].values) == -1).all()
+    with pytest.raises(RunFailed, match="run diverged"):
+        _verbs(bad)[verb](_for(verb), throw=True)
+    ok = _verbs(sound)[verb](_for(verb), throw=True)
+    assert set(np.atleast_1d(ok["status"].values).ravel().tolist()) <= {"ok", "not_settled"}
+
+
 @pytest.mark.parametrize("verb", ["simulate", "bifurcation", "parameter_map"])
 def test_forced_divergence_is_reported_by_every_verb(single_pair, verb):
     """RK4 with 2 steps per forcing period at omega ~ 0.5: h = 2 pi / (0.5 * 2) = 6.3, far
@@ -128,8 +172,8 @@ def test_status_enumeration_matches_the_integrator():
              if hasattr(integrate, f"STATUS_{name}")}
     for name, code in codes.items():
         assert Status[name] == code
-    assert schema.STATUS_NAMES == ("ok", "diverged", "max_steps", "step_underflow", "not_settled")
-    assert all(Status(c).message for c in range(5))
+    assert schema.STATUS_NAMES == ("ok", "diverged", "max_steps", "step_underflow", "not_settled", "not_converged")
+    assert all(Status(c).message for c in range(6))
 
 
 def test_solver_config_is_a_deprecated_alias(single_pair):
@@ -187,6 +231,52 @@ def test_coexistence_is_the_same_in_bifurcation_and_map(products, single_pair):
     np.testing.assert_array_equal(bd["coexist"].sel(pair="12").values, (omega >= s) & (omega <= e))
 
 
+CENSUS_PRODUCTS = ["runup", "attractors", "basins", "basin_fractions"]
+
+
+@pytest.fixture(scope="module")
+def census_products(single_pair):
+    """Real outputs of the run-up and census verbs, small: a 0.1-wide ramp, 16 random
+    starts, a 3 x 3 grid, two values with the up/down sweep (every optional variable)."""
+    few = dict(confirm=16, options=SolverOptions(transient_max=32, max_period=8, record_min=8, samples=8))
+    return {
+        "runup": geardyn.runup(single_pair, 0.5, 0.6, rate=1e-3, settle=10, samples_per_period=8, windows=4),
+        "attractors": geardyn.attractors(single_pair, 0.75, samples=16, **few),
+        "basins": geardyn.basins(single_pair, 0.75, x=("x12", -2, 2, 3), y=("dx12/dtau", -1, 1, 3), **few),
+        "basin_fractions": geardyn.basin_fractions(single_pair, "omega", [0.7, 0.75], samples=16, sweep=True,
+                                                   sweep_options=_sweep_opts(), **few),
+    }
+
+
+@pytest.mark.parametrize("product", CENSUS_PRODUCTS)
+def test_runup_and_census_outputs_satisfy_the_schema(census_products, product):
+    ds = census_products[product]
+    assert schema.check_dataset(ds, product) == []
+    for name, var in schema.CENSUS_VARIABLES[product].items():      # units from the schema, scale too
+        key = ds.attrs.get("parameter") if name == "<parameter>" else name
+        assert key in ds.variables or var.optional, name
+        if key in ds.variables and var.units:
+            assert ds[key].attrs["units"] == var.units, name
+    if "state" in ds.coords:
+        assert ds["state"].values.tolist() == schema.state_labels(["x12"])
+    status = ds["status"] if product == "runup" else ds.get("start_status")
+    if status is not None:
+        assert set(status.values.tolist()) <= set(schema.RUN_STATUS_NAMES)
+
+
+def test_check_dataset_sees_a_departure_of_a_census(census_products):
+    ds = census_products["attractors"].copy()
+    ds["fraction"] = ds["fraction"].copy()
+    ds["fraction"].attrs["units"] = "%"
+    ds["extra"] = ("attractor", np.zeros(ds.sizes["attractor"]))
+    assert schema.check_dataset(ds.drop_vars("basin"), "attractors") == [
+        "fraction: units '%', schema '1'", "basin: missing", "extra: not in the schema of attractors"]
+    ramp = census_products["runup"]
+    assert schema.check_dataset(ramp.drop_vars(["spectrum_x", "spectrum_kv"]), "runup") == []     # optional
+    with pytest.raises(RuntimeError, match="runup result departs from geardyn.schema: status: missing"):
+        schema.conform(ramp.drop_vars("status"), "runup")
+
+
 def _doc_table(text: str, heading: str) -> str:
     block = text.split(heading, 1)[1]
     lines = block.splitlines()
@@ -195,9 +285,8 @@ def _doc_table(text: str, heading: str) -> str:
     return "\n".join(lines[start:end])
 
 
-@pytest.mark.parametrize("product, heading", [("simulate", "<!-- schema: simulate -->"),
-                                              ("bifurcation", "<!-- schema: bifurcation -->"),
-                                              ("parameter_map", "<!-- schema: parameter_map -->")])
+@pytest.mark.parametrize("product, heading", [(p, f"<!-- schema: {p} -->") for p in
+                                              ["simulate", "bifurcation", "parameter_map"] + CENSUS_PRODUCTS])
 def test_docs_outputs_tables_are_the_schema(product, heading):
     text = (DOCS / "outputs.md").read_text()
     assert _doc_table(text, heading) == schema.markdown_table(product), \

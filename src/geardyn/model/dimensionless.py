@@ -62,12 +62,16 @@ class DimensionlessSystem:
     train : GearTrain
         The physical train (SI units).
     values : dict, optional
-        Dimensionless parameter values replacing those computed from the train.
+        Dimensionless parameter values replacing those computed from the train, taken
+        as given: unlike :meth:`with_params` their ranges are not checked (a negative
+        damping here builds a system whose runs diverge, as the divergence tests do).
+        Their names must be the train's parameters.
 
     Raises
     ------
     GeardynInputError
-        For values that break the torque balance or an unknown reference mesh.
+        For values that break the torque balance, an unknown reference mesh, or a name
+        in `values` that is not one of the train's parameters.
 
     Examples
     --------
@@ -95,6 +99,10 @@ class DimensionlessSystem:
         self._info = self._parameter_info()
         physical = self._from_physical()
         if values is not None:
+            for name in values:
+                if name not in physical:
+                    raise GeardynInputError("values", name, "is not a parameter of the train (its parameters: "
+                                            + ", ".join(physical) + ")")
             physical.update(values)
         self._values = physical
         self._check_balance()
@@ -252,6 +260,14 @@ class DimensionlessSystem:
         return dict(self._values)
 
     def parameter_names(self) -> list[str]:
+        """Every name ``system[name]`` and ``with_params(name=...)`` accept (the aliases last).
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").parameter_names()[:3]
+        ['omega', 'f_m1', 'f_m2']
+        """
         return list(self._info) + list(ALIASES)
 
     def __getitem__(self, name: str) -> float:
@@ -553,6 +569,14 @@ class DimensionlessSystem:
         return np.sort(w[w > 1e-8])
 
     def mesh_sign(self) -> np.ndarray:
+        """Per mesh, the sign of its static load: the drive flank is x = mesh_sign * b.
+
+        Examples
+        --------
+        >>> import geardyn
+        >>> geardyn.load("single-pair").mesh_sign().tolist()
+        [1.0]
+        """
         return self._compile_full().mesh_sign
 
     def __repr__(self) -> str:
