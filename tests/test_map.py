@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -64,10 +65,53 @@ def test_schema(reference):
         assert name in ds
 
 
-def test_group_size_changes_nothing(system, reference, tmp_path):
-    path = tmp_path / "g4.zarr"
-    parameter_map(system, config=CFG, store=path, group_size=4, **AXES)
+@pytest.mark.parametrize("group_size", [2, 4])
+def test_group_size_changes_nothing(system, reference, tmp_path, group_size):
+    """Rows dealt out in turn: group_size 2 makes the groups (b0, b2) and (b1), 4 one group."""
+    path = tmp_path / f"g{group_size}.zarr"
+    parameter_map(system, config=CFG, store=path, group_size=group_size, **AXES)
     assert compare_stores(reference, path) == []
+
+
+def test_plan_groups_deals_rows_out_evenly():
+    """Every row once, groups of at most MAX_GROUP, a multiple of the workers, each with the same mix of y."""
+    from geardyn.sweeps.parameter_map import MAX_GROUP, plan_groups
+
+    for rows, workers in ((31, 2), (101, 2), (101, 3), (5, 8), (16, 1), (17, 1)):
+        groups = plan_groups(list(range(rows)), workers)
+        assert sorted(r for g in groups for r in g) == list(range(rows))
+        assert max(map(len, groups)) <= MAX_GROUP
+        assert len(groups) == min(rows, workers * math.ceil(math.ceil(rows / MAX_GROUP) / workers))
+        assert max(map(len, groups)) - min(map(len, groups)) <= 1
+        # striped: the mean row index of every group is within one stride of the middle
+        means = [np.mean(g) for g in groups]
+        assert max(means) - min(means) <= len(groups)
+    assert plan_groups(list(range(31)), 2)[1] == tuple(range(1, 31, 2))
+    assert plan_groups(list(range(5)), 4, group_size=2) == [(0, 3), (1, 4), (2,)]
+    assert plan_groups([], 2) == []
+
+
+def test_executor_streams_results_to_on_done():
+    """With on_done, the local executor keeps no result: each is freed once handed over."""
+    import gc
+    import weakref
+
+    from geardyn.sweeps.executors import LocalExecutor
+
+    class Result:
+        pass
+
+    refs, seen = [], []
+
+    def on_done(i, result):
+        seen.append(i)
+        refs.append(weakref.ref(result))
+
+    out = LocalExecutor(2).run(lambda k: Result(), range(6), on_done)
+    gc.collect()
+    assert sorted(seen) == list(range(6)) and out == [None] * 6
+    assert [r() for r in refs] == [None] * 6
+    assert LocalExecutor(2).run(lambda k: k * k, range(4)) == [0, 1, 4, 9]     # without on_done: in order
 
 
 def test_in_memory_equals_store(system, reference):

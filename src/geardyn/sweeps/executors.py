@@ -98,18 +98,24 @@ class LocalExecutor:
     def run(self, fn: Callable, tasks: Sequence, on_done: Callable | None = None) -> list:
         """fn(task) for every task; on_done(index, result) in the calling thread as each ends.
 
-        If a task fails or the caller is interrupted, tasks not yet started are cancelled
-        and the exception propagates at once (running tasks end in the background).
+        With `on_done` a result is handed over and then dropped (the list returned holds
+        None): a long run streams its results instead of holding them all. If a task
+        fails or the caller is interrupted, tasks not yet started are cancelled and the
+        exception propagates at once (running tasks end in the background).
         """
         results = [None] * len(tasks)
         pool = ThreadPoolExecutor(max_workers=min(self.workers, max(len(tasks), 1)))
         futures = {pool.submit(fn, task): i for i, task in enumerate(tasks)}
         try:
             for future in as_completed(futures):
-                i = futures[future]
-                results[i] = future.result()
+                i = futures.pop(future)          # the future holds its result: let it go
+                result = future.result()
+                del future
                 if on_done is not None:
-                    on_done(i, results[i])
+                    on_done(i, result)
+                else:
+                    results[i] = result
+                del result
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
             raise
@@ -182,7 +188,7 @@ class DaskExecutor:
                     try:
                         # bounded: the worker holding a finished result may have just died, and the
                         # gather would then wait for a recomputation that no worker will do
-                        results[i] = future.result(timeout=RESULT_TIMEOUT)
+                        result = future.result(timeout=RESULT_TIMEOUT)
                     except TimeoutError:
                         waiting.add(future)
                         continue
@@ -192,7 +198,11 @@ class DaskExecutor:
                         raise
                     progressed = True
                     if on_done is not None:
-                        on_done(i, results[i])
+                        on_done(i, result)
+                        future.release()         # the worker may forget it: results stream, not pile up
+                    else:
+                        results[i] = result
+                    del result
                 if waiting and not progressed:
                     # a lost scheduler or a cluster with no worker left never finishes a task: say so
                     if finished:

@@ -129,8 +129,10 @@ def _per_pair_constants(system, x, xs, y, ys, form) -> dict:
         cs = system.with_params(**p).compile(form)
         return np.asarray(cs.get("mesh_gap"), dtype=float), np.asarray(cs.mesh_sign, dtype=float)
 
-    along_x = [at(**{x: float(v), y: float(ys[0])}) for v in xs]
-    along_y = [at(**{x: float(xs[0]), y: float(v)}) for v in ys]
+    # omega is only the forcing frequency: one row of the parameter column, the rest of the compiled
+    # system unchanged (continuation.run_group relies on that too), so one value stands for its axis
+    along_x = [at(**{x: float(v), y: float(ys[0])}) for v in (xs[:1] if x == "omega" else xs)]
+    along_y = [at(**{x: float(xs[0]), y: float(v)}) for v in (ys[:1] if y == "omega" else ys)]
     out = {}
     from geardyn import schema
 
@@ -220,6 +222,52 @@ def parse_axes(system, axes: dict):
         for v in {vals[0], vals[-1]}:                      # names and ranges (sorted: the ends suffice)
             system.with_params(**{name: float(v)})
     return system, x, xs, y, ys
+
+
+# ------------------------------------------------------------------------ scheduling
+def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> list[tuple]:
+    """Rows into chain groups (tasks) that keep every worker busy to the end.
+
+    A row's cost depends strongly on y (at the paper's map, a row at b = 1 costs five
+    times one at b = 0), so groups of neighbouring rows are unequal and the last one runs
+    alone. The rows are therefore dealt out in turn (striped: group g holds rows g, g + G,
+    g + 2G, ...), which gives every group the same mix of y, and the number of groups G is
+    a multiple of the workers: each worker gets the same share. Groups stay as large as
+    allowed (at most `MAX_GROUP`, or `group_size`): an ensemble's Python bookkeeping is
+    paid once per kernel call, not once per member. Which rows share a group never
+    changes a number.
+
+    Parameters
+    ----------
+    slots : list
+        The rows to compute, in y order (any hashable labels).
+    n_workers : int
+        Tasks that run at once (threads or Dask workers).
+    group_size : int, optional
+        Most rows per group (default `MAX_GROUP`); then ``ceil(len(slots) / group_size)``
+        groups, still striped.
+
+    Returns
+    -------
+    list of tuple
+        The groups, each a tuple of slots in y order; every slot appears once.
+
+    Examples
+    --------
+    >>> plan_groups(list(range(7)), 2)
+    [(0, 2, 4, 6), (1, 3, 5)]
+    >>> plan_groups(list(range(5)), 1, group_size=2)
+    [(0, 3), (1, 4), (2,)]
+    """
+    P = len(slots)
+    if P == 0:
+        return []
+    if group_size:
+        n_groups = math.ceil(P / int(group_size))
+    else:
+        n_groups = math.ceil(P / MAX_GROUP)
+        n_groups = min(P, max(1, int(n_workers)) * math.ceil(n_groups / max(1, int(n_workers))))
+    return [tuple(slots[g::n_groups]) for g in range(n_groups)]
 
 
 # ------------------------------------------------------------------------ progress
@@ -376,12 +424,9 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
         if hasattr(progress, "start"):
             progress.start(len(pending) * len(xs), len(pending), int(done.sum()))
         n_workers = max(int(getattr(runner, "workers", 1) or 1), 1)
-        size = int(group_size) if group_size else min(MAX_GROUP, max(1, math.ceil(len(pending) / n_workers)))
         tasks = []
         for idir, d in enumerate(directions):
-            slots = [s for s in pending if s[1] == idir]
-            for start in range(0, len(slots), size):
-                chunk = tuple(slots[start:start + size])
+            for chunk in plan_groups([s for s in pending if s[1] == idir], n_workers, group_size):
                 group = ChainGroup(system, x, xs if d == "up" else xs[::-1], rows=[{y: float(ys[iy])} for iy, _ in chunk],
                                    config=config, form=form, key=(d, tuple(iy for iy, _ in chunk)))
                 tasks.append(RowTask(group, chunk, d == "down", tuple(pairs), task_id=len(tasks)))

@@ -37,6 +37,7 @@ import os
 import shutil
 import socket
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -119,6 +120,13 @@ class MapStore:
     def __init__(self, group, path: Path | None):
         self.group = group
         self.path = path
+        self._arrays: dict = {}          # zarr arrays by name, opened once (each lookup reads metadata)
+
+    def _array(self, name: str):
+        arr = self._arrays.get(name)
+        if arr is None:
+            arr = self._arrays[name] = self.group[name]
+        return arr
 
     # ---------------------------------------------------------------- create / open
     @classmethod
@@ -242,7 +250,7 @@ class MapStore:
 
         converted = {}
         for name in names:
-            arr = self.group[name]
+            arr = self._array(name)
             data = np.asarray(values[name])
             if arr.dtype.kind == "U":
                 data = _strings(name, data)
@@ -252,11 +260,16 @@ class MapStore:
         digest = row_digest((name, data) for name, (_, data) in converted.items())
         # every chunk is written, even one equal to the fill value: a missing chunk is then damage
         with zarr.config.set({"array.write_empty_chunks": True}):
-            for name, (arr, data) in converted.items():
-                self.group[name][iy, idir] = data
+            # the row's arrays at once (each write waits on zarr's I/O loop: one after the other the
+            # waits add up, and the last rows of a map are written while no core computes)
+            def put(item):
+                arr, data = item
+                arr[iy, idir] = data
+
+            list(_writers().map(put, converted.values()))
             if CHECKSUM in self.group:
-                self.group[CHECKSUM][iy, idir] = digest
-            self.group["row_done"][iy, idir] = True
+                self._array(CHECKSUM)[iy, idir] = digest
+            self._array("row_done")[iy, idir] = True         # last: the row is complete
 
     # ---------------------------------------------------------------- integrity
     def verify(self, layout: Layout | None = None) -> "VerifyReport":
@@ -271,6 +284,7 @@ class MapStore:
         import zarr
 
         messages = []
+        self._arrays.clear()                  # arrays may be recreated below
         defs = _definitions(layout)
         for name, reason in report.arrays.items():
             folder = self.path / name
@@ -310,6 +324,21 @@ class MapStore:
             first = report.lines()[1].strip() if len(report.lines()) > 1 else f"{type(exc).__name__}: {exc}"
             raise GeardynInputError("store", str(self.path), f"is damaged ({first}); `geardyn map --verify` lists "
                                     "the damage, the same map command with --resume repairs it") from None
+
+
+_WRITERS = None
+_WRITERS_LOCK = threading.Lock()
+
+
+def _writers():
+    """Threads that write a row's arrays concurrently (shared by every store of the process)."""
+    global _WRITERS
+    with _WRITERS_LOCK:
+        if _WRITERS is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _WRITERS = ThreadPoolExecutor(max_workers=8, thread_name_prefix="geardyn-store")
+    return _WRITERS
 
 
 # ------------------------------------------------------------------------------ integrity
