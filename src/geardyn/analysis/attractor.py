@@ -323,6 +323,7 @@ def _classify(run, i, omega, n_steps, options: SolverOptions, lyapunov: bool, tr
                for j in range(nm)]
     return PointResult(
         status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=batch.kv_high[:, i].copy(),
-        kv_min=batch.kv_low[:, i].copy(), poincare_x=batch.poincare_x[i], poincare_v=batch.poincare_v[i],
+        kv_min=batch.kv_low[:, i].copy(), poincare_x=batch.poincare_x[i].copy(),
+        poincare_v=batch.poincare_v[i].copy(),        # copies: a point must not keep its whole batch alive
         transient_periods=transient, record_periods=R, steps_per_period=n_steps,
         final_state=run.state[:, i].copy())

@@ -62,13 +62,16 @@ def compute_rows(task: RowTask, progress: Callable[[int], None] | None = None) -
     chains = run_group(task.group, progress)
     out = []
     options = task.group.config
-    for chain in chains:
+    for c in range(len(chains)):
+        chain, chains[c] = chains[c], None        # each chain's points freed once stacked: one copy at a time
         points = np.empty(len(chain), dtype=object)
         for k, r in enumerate(chain[::-1] if task.descending else chain):
             points[k] = r
+        del chain
         data = stack_points(points, list(task.pairs), options.value("samples"), ("x",))
         row = {name: values for name, (_, values, _) in data.items()}
         row["final_state"] = final_states(points)
+        del points, data
         out.append(row)
     return out
 

@@ -648,7 +648,7 @@ def _fill(group, layout: Layout) -> None:
     attrs.update(store_kind=KIND, store_format=FORMAT, row_variables=json.dumps([v.name for v in layout.variables]),
                  coordinate_names=json.dumps(list(layout.coords)), constant_names=json.dumps(list(layout.constants)),
                  geardyn_settings=json.dumps(layout.settings, sort_keys=True))
-    group.attrs.update(attrs)
+    group.update_attributes(attrs)      # one metadata write (attrs.update writes once per key)
 
 
 def _strings(name: str, data: np.ndarray) -> np.ndarray:
