@@ -112,6 +112,21 @@ def map_child(nx: int, ny: int, dask_workers: int = 0, in_memory: bool = False) 
         kw["client"] = client
     else:
         geardyn.parameter_map(system, omega=np.linspace(0.1, 3.1, 3), b=np.linspace(0, 1, 2))   # warm up
+    # load-independent balance: every task's thread CPU time and the thread that ran it
+    import threading
+
+    from geardyn.sweeps import parameter_map as pm_module
+
+    tasks_cpu = []
+    compute_rows = pm_module.compute_rows
+
+    def timed_rows(task, progress=None):
+        c = time.thread_time()
+        rows = compute_rows(task, progress)
+        tasks_cpu.append((threading.get_ident(), time.thread_time() - c))
+        return rows
+
+    pm_module.compute_rows = timed_rows
     rows_done, samples = [0], []
 
     def progress(points, rows):
@@ -131,7 +146,12 @@ def map_child(nx: int, ny: int, dask_workers: int = 0, in_memory: bool = False) 
         client.close()
         cluster.close()
     quarters = [next(s for s in samples if s[0] >= q * ny / 4) for q in (1, 2, 3, 4)] if samples else []
-    return {"nx": nx, "ny": ny, "dask_workers": dask_workers, "wall": wall, "cpu_wall": cpu / wall,
+    per_thread = {}
+    for tid, c in tasks_cpu:
+        per_thread[tid] = per_thread.get(tid, 0.0) + c
+    balance = sum(per_thread.values()) / max(per_thread.values()) if per_thread else float("nan")
+    return {"tasks": len(tasks_cpu), "task_cpu": round(sum(per_thread.values()), 1), "balance_bound": balance,
+            "nx": nx, "ny": ny, "dask_workers": dask_workers, "wall": wall, "cpu_wall": cpu / wall,
             "rss_start_gb": round(rss0, 3), "rss_quarters_gb": quarters, "peak_rss_gb": round(_peak_gb(), 3),
             "load_average": os.getloadavg()}
 
@@ -154,6 +174,9 @@ def report_map(r: dict) -> None:
           f"{r['peak_rss_gb']:.2f} GB (RSS {r['rss_start_gb']:.2f} GB at the start; after each quarter of the rows "
           f"{', '.join(f'{g:.2f}' for _, g in r['rss_quarters_gb'])} GB); load average at the end "
           f"{', '.join(f'{v:.2f}' for v in r['load_average'])}")
+    if r["tasks"]:
+        print(f"  {r['tasks']} row groups, {r['task_cpu']:.1f} s thread CPU in them; balance bound (their CPU / the "
+              f"busiest thread's, what CPU/wall would be on idle cores without serial phases) {r['balance_bound']:.2f}")
 
 
 def main():
