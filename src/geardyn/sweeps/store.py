@@ -123,9 +123,14 @@ class MapStore:
         self._arrays: dict = {}          # zarr arrays by name, opened once (each lookup reads metadata)
 
     def _array(self, name: str):
+        """An array for writing rows, opened once; every chunk is written, even one equal to the
+        fill value (a missing chunk is then damage). zarr takes that setting when an array is opened."""
         arr = self._arrays.get(name)
         if arr is None:
-            arr = self._arrays[name] = self.group[name]
+            import zarr
+
+            with zarr.config.set({"array.write_empty_chunks": True}):
+                arr = self._arrays[name] = self.group[name]
         return arr
 
     # ---------------------------------------------------------------- create / open
@@ -246,8 +251,6 @@ class MapStore:
         missing = set(names) - set(values)
         if missing:
             raise ValueError(f"row values lack {sorted(missing)}")
-        import zarr
-
         converted = {}
         for name in names:
             arr = self._array(name)
@@ -258,18 +261,16 @@ class MapStore:
                 data = data.astype(arr.dtype, copy=False)
             converted[name] = (arr, data)
         digest = row_digest((name, data) for name, (_, data) in converted.items())
-        # every chunk is written, even one equal to the fill value: a missing chunk is then damage
-        with zarr.config.set({"array.write_empty_chunks": True}):
-            # the row's arrays at once (each write waits on zarr's I/O loop: one after the other the
-            # waits add up, and the last rows of a map are written while no core computes)
-            def put(item):
-                arr, data = item
-                arr[iy, idir] = data
+        # the row's arrays at once (each write waits on zarr's I/O loop: one after the other the
+        # waits add up, and the last rows of a map are written while no core computes)
+        def put(item):
+            arr, data = item
+            arr[iy, idir] = data
 
-            list(_writers().map(put, converted.values()))
-            if CHECKSUM in self.group:
-                self._array(CHECKSUM)[iy, idir] = digest
-            self._array("row_done")[iy, idir] = True         # last: the row is complete
+        list(_writers().map(put, converted.values()))
+        if CHECKSUM in self.group:
+            self._array(CHECKSUM)[iy, idir] = digest
+        self._array("row_done")[iy, idir] = True         # last: the row is complete
 
     # ---------------------------------------------------------------- integrity
     def verify(self, layout: Layout | None = None) -> "VerifyReport":
