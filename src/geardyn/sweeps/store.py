@@ -41,6 +41,7 @@ import os
 import shutil
 import socket
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -119,6 +120,18 @@ class MapStore:
     def __init__(self, group, path: Path | None):
         self.group = group
         self.path = path
+        self._arrays: dict = {}          # zarr arrays by name, opened once (each lookup reads metadata)
+
+    def _array(self, name: str):
+        """An array for writing rows, opened once; every chunk is written, even one equal to the
+        fill value (a missing chunk is then damage). zarr takes that setting when an array is opened."""
+        arr = self._arrays.get(name)
+        if arr is None:
+            import zarr
+
+            with zarr.config.set({"array.write_empty_chunks": True}):
+                arr = self._arrays[name] = self.group[name]
+        return arr
 
     # ---------------------------------------------------------------- create / open
     @classmethod
@@ -238,11 +251,9 @@ class MapStore:
         missing = set(names) - set(values)
         if missing:
             raise ValueError(f"row values lack {sorted(missing)}")
-        import zarr
-
         converted = {}
         for name in names:
-            arr = self.group[name]
+            arr = self._array(name)
             data = np.asarray(values[name])
             if arr.dtype.kind == "U":
                 data = _strings(name, data)
@@ -250,13 +261,16 @@ class MapStore:
                 data = data.astype(arr.dtype, copy=False)
             converted[name] = (arr, data)
         digest = row_digest((name, data) for name, (_, data) in converted.items())
-        # every chunk is written, even one equal to the fill value: a missing chunk is then damage
-        with zarr.config.set({"array.write_empty_chunks": True}):
-            for name, (arr, data) in converted.items():
-                self.group[name][iy, idir] = data
-            if CHECKSUM in self.group:
-                self.group[CHECKSUM][iy, idir] = digest
-            self.group["row_done"][iy, idir] = True
+        # the row's arrays at once (each write waits on zarr's I/O loop: one after the other the
+        # waits add up, and the last rows of a map are written while no core computes)
+        def put(item):
+            arr, data = item
+            arr[iy, idir] = data
+
+        list(_writers().map(put, converted.values()))
+        if CHECKSUM in self.group:
+            self._array(CHECKSUM)[iy, idir] = digest
+        self._array("row_done")[iy, idir] = True         # last: the row is complete
 
     # ---------------------------------------------------------------- integrity
     def verify(self, layout: Layout | None = None) -> "VerifyReport":
@@ -271,6 +285,7 @@ class MapStore:
         import zarr
 
         messages = []
+        self._arrays.clear()                  # arrays may be recreated below
         defs = _definitions(layout)
         for name, reason in report.arrays.items():
             folder = self.path / name
@@ -310,6 +325,21 @@ class MapStore:
             first = report.lines()[1].strip() if len(report.lines()) > 1 else f"{type(exc).__name__}: {exc}"
             raise GeardynInputError("store", str(self.path), f"is damaged ({first}); `geardyn map --verify` lists "
                                     "the damage, the same map command with --resume repairs it") from None
+
+
+_WRITERS = None
+_WRITERS_LOCK = threading.Lock()
+
+
+def _writers():
+    """Threads that write a row's arrays concurrently (shared by every store of the process)."""
+    global _WRITERS
+    with _WRITERS_LOCK:
+        if _WRITERS is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            _WRITERS = ThreadPoolExecutor(max_workers=8, thread_name_prefix="geardyn-store")
+    return _WRITERS
 
 
 # ------------------------------------------------------------------------------ integrity
@@ -619,7 +649,7 @@ def _fill(group, layout: Layout) -> None:
     attrs.update(store_kind=KIND, store_format=FORMAT, row_variables=json.dumps([v.name for v in layout.variables]),
                  coordinate_names=json.dumps(list(layout.coords)), constant_names=json.dumps(list(layout.constants)),
                  geardyn_settings=json.dumps(layout.settings, sort_keys=True))
-    group.attrs.update(attrs)
+    group.update_attributes(attrs)      # one metadata write (attrs.update writes once per key)
 
 
 def _strings(name: str, data: np.ndarray) -> np.ndarray:
