@@ -230,6 +230,13 @@ def test_store_resumes_to_the_same_census(pair, tmp_path):
         np.testing.assert_array_equal(resumed[name].values, reference[name].values)
     stored = B.open_census(path)
     np.testing.assert_array_equal(stored["basin"].values, reference["basin"].values)
+    # a damaged store is repaired on resume: the lost task is recomputed, to the same census
+    chunks = [c for c in (path / "status").iterdir() if not c.name.startswith(".")]
+    chunks[0].unlink()
+    seen = []
+    repaired = B.attractors(pair, 0.75, samples=200, seed=9, store=path, resume=True, progress=seen.append)
+    assert 0 < sum(seen) < 200
+    np.testing.assert_array_equal(repaired["basin"].values, reference["basin"].values)
     with pytest.raises(GeardynInputError, match="exists"):
         B.attractors(pair, 0.75, samples=200, seed=9, store=path)
     with pytest.raises(GeardynInputError, match="other settings"):

@@ -300,15 +300,19 @@ class MapStore:
         done = report.done
         recompute = sorted(set(report.rows) | ({(int(i), int(d)) for i, d in zip(*np.nonzero(done))}
                                                if rows_lost else set()))
-        ys = self.group[layout.attrs["y_parameter"]][...]
-        directions = list(self.group["direction"][...])
+        # a row is (y, direction) in a map and (parameter value, task) in a census
+        y_dim, second_dim = layout.variables[0].dims[:2]
+        ys = self.group[y_dim][...]
+        seconds = list(self.group[second_dim][...]) if second_dim in self.group else None
         for iy, idir in recompute:
             self.group["row_done"][iy, idir] = False
         bad = [(iy, idir) for iy, idir in recompute if done[iy, idir]]
         for iy, idir in bad:
             reasons = report.rows.get((iy, idir)) or ["an array of the row was recreated"]
-            messages.append(f"row {layout.attrs['y_parameter']} = {float(ys[iy]):.6g}, sweep {directions[idir]} "
-                            f"was damaged ({'; '.join(reasons)}): recomputing it")
+            where = (f"sweep {seconds[idir]}" if second_dim == "direction"
+                     else f"{second_dim} {seconds[idir] if seconds is not None else idir}")
+            messages.append(f"row {y_dim} = {float(ys[iy]):.6g}, {where} was damaged ({'; '.join(reasons)}): "
+                            "recomputing it")
         zarr.consolidate_metadata(str(self.path), zarr_format=2)
         return messages
 
