@@ -158,7 +158,7 @@ def _method_arrays(name: str) -> dict:
     return dict(method=method_index(METHODS, name), b=tableau.b, c=tableau.c,
                 b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
                 dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
-                tangent_needed=tableau.tangent_stages(), fsal=tableau.fsal, error_exponent=tableau.error_exponent)
+                fsal=tableau.fsal, error_exponent=tableau.error_exponent)
 
 
 def _controls(tableau: ButcherTableau, **kw) -> Controls:
@@ -226,10 +226,10 @@ def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls)
     n, stages = 2 * system.n_coord, len(controls.b)
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_tan, n_obs, n_sw = problem.tangent.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
-    vectors = {name: np.zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp", "w_stage")}
+    vectors = {name: np.zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp")}
     return Workspace(p=np.zeros(problem.par.shape[0]), K=np.zeros((stages, n)), Z=np.zeros((stages, n)),
                      cw=np.zeros(stages), sw=np.zeros(stages), W=np.zeros((n_tan, n)), W1=np.zeros((n_tan, n)),
-                     KW=np.zeros((stages, n)), obs0=np.zeros(n_obs), obs1=np.zeros(n_obs), obs_tmp=np.zeros(n_obs),
+                     obs0=np.zeros(n_obs), obs1=np.zeros(n_obs), obs_tmp=np.zeros(n_obs),
                      side=np.zeros(n_sw, dtype=np.int64), surface_position=np.zeros(n_sw, dtype=np.int64),
                      surface_rate=np.zeros(n_sw, dtype=np.int64), surface_level=np.zeros(n_sw),
                      surface_tol=np.zeros(n_sw), recent_tau=np.zeros(2), recent_kv=np.zeros((2, nm)),

@@ -11,13 +11,12 @@ from collections import namedtuple
 #: cf: the system's structural coefficients; tau0 (M,): start times (multiples of the period)
 Problem = namedtuple("Problem", "state tangent par cf tau0")
 
-#: the method (its index for the generated stage sums, b, c, b_error, dense, tangent_needed,
-#: fsal, error_exponent) and the
+#: the method (its index among the tableaux, b, c, b_error, dense, fsal, error_exponent) and the
 #: controller: adaptive (bool); fixed steps: n_steps per period and the phase tables
 #: (n_steps, stages); adaptive: rtol, atol, h0, fixed_steps, locate_events, max_steps;
 #: both: n_periods, series_stride (fixed: every k steps), samples_per_period (adaptive),
 #: renormalise (Lyapunov: unit tangent every period), track_extremes
-Controls = namedtuple("Controls", "method b c b_error dense tangent_needed fsal error_exponent adaptive n_periods "
+Controls = namedtuple("Controls", "method b c b_error dense fsal error_exponent adaptive n_periods "
                                   "n_steps table_cos table_sin rtol atol h0 fixed_steps locate_events max_steps "
                                   "series_stride samples_per_period renormalise track_extremes")
 
@@ -31,7 +30,7 @@ Outputs = namedtuple("Outputs", "section_x section_v impacts_drive impacts_back 
 #: one task's scratch, reused member after member (the kernels allocate nothing, so they
 #: run without reference counting): parameter column p, states, stages, phases, tangents,
 #: observed points, surface sides and tables, the last K_v samples
-Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 KW w_stage obs0 obs1 obs_tmp side "
+Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0 obs1 obs_tmp side "
                                     "surface_position surface_rate surface_level surface_tol recent_tau recent_kv "
                                     "recent_kink engaged")
 

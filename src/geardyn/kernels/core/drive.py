@@ -79,7 +79,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         stages = ct.b.shape[0]
         p, y, f, y1, f1 = ws.p, ws.y, ws.f, ws.y1, ws.f1
         z_tmp, f_tmp, K, Z, cw, sw = ws.z_tmp, ws.f_tmp, ws.K, ws.Z, ws.cw, ws.sw
-        W, W1, KW, w_stage = ws.W, ws.W1, ws.KW, ws.w_stage
+        W, W1 = ws.W, ws.W1
         obs0, obs1, obs_tmp, side = ws.obs0, ws.obs1, ws.obs_tmp, ws.side
         recent_tau, recent_kv, recent_kink = ws.recent_tau, ws.recent_kv, ws.recent_kink
         for r in range(p.shape[0]):
