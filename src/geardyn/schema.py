@@ -604,8 +604,8 @@ ORBIT_PRODUCTS = {"periodic_orbit": "o", "continuation": "c", "bifurcation_curve
 #: the ramp is long enough, the fractions' sweep with ``sweep=True``).
 _CENSUS_LIST = [
     # runup: per segment of the ramp
-    _V("status", ("segment",), "", "ok, or why the segment failed: " + ", ".join(RUN_STATUS_NAMES)
-       + "; pending for the segments after a failed one", "r"),
+    _V("status", ("segment",), "", "ok, or diverged where the ramp blew up (fixed steps know no other failure); "
+       "pending for the segments after it", "r"),
     _V("omega", ("segment",), "1", "mesh frequency of the segment (ramp midpoint)", "r"),
     _V("rpm", ("segment",), "", "input gear speed", "r", unit="rpm"),
     _V("tau_start", ("segment",), "1/omega_n", "segment start time tau", "r"),
