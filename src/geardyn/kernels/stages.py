@@ -65,13 +65,15 @@ def stage_sum_source(methods: dict[str, ButcherTableau]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _stage_input(coefficients, r: int) -> str:
+    """Component r of a stage input (or the solution) from base u and stage slopes k<l>_:
+    the stage sum's expression exactly, so both forms round alike."""
+    return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
+
+
 def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
     n = equations.n_state
-
-    def stage_input(coefficients, r: int) -> str:
-        # the stage sum's expression exactly, so both forms round alike
-        return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
 
     def derivative(inputs: list[str], cw: str, sw: str, into: str) -> list[str]:
         body, outputs = equations.rhs_body.render(inputs, cw, sw, suffix=f"_{into}")
@@ -90,13 +92,13 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
-        lines += [f"    z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
+        lines += [f"    z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
-        lines += [f"    w{r} = {stage_input(tableau.b, r)}" for r in range(n)]
+        lines += [f"    w{r} = {_stage_input(tableau.b, r)}" for r in range(n)]
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
@@ -107,9 +109,6 @@ def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[
     """`tangent_step_<name>`: the variational equations over the same step, per tangent vector."""
     n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
     needed = [int(i) for i in np.flatnonzero(tableau.tangent_stages())]
-
-    def stage_input(coefficients, r: int) -> str:
-        return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
 
     lines = [f"def tangent_step_{name}(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages):",
              f'    """W1 = W + h sum_i b_i J_i W_i over one {tableau.name} step (generated; see step.py)."""',
@@ -127,11 +126,11 @@ def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[
     for i in needed:
         inputs = [f"u{r}" if i == 0 else f"z{i}_{r}" for r in range(n)]
         if i > 0:
-            lines += [f"        z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
+            lines += [f"        z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         body, outputs = equations.jvp_body.render(inputs, f"cw{i}", f"sw{i}",
                                                   [f"c{i}_{q}" for q in range(n_contacts)], indent="    ")
         lines += body + [f"        k{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
-    lines += [f"        W1[t, {r}] = {stage_input(tableau.b, r)}" for r in range(n)]
+    lines += [f"        W1[t, {r}] = {_stage_input(tableau.b, r)}" for r in range(n)]
     return lines
 
 
