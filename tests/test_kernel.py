@@ -304,3 +304,51 @@ def test_the_tangent_is_the_linearised_flow(locomotive):
     fd = (run_fixed(cs, cs.column[:, None], y0 + 1e-7 * v0[:, None], 2, 256).state
           - run_fixed(cs, cs.column[:, None], y0 - 1e-7 * v0[:, None], 2, 256).state)[:, 0] / 2e-7
     np.testing.assert_allclose(growth * with_t.tangent[:, 0], fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def _loop_clobbers(function) -> set[str]:
+    """Names a generated step assigns inside its loop over tangent vectors that it has also
+    assigned before that loop: a stage's contact or phase overwritten by the Jacobian's own
+    locals for the next vector."""
+    import ast
+
+    loops = [node for node in ast.walk(function) if isinstance(node, ast.For) and node.target.id == "t"]
+    inside = {target.id for loop in loops for node in ast.walk(loop) if isinstance(node, ast.Assign)
+              for target in node.targets if isinstance(target, ast.Name)}
+    in_loops = {id(node) for loop in loops for node in ast.walk(loop)}
+    before = {target.id for node in ast.walk(function) if isinstance(node, ast.Assign) and id(node) not in in_loops
+              for target in node.targets if isinstance(target, ast.Name)}
+    return inside & before
+
+
+def test_the_tangent_loop_overwrites_nothing_computed_before_it():
+    """With two or more excitation harmonics the bodies name cos(h theta) of mesh j c<j>_<h>,
+    which once was also the name of stage j's contact h: the tangent of every gear train with
+    three or more contacts used a cosine as a contact (found 2026-12-17). Checked on the
+    generated text, for every step of every tableau."""
+    import ast
+
+    from geardyn.kernels.specialise import module_source
+
+    system = geardyn.load("locomotive").with_harmonics(stiffness=3, te=3)
+    tree = ast.parse(module_source(equations(system.compile("reduced"))))
+    steps = [node for node in tree.body if isinstance(node, ast.FunctionDef)
+             and node.name.startswith(("rk_step_", "tangent_step_"))]
+    assert {node.name for node in steps} >= {"rk_step_rk4", "rk_step_dopri5", "tangent_step_dopri5"}
+    for function in steps:
+        assert not _loop_clobbers(function), function.name
+
+
+def test_the_tangent_with_excitation_harmonics_is_the_linearised_flow():
+    """The idler train (2 meshes, 4 bearings) with two harmonics of stiffness and TE: the
+    fixed-step tangent equals central differences of the flow (it was off by 37 % when a
+    harmonic's cosine took a contact's name)."""
+    system = geardyn.load(str(IDLER)).with_harmonics(stiffness=2, te=2).with_params(omega=0.9)
+    cs = system.compile("reduced")
+    y0 = initial_state(system, "reduced")[:, None]
+    with_t = run_fixed(cs, cs.column[:, None], y0, 2, 256, with_tangent=True)
+    growth = np.exp(with_t.log_growth[:, 0].sum())
+    v0 = default_tangent(y0.shape[0], 1)[:, 0]
+    fd = (run_fixed(cs, cs.column[:, None], y0 + 1e-7 * v0[:, None], 2, 256).state
+          - run_fixed(cs, cs.column[:, None], y0 - 1e-7 * v0[:, None], 2, 256).state)[:, 0] / 2e-7
+    assert np.abs(growth * with_t.tangent[:, 0] - fd).max() < 1e-6 * np.abs(fd).max()

@@ -22,9 +22,12 @@ halves a fixed RK4 step of the locomotive against the loop over stage arrays.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, ButcherTableau
+from geardyn.model.codegen import contact_value
 
 
 def _terms(coefficients, stage=lambda l: f"K[{l}, r]") -> str:
@@ -65,15 +68,30 @@ def stage_sum_source(methods: dict[str, ButcherTableau]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _stage_input(coefficients, r: int) -> str:
-    """Component r of a stage input (or the solution) from base u and stage slopes k<l>_:
-    the stage sum's expression exactly, so both forms round alike."""
-    return f"u{r} + h * ({_terms(coefficients, lambda l: f'k{l}_{r}')})"
+def _stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
+    """Component r of a stage input (or the solution) from base <base>r and stage slopes
+    <slope><l>_r: the stage sum's expression exactly, so both forms round alike."""
+    return f"{base}{r} + h * ({_terms(coefficients, lambda l: f'{slope}{l}_{r}')})"
+
+
+#: one signature for the step of every tableau, so that the member loop is one template.
+#: K, Z, keep serve the embedded pairs (their error, dense output and tangent read the
+#: stages after the step); W, W1 the fixed-step methods, whose step carries the tangent
+STEP_SIGNATURE = "(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep)"
+
+def carries_tangent(name: str) -> bool:
+    """Whether the step of this tableau advances the tangent vectors itself (the constant
+    controller: every step is kept) rather than a separate tangent step after acceptance."""
+    return name not in ADAPTIVE_METHODS
 
 
 def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
     n = equations.n_state
+    with_tangent = carries_tangent(name)
+    if with_tangent and tableau.dense is not None:
+        raise ValueError(f"{name}: a fixed-step tableau with dense output would need its stages stored")
+    needed = set(int(i) for i in np.flatnonzero(tableau.tangent_stages())) if with_tangent else set()
 
     def derivative(inputs: list[str], cw: str, sw: str, into: str) -> list[str]:
         body, outputs = equations.rhs_body.render(inputs, cw, sw, suffix=f"_{into}")
@@ -81,20 +99,29 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
 
     def keep(i: int, stage_input_: str, derivative_: str) -> list[str]:
         # stored as soon as made, so that no stage value has to live to the step's end
+        if with_tangent:
+            return []
         return (["    if keep:"] + [f"        Z[{i}, {r}] = {stage_input_}{r}" for r in range(n)]
                 + [f"        K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
 
     stages = tableau.stages
-    lines = [f"def rk_step_{name}(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep):",
-             f'    """One {tableau.name} step: y1, f1 from y, f = f(y); K, Z filled only if keep (generated)."""']
+    what = "W1 from W (the tangent vectors), " if with_tangent else ""
+    lines = [f"def rk_step_{name}{STEP_SIGNATURE}:",
+             f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}K, Z filled only if '
+             f'keep (generated)."""']
     lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
     # every input is read before the first store, which the compiler must assume may alias it
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
+    if with_tangent:
+        lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
         lines += [f"    z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
+        if i in needed:
+            # the stage's contacts from its own locals, kept in Z (fixed steps store no stages)
+            lines += _stage_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"))
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
@@ -102,11 +129,77 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
+    if with_tangent:
+        lines += ["    if tangent:"] + _tangent_contacts(tableau, equations, "        ")
+        lines += _tangent_loop(tableau, equations, "        ", phase="t")
     return lines
 
 
+def _contact(i: int, q: int) -> str:
+    # not c<i>_<q>: the bodies name the harmonics of a mesh's phase c<j>_<h>
+    return f"on{i}_{q}"
+
+
+def _stage_contacts(i: int, conditions: list[str], indent: str = "    ") -> list[str]:
+    """Z[i, q] = 1.0 where contact q of stage i is engaged, else 0.0, only with a tangent.
+
+    Stored, not kept in locals: live to the step's end they cost registers in every step,
+    and a branch that only assigns locals is turned by the compiler into compares made on
+    every step, tangent or not (measured: 263 against 200 ns a step without a tangent)."""
+    return [f"{indent}if tangent:"] + [f"{indent}    Z[{i}, {q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+
+
+def _tangent_contacts(tableau: ButcherTableau, equations, indent: str) -> list[str]:
+    """Inside a fixed step with a tangent, after the state: the stage phases again (not kept
+    live through the step) and every needed stage's contacts as 1.0 / 0.0: stage 0's from
+    the start state, the others' from what the stages stored in Z."""
+    n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
+    lines = []
+    for i in np.flatnonzero(tableau.tangent_stages()):
+        lines.append(f"{indent}tcw{i}, tsw{i} = cw[{i}], sw[{i}]")
+        if i == 0:
+            body, conditions = equations.engagement_body.render([f"u{r}" for r in range(n)], "tcw0", "tsw0",
+                                                                indent=indent[4:], suffix="_e0_")
+            lines += body + [f"{indent}{_contact(0, q)} = {contact_value(c)}" for q, c in enumerate(conditions)]
+        else:
+            lines += [f"{indent}{_contact(i, q)} = Z[{i}, {q}]"
+                      for q in range(n_contacts)]
+    return lines
+
+
+def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = "") -> list[str]:
+    """W1[t] = W[t] + h sum_i b_i J_i W_i[t] for every tangent vector t, with the contacts
+    on<i>_<q> of each stage and the stage phases <phase>cw<i>, <phase>sw<i> in locals.
+
+    The statements of each stage's Jacobian that do not read the tangent vector (parameter
+    loads, phases, excitation) come before the loop, once per stage: inside it the stores
+    into W1 would make the compiler reload every parameter for each vector."""
+    n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
+    inner = indent + "    "
+    before, lines = [], [f"{indent}for t in range(W.shape[0]):"]
+    lines += [f"{inner}wu{r} = W[t, {r}]" for r in range(n)]
+    for i in np.flatnonzero(tableau.tangent_stages()):
+        inputs = [f"wu{r}" if i == 0 else f"wz{i}_{r}" for r in range(n)]
+        if i > 0:
+            lines += [f"{inner}wz{i}_{r} = {_stage_input(tableau.a[i, :i], r, 'wu', 'wk')}" for r in range(n)]
+        body, outputs = equations.jvp_body.render(inputs, f"{phase}cw{i}", f"{phase}sw{i}",
+                                                  [_contact(i, q) for q in range(n_contacts)], suffix=f"_j{i}_")
+        variant = set(inputs)
+        for line in body:
+            target, expression = (part.strip() for part in line.split("=", 1))
+            if variant & set(re.findall(r"\w+", expression)):
+                variant.add(target)
+                lines.append(f"{inner}{line.strip()}")
+            else:
+                before.append(f"{indent}{line.strip()}")
+        lines += [f"{inner}wk{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
+    lines += [f"{inner}W1[t, {r}] = {_stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
+    return before + lines
+
+
 def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
-    """`tangent_step_<name>`: the variational equations over the same step, per tangent vector."""
+    """`tangent_step_<name>`: the variational equations over an accepted step of an embedded
+    pair, per tangent vector, from the stages the step stored in Z."""
     n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
     needed = [int(i) for i in np.flatnonzero(tableau.tangent_stages())]
 
@@ -118,20 +211,10 @@ def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[
     for i in needed:
         body, outputs = equations.engagement_body.render([f"Z[{i}, {r}]" for r in range(n)], f"cw{i}", f"sw{i}",
                                                          indent="    ")
-        lines += body + [f"        c{i}_{q} = {expression}" for q, expression in enumerate(outputs)]
+        lines += body + [f"        {_contact(i, q)} = {contact_value(c)}" for q, c in enumerate(outputs)]
     lines.append("    else:")
-    lines += [f"        c{i}_{q} = engaged[{q}]" for i in needed for q in range(n_contacts)]
-    lines.append("    for t in range(W.shape[0]):")
-    lines += [f"        u{r} = W[t, {r}]" for r in range(n)]
-    for i in needed:
-        inputs = [f"u{r}" if i == 0 else f"z{i}_{r}" for r in range(n)]
-        if i > 0:
-            lines += [f"        z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
-        body, outputs = equations.jvp_body.render(inputs, f"cw{i}", f"sw{i}",
-                                                  [f"c{i}_{q}" for q in range(n_contacts)], indent="    ")
-        lines += body + [f"        k{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
-    lines += [f"        W1[t, {r}] = {_stage_input(tableau.b, r)}" for r in range(n)]
-    return lines
+    lines += [f"        {_contact(i, q)} = engaged[{q}]" for i in needed for q in range(n_contacts)]
+    return lines + _tangent_loop(tableau, equations, "    ")
 
 
 def step_source(methods: dict[str, ButcherTableau], equations) -> str:
@@ -139,23 +222,27 @@ def step_source(methods: dict[str, ButcherTableau], equations) -> str:
     train's generated equations (model/codegen.py: their bodies on scalars are written into
     every stage). The member loop calls them by name (kernels/core/drive.py).
 
-    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep): cw, sw: the
-    phase at each stage; cw_end, sw_end: at the step end (for f1 when the method is not
-    FSAL; an FSAL method's last stage is f1). keep: also store the stage derivatives in K
-    and the stage inputs in Z (row i: stage i).
+    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep):
+    cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the method
+    is not FSAL; an FSAL method's last stage is f1). keep (embedded pairs): also store the stage derivatives
+    in K and the stage inputs in Z (row i: stage i). W, W1 (fixed-step methods): the
+    tangent vectors (n_tan, n) at the step start and end; their step carries the tangent,
+    with the contacts of each stage taken from that stage's own state (a fixed step may
+    cross a surface inside it), so the stages never go to memory.
 
-    tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages): W (n_tan, n)
-    tangent vectors over the step just taken; stages the solution does not need are
-    skipped. from_stages: the contacts of stage i from its state Z[i] (fixed steps, which
-    cross surfaces inside a step); otherwise `engaged` holds the contacts of the step's
-    interior (steps that end on the surfaces they meet)."""
+    tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages), embedded pairs
+    only: W (n_tan, n) tangent vectors over the step just accepted; stages the solution
+    does not need are skipped. from_stages: the contacts of stage i from its state Z[i];
+    otherwise `engaged` holds the contacts of the step's interior (steps that end on the
+    surfaces they meet)."""
     lines = []
     for name, tableau in methods.items():
         # the member loop's controller for this tableau (kernels/core/drive.py), as run_fixed
         # and run_adaptive choose it
         lines += [f"IS_ADAPTIVE_{name} = {name in ADAPTIVE_METHODS}", ""]
         lines += _step_source(name, tableau, equations) + [""]
-        lines += _tangent_step_source(name, tableau, equations) + [""]
+        if not carries_tangent(name):
+            lines += _tangent_step_source(name, tableau, equations) + [""]
     return "\n".join(lines)
 
 

@@ -72,11 +72,15 @@ class ScalarBody:
         lines = [line.format_map(fields) for line in self.lines]
         outputs = [expression.format_map(fields) for expression in self.outputs]
         if suffix:
-            assigned = {line.split("=", 1)[0].strip() for line in self.lines}
-            pattern = re.compile(r"\b(" + "|".join(sorted(assigned, key=len, reverse=True)) + r")\b")
-            lines = [pattern.sub(lambda m: m.group(1) + suffix, line) for line in lines]
-            outputs = [pattern.sub(lambda m: m.group(1) + suffix, expression) for expression in outputs]
+            lines, outputs = self.rename(lines, suffix), self.rename(outputs, suffix)
         return [indent + line for line in lines], outputs
+
+    def rename(self, expressions, suffix: str) -> list[str]:
+        """The expressions with every local this body assigns renamed name + suffix: how
+        another body's expressions read the locals of this one rendered with that suffix."""
+        assigned = {line.split("=", 1)[0].strip() for line in self.lines}
+        pattern = re.compile(r"\b(" + "|".join(sorted(assigned, key=len, reverse=True)) + r")\b")
+        return [pattern.sub(lambda m: m.group(1) + suffix, expression) for expression in expressions]
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,7 @@ class GeneratedEquations:
     n_bearing: int
     rhs_body: ScalarBody          # f(z)
     jvp_body: ScalarBody          # J w with given contacts
-    engagement_body: ScalarBody   # the contacts at z
+    engagement_body: ScalarBody   # the contact conditions at z (true in contact)
     observe_body: ScalarBody      # the observed quantities at z
 
     @property
@@ -101,6 +105,17 @@ class GeneratedEquations:
     @property
     def n_observed(self) -> int:
         return 3 * self.n_mesh + 2 * self.n_bearing
+
+    @property
+    def observe_order(self) -> list[int]:
+        """The order `observe` stores its outputs in: per element (x, v, K_v of each mesh,
+        then position and rate of each bearing), which ran faster than index order."""
+        return _observe_order(self.n_mesh, self.n_bearing)
+
+
+def _observe_order(nm: int, nb: int) -> list[int]:
+    return [q for j in range(nm) for q in (j, nm + j, 2 * nm + j)] + [
+        q for i in range(nb) for q in (3 * nm + i, 3 * nm + nb + i)]
 
 
 class _Coefficients:
@@ -121,6 +136,11 @@ class _Coefficients:
 
     def subtract(self, value: float, expression: str) -> str:
         return self.term(-float(value), expression)
+
+
+def contact_value(condition: str) -> str:
+    """A contact condition of the engagement body as the 1.0 / 0.0 the variational equations multiply by."""
+    return f"1.0 if {condition} else 0.0"
 
 
 def _sum(coefs: _Coefficients, terms: list[tuple[float, str]]) -> str:
@@ -280,12 +300,12 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     vector = [f"z[{k}]" for k in range(2 * nc)]
 
     def array_function(signature: str, doc: str, scalar: ScalarBody, out: str, inputs: list[str],
-                       contacts: list[str] = (), order=None) -> list[str]:
-        """The body rendered on vector elements, its outputs stored into `out` (in `order`)."""
+                       contacts: list[str] = (), order=None, value=lambda expression: expression) -> list[str]:
+        """The body rendered on vector elements, value(output) stored into `out` (in `order`)."""
         body, outputs = scalar.render(inputs, "cw", "sw", contacts)
         order = range(len(outputs)) if order is None else order
         return [f"def {signature}:", f"    \"\"\"{doc}\"\"\""] + body + [
-            f"    {out}[{k}] = {outputs[k]}" for k in order] + [""]
+            f"    {out}[{k}] = {value(outputs[k])}" for k in order] + [""]
 
     # ---- rhs
     body = header + loads(bearing_params + mesh_params) + state_loads("z") + phases() + excitation(True, True, True)
@@ -319,12 +339,13 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
     # ---- engagement: which dead zones are outside their clearance at a state
     body = (header + loads(bearing_params + mesh_params) + state_loads("z") + phases()
             + excitation(False, True, False) + mesh_kinematics("z", "", True))
+    # its outputs are the conditions (true in contact); contact_value() makes them 1.0 / 0.0
     engagement_body = ScalarBody(tuple(body), tuple(
-        [f"1.0 if abs(x{j}) > gm{j} else 0.0" for j in range(nm)]
-        + [f"1.0 if abs(zp{c}) > gb{i} else 0.0" for i, c in enumerate(int(c) for c in system.bearing_coord)]))
+        [f"abs(x{j}) > gm{j}" for j in range(nm)]
+        + [f"abs(zp{c}) > gb{i}" for i, c in enumerate(int(c) for c in system.bearing_coord)]))
     lines += array_function("engagement(z, cw, sw, p, cf, engaged)",
                             "1.0 where a mesh or bearing is in contact at state z, else 0.0.", engagement_body,
-                            "engaged", vector)
+                            "engaged", vector, value=contact_value)
 
     # ---- observe
     body = (header + loads(mesh_params) + state_loads("z") + phases() + excitation(True, True, False)
@@ -338,11 +359,9 @@ def generate(system: CompiledSystem) -> GeneratedEquations:
         observed[3 * nm + i] = f"zp{c}"
         observed[3 * nm + nb + i] = f"zv{c}"
     observe_body = ScalarBody(tuple(body), tuple(observed))
-    per_element = [q for j in range(nm) for q in (j, nm + j, 2 * nm + j)] + [
-        q for i in range(nb) for q in (3 * nm + i, 3 * nm + nb + i)]
     lines += array_function("observe(z, cw, sw, p, cf, obs)",
                             "Mesh deformation x, rate v and K_v = P / k; bearing coordinate and rate.", observe_body,
-                            "obs", vector, order=per_element)
+                            "obs", vector, order=_observe_order(nm, nb))
 
     lines += ["# layout constants read by the core",
               f"N_COORD = {nc}", f"N_STATE = {2 * nc}", f"N_MESH = {nm}", f"N_BEARING = {nb}",

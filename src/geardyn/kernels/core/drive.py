@@ -72,7 +72,10 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
     that each calls its own written-out step directly (a step chosen at run time among
     all of them compiles every one into the loop, and runs slower), and IS_ADAPTIVE_<name>
     is a constant (embedded pairs take the adaptive controller, the others the constant
-    one), so each copy holds one controller. A process compiles only the copies it calls.
+    one), so each copy holds one controller: numba drops the other controller's branches
+    before typing them, which is why a fixed-step copy may name a `tangent_step_<name>`
+    that only embedded pairs have (a fixed step advances the tangent itself). A process
+    compiles only the copies it calls.
     """
     for m in range(lo, hi):
         n = N_STATE  # noqa: F821 (generated constants)
@@ -103,9 +106,9 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         P = ct.n_periods
         adaptive = IS_ADAPTIVE_METHOD  # noqa: F821 (a constant per copy: the other controller is left out)
         n_steps = ct.n_steps
-        # the stages are stored only for what reads them after the step: the error estimate and
-        # dense output of embedded pairs, the tangent equations' contacts
-        keep_stages = adaptive or n_tan > 0 or ct.dense.shape[0] > 0
+        # the stages are stored only for what reads them after the step: the error estimate,
+        # dense output and tangent of embedded pairs (a fixed step carries its tangent itself)
+        keep_stages = adaptive
 
         rhs(y, f, 1.0, 0.0, p, cf)  # noqa: F821
         observe(y, 1.0, 0.0, p, cf, obs0)  # noqa: F821
@@ -163,7 +166,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                     sw[i] = ct.table_sin[step_index, i]
                 nxt = 0 if to_boundary else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep_stages)  # noqa: F821
             n_rhs += stages - 1 if ct.fsal else stages
             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
             err = 0.0
@@ -189,7 +192,8 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                         for iteration in range(MAX_REFINEMENTS):
                             stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
                             cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, keep_stages)  # noqa: F821
+                            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1,  # noqa: F821
+                                           keep_stages)
                             n_rhs += stages - 1 if ct.fsal else stages
                             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
                             err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
@@ -220,11 +224,12 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             accepted += 1
             if event >= 0:
                 events += 1
-            if n_tan > 0:
-                from_stages = not (adaptive and ct.locate_events)
+            if adaptive and n_tan > 0:
+                # (a fixed step has advanced the tangent vectors with the state)
+                from_stages = not ct.locate_events
                 if not from_stages:
                     engagement_from_sides(side, ws.engaged)  # noqa: F821 (events.py; sides of the step start)
-                tangent_step_METHOD(W, step, cw, sw, Z, p, cf, W1, ws.engaged, from_stages)
+                tangent_step_METHOD(W, step, cw, sw, Z, p, cf, W1, ws.engaged, from_stages)  # noqa: F821
             s_step_end = s + step
             tau_step = tau_start + k * period + s
             if adaptive and ct.samples_per_period > 0:
