@@ -227,8 +227,8 @@ def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls)
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_tan, n_obs, n_sw = problem.tangent.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
     vectors = {name: np.zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp")}
-    # Z: the stage states of an embedded pair, or the stages' contacts of a fixed step with a tangent
-    return Workspace(p=np.zeros(problem.par.shape[0]), K=np.zeros((stages, n)), Z=np.zeros((stages, max(n, nm + nb))),
+    # Z[i]: stage i's state (embedded pairs), then its contacts (with a tangent; kernels/stages.py)
+    return Workspace(p=np.zeros(problem.par.shape[0]), K=np.zeros((stages, n)), Z=np.zeros((stages, n + nm + nb)),
                      cw=np.zeros(stages), sw=np.zeros(stages), W=np.zeros((n_tan, n)), W1=np.zeros((n_tan, n)),
                      obs0=np.zeros(n_obs), obs1=np.zeros(n_obs), obs_tmp=np.zeros(n_obs),
                      side=np.zeros(n_sw, dtype=np.int64), surface_position=np.zeros(n_sw, dtype=np.int64),

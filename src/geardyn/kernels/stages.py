@@ -88,40 +88,39 @@ def carries_tangent(name: str) -> bool:
 def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
     n = equations.n_state
-    with_tangent = carries_tangent(name)
-    if with_tangent and tableau.dense is not None:
+    carries = carries_tangent(name)
+    if carries and tableau.dense is not None:
         raise ValueError(f"{name}: a fixed-step tableau with dense output would need its stages stored")
-    needed = set(int(i) for i in np.flatnonzero(tableau.tangent_stages())) if with_tangent else set()
+    needed = set(int(i) for i in np.flatnonzero(tableau.tangent_stages()))
 
     def derivative(inputs: list[str], cw: str, sw: str, into: str) -> list[str]:
         body, outputs = equations.rhs_body.render(inputs, cw, sw, suffix=f"_{into}")
-        return body + [f"    {into}{r} = {expression}" for r, expression in enumerate(outputs)]
+        return [_open_dead_zones(line) for line in body] + [f"    {into}{r} = {expression}"
+                                                            for r, expression in enumerate(outputs)]
 
     def keep(i: int, stage_input_: str, derivative_: str) -> list[str]:
         # stored as soon as made, so that no stage value has to live to the step's end
-        if with_tangent:
+        if carries:
             return []
         return (["    if keep:"] + [f"        Z[{i}, {r}] = {stage_input_}{r}" for r in range(n)]
                 + [f"        K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
 
     stages = tableau.stages
-    what = "W1 from W (the tangent vectors), " if with_tangent else ""
+    what = "W1 from W (the tangent vectors), " if carries else ""
     lines = [f"def rk_step_{name}{STEP_SIGNATURE}:",
              f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}K, Z filled only if '
-             f'keep (generated)."""']
+             f'keep; with tangent vectors, the stages\' contacts (generated)."""']
     lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
     # every input is read before the first store, which the compiler must assume may alias it
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
-    if with_tangent:
-        lines.append("    tangent = W.shape[0] > 0")
+    lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
         lines += [f"    z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
         if i in needed:
-            # the stage's contacts from its own locals, kept in Z (fixed steps store no stages)
-            lines += _stage_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"))
+            lines += _store_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"), n)
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
@@ -129,10 +128,26 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
-    if with_tangent:
-        lines += ["    if tangent:"] + _tangent_contacts(tableau, equations, "        ")
+    if 0 in needed:
+        # stage 0 is the start state, whose right-hand side the step does not evaluate
+        body, conditions = equations.engagement_body.render([f"u{r}" for r in range(n)], "cw0", "sw0",
+                                                            indent="    ", suffix="_e0_")
+        lines += ["    if tangent:", "        cw0, sw0 = cw[0], sw[0]"] + body + [
+            f"        Z[0, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+    if carries:
+        lines += ["    if tangent:"] + _read_contacts(tableau, equations, "        ", phases=True)
         lines += _tangent_loop(tableau, equations, "        ", phase="t")
     return lines
+
+
+_DEAD_ZONE = re.compile(r"dead_zone\((\w+), (\w+)\)")
+
+
+def _open_dead_zones(line: str) -> str:
+    """dead_zone(x, b) written as its expression: numba inlines a call by re-running its
+    passes on the callee, some 50 ms of compile time for each of the step's dozens of calls;
+    the same operations, so the same bits."""
+    return _DEAD_ZONE.sub(lambda m: f"({m[1]} - min(max({m[1]}, -{m[2]}), {m[2]}))", line)
 
 
 def _contact(i: int, q: int) -> str:
@@ -140,30 +155,25 @@ def _contact(i: int, q: int) -> str:
     return f"on{i}_{q}"
 
 
-def _stage_contacts(i: int, conditions: list[str], indent: str = "    ") -> list[str]:
-    """Z[i, q] = 1.0 where contact q of stage i is engaged, else 0.0, only with a tangent.
+def _store_contacts(i: int, conditions: list[str], n: int) -> list[str]:
+    """Z[i, n + q] = 1.0 where contact q of stage i is engaged, else 0.0, with a tangent only:
+    from the stage's own locals, the engagement's expressions on the same values.
 
     Stored, not kept in locals: live to the step's end they cost registers in every step,
     and a branch that only assigns locals is turned by the compiler into compares made on
     every step, tangent or not (measured: 263 against 200 ns a step without a tangent)."""
-    return [f"{indent}if tangent:"] + [f"{indent}    Z[{i}, {q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+    return ["    if tangent:"] + [f"        Z[{i}, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
 
 
-def _tangent_contacts(tableau: ButcherTableau, equations, indent: str) -> list[str]:
-    """Inside a fixed step with a tangent, after the state: the stage phases again (not kept
-    live through the step) and every needed stage's contacts as 1.0 / 0.0: stage 0's from
-    the start state, the others' from what the stages stored in Z."""
+def _read_contacts(tableau: ButcherTableau, equations, indent: str, phases: bool = False) -> list[str]:
+    """on<i>_<q> from Z[i, n + q] for every stage the tangent needs; with phases, the stage
+    phases again as tcw<i>, tsw<i> (not kept live through the step)."""
     n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
     lines = []
     for i in np.flatnonzero(tableau.tangent_stages()):
-        lines.append(f"{indent}tcw{i}, tsw{i} = cw[{i}], sw[{i}]")
-        if i == 0:
-            body, conditions = equations.engagement_body.render([f"u{r}" for r in range(n)], "tcw0", "tsw0",
-                                                                indent=indent[4:], suffix="_e0_")
-            lines += body + [f"{indent}{_contact(0, q)} = {contact_value(c)}" for q, c in enumerate(conditions)]
-        else:
-            lines += [f"{indent}{_contact(i, q)} = Z[{i}, {q}]"
-                      for q in range(n_contacts)]
+        if phases:
+            lines.append(f"{indent}tcw{i}, tsw{i} = cw[{i}], sw[{i}]")
+        lines += [f"{indent}{_contact(i, q)} = Z[{i}, {n + q}]" for q in range(n_contacts)]
     return lines
 
 
@@ -199,19 +209,14 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
 
 def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     """`tangent_step_<name>`: the variational equations over an accepted step of an embedded
-    pair, per tangent vector, from the stages the step stored in Z."""
-    n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
+    pair, per tangent vector, with the contacts its step stored in Z or those given."""
+    n_contacts = equations.n_mesh + equations.n_bearing
     needed = [int(i) for i in np.flatnonzero(tableau.tangent_stages())]
-
     lines = [f"def tangent_step_{name}(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages):",
              f'    """W1 = W + h sum_i b_i J_i W_i over one {tableau.name} step (generated; see step.py)."""',
              *[f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in needed],
              "    if from_stages:"]
-    # the contacts of each stage, once for all tangent vectors
-    for i in needed:
-        body, outputs = equations.engagement_body.render([f"Z[{i}, {r}]" for r in range(n)], f"cw{i}", f"sw{i}",
-                                                         indent="    ")
-        lines += body + [f"        {_contact(i, q)} = {contact_value(c)}" for q, c in enumerate(outputs)]
+    lines += _read_contacts(tableau, equations, "        ")
     lines.append("    else:")
     lines += [f"        {_contact(i, q)} = engaged[{q}]" for i in needed for q in range(n_contacts)]
     return lines + _tangent_loop(tableau, equations, "    ")
@@ -226,14 +231,15 @@ def step_source(methods: dict[str, ButcherTableau], equations) -> str:
     cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the method
     is not FSAL; an FSAL method's last stage is f1). keep (embedded pairs): also store the stage derivatives
     in K and the stage inputs in Z (row i: stage i). W, W1 (fixed-step methods): the
-    tangent vectors (n_tan, n) at the step start and end; their step carries the tangent,
-    with the contacts of each stage taken from that stage's own state (a fixed step may
-    cross a surface inside it), so the stages never go to memory.
+    tangent vectors (n_tan, n) at the step start and end: every step stores the contacts of
+    its stages into Z[i, n:] when W holds vectors (taken from each stage's own state: a
+    step may cross a surface inside it), and a fixed step also advances W to W1 itself,
+    so its stages never go to memory.
 
     tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages), embedded pairs
     only: W (n_tan, n) tangent vectors over the step just accepted; stages the solution
-    does not need are skipped. from_stages: the contacts of stage i from its state Z[i];
-    otherwise `engaged` holds the contacts of the step's interior (steps that end on the
+    does not need are skipped. from_stages: the contacts of stage i that the step stored
+    in Z[i, n:]; otherwise `engaged` holds the contacts of the step's interior (steps that end on the
     surfaces they meet)."""
     lines = []
     for name, tableau in methods.items():

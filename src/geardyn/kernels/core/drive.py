@@ -14,6 +14,8 @@ Two step-size controllers drive the same stepper:
 
 import math
 
+import numpy as np
+
 SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 5.0
@@ -140,7 +142,8 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         rejected = 0
         events = 0
         status = S_OK
-        k = 0                    # current period
+        # current period; an int64, not the literal 0, for which numba compiles its callees once more
+        k = np.int64(0)
         s = 0.0                  # local time within it
         step_index = 0           # constant controller: step within the period
         previous_rejected = False
