@@ -14,10 +14,12 @@ do not depend on which form is used.
 The step itself is written out the same way, per tableau and per gear train: `rk_step`
 reads the state into scalars, forms each stage input with the stage sum's expression,
 writes the generated right-hand side's statements in place for each stage (no call, no
-array between stages) and stores only the solution and its derivative. Stage derivatives and inputs stay in registers;
-they are stored into K and Z only when something reads them after the step (the error
-estimate and dense output of embedded pairs, the tangent equations' contacts), which
-halves a fixed RK4 step of the locomotive against the loop over stage arrays.
+array between stages) and stores the solution and its derivative. A fixed step keeps its
+stages in registers (half the time of the loop over stage arrays on the locomotive) and
+carries the tangent equations itself: with tangent vectors it stores only each stage's
+contacts, and after the state it steps every vector through the same stages. An
+embedded pair stores its stages into K and Z, as made, for what reads them after the
+step (the error estimate, dense output, and `tangent_step` once the step is accepted).
 """
 
 from __future__ import annotations
@@ -75,9 +77,9 @@ def _stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str
 
 
 #: one signature for the step of every tableau, so that the member loop is one template.
-#: K, Z, keep serve the embedded pairs (their error, dense output and tangent read the
-#: stages after the step); W, W1 the fixed-step methods, whose step carries the tangent
-STEP_SIGNATURE = "(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep)"
+#: K, Z take the stages of the embedded pairs (their error, dense output and tangent read
+#: them after the step); W, W1 the tangent vectors, which a fixed step advances itself
+STEP_SIGNATURE = "(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1)"
 
 def carries_tangent(name: str) -> bool:
     """Whether the step of this tableau advances the tangent vectors itself (the constant
@@ -99,17 +101,18 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
                                                             for r, expression in enumerate(outputs)]
 
     def keep(i: int, stage_input_: str, derivative_: str) -> list[str]:
-        # stored as soon as made, so that no stage value has to live to the step's end
+        # an embedded pair's stages, stored as soon as made (no stage value lives to the
+        # step's end); a fixed step's are read by nothing after it
         if carries:
             return []
-        return (["    if keep:"] + [f"        Z[{i}, {r}] = {stage_input_}{r}" for r in range(n)]
-                + [f"        K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
+        return ([f"    Z[{i}, {r}] = {stage_input_}{r}" for r in range(n)]
+                + [f"    K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
 
     stages = tableau.stages
     what = "W1 from W (the tangent vectors), " if carries else ""
     lines = [f"def rk_step_{name}{STEP_SIGNATURE}:",
-             f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}K, Z filled only if '
-             f'keep; with tangent vectors, the stages\' contacts (generated)."""']
+             f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}'
+             f'{"" if carries else "the stages into K, Z; "}with tangent vectors, the stages\' contacts (generated)."""']
     lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
     # every input is read before the first store, which the compiler must assume may alias it
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
@@ -227,14 +230,15 @@ def step_source(methods: dict[str, ButcherTableau], equations) -> str:
     train's generated equations (model/codegen.py: their bodies on scalars are written into
     every stage). The member loop calls them by name (kernels/core/drive.py).
 
-    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep):
-    cw, sw: the phase at each stage; cw_end, sw_end: at the step end (for f1 when the method
-    is not FSAL; an FSAL method's last stage is f1). keep (embedded pairs): also store the stage derivatives
-    in K and the stage inputs in Z (row i: stage i). W, W1 (fixed-step methods): the
-    tangent vectors (n_tan, n) at the step start and end: every step stores the contacts of
-    its stages into Z[i, n:] when W holds vectors (taken from each stage's own state: a
-    step may cross a surface inside it), and a fixed step also advances W to W1 itself,
-    so its stages never go to memory.
+    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1): cw, sw:
+    the phase at each stage; cw_end, sw_end: at the step end (for f1 when the method is
+    not FSAL; an FSAL method's last stage is f1). An embedded pair's step also stores the
+    stage derivatives in K and the stage inputs in Z (row i: stage i), which its error
+    estimate, dense output and tangent read after it. W, W1: the tangent vectors (n_tan,
+    n) at the step start and end: every step stores the contacts of its stages into
+    Z[i, n:] when W holds vectors (taken from each stage's own state: a step may cross a
+    surface inside it), and a fixed step also advances W to W1 itself, so its stages never
+    go to memory.
 
     tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages), embedded pairs
     only: W (n_tan, n) tangent vectors over the step just accepted; stages the solution

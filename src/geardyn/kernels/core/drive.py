@@ -108,9 +108,6 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         P = ct.n_periods
         adaptive = IS_ADAPTIVE_METHOD  # noqa: F821 (a constant per copy: the other controller is left out)
         n_steps = ct.n_steps
-        # the stages are stored only for what reads them after the step: the error estimate,
-        # dense output and tangent of embedded pairs (a fixed step carries its tangent itself)
-        keep_stages = adaptive
 
         rhs(y, f, 1.0, 0.0, p, cf)  # noqa: F821
         observe(y, 1.0, 0.0, p, cf, obs0)  # noqa: F821
@@ -169,7 +166,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                     sw[i] = ct.table_sin[step_index, i]
                 nxt = 0 if to_boundary else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1, keep_stages)  # noqa: F821
+            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1)  # noqa: F821
             n_rhs += stages - 1 if ct.fsal else stages
             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
             err = 0.0
@@ -195,8 +192,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                         for iteration in range(MAX_REFINEMENTS):
                             stage_phases(omega, s, step, ct.c, cw, sw)  # noqa: F821
                             cw_end, sw_end = math.cos(omega * (s + step)), math.sin(omega * (s + step))
-                            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1,  # noqa: F821
-                                           keep_stages)
+                            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1)  # noqa: F821
                             n_rhs += stages - 1 if ct.fsal else stages
                             observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
                             err = error_norm(y, y1, K, step, ct.b_error, ct.rtol, ct.atol)  # noqa: F821
@@ -255,16 +251,14 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
             n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, recent_tau, recent_kv,  # noqa: F821
                                  recent_kink, n_recent)
-            for r in range(n):
-                y[r] = y1[r]
-                f[r] = f1[r]
-            for t in range(n_tan):
-                for r in range(n):
-                    W[t, r] = W1[t, r]
-            for q in range(obs1.shape[0]):
-                obs0[q] = obs1[q]
+            # the step's end becomes the next step's start: the buffers trade places (a copy of
+            # state, slope, tangents and observed points cost more than a step's observers)
+            y, y1 = y1, y
+            f, f1 = f1, f
+            W, W1 = W1, W
+            obs0, obs1 = obs1, obs0
             if not adaptive and ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
-                record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, obs1)  # noqa: F821
+                record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, obs0)  # noqa: F821
             if to_boundary:
                 if ct.renormalise and n_tan > 0:
                     renormalise_tangent(out, k, m, W)  # noqa: F821
@@ -272,11 +266,11 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                 s = 0.0
                 step_index = 0
                 next_sample = 1
-                record_section(out, k, m, obs1)  # noqa: F821
+                record_section(out, k, m, obs0)  # noqa: F821
                 if k < P:
-                    record_kv(out, k, m, obs1)  # noqa: F821
+                    record_kv(out, k, m, obs0)  # noqa: F821
                 if adaptive and ct.samples_per_period > 0:
-                    record_series(out, k * ct.samples_per_period, m, obs1)  # noqa: F821
+                    record_series(out, k * ct.samples_per_period, m, obs0)  # noqa: F821
                 if not finite_and_bounded(y):
                     status = S_DIVERGED
                     break
