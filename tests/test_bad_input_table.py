@@ -146,6 +146,10 @@ CLI_CASES = [
     ("reproduce --out a user folder", ["reproduce", "--out", "userdir", "--resolution", "tiny"],
      ["--out", "userdir", "not written by geardyn"]),
     ("reproduce --out under a file", ["reproduce", "--out", "afile/rep", "--resolution", "tiny"], ["--out", "not a folder"]),
+    ("reproduce --jobs 0", ["reproduce", "--out", "rep", "--resolution", "tiny", "--jobs", "0"],
+     ["--jobs", "0", "must be >= 1"]),
+    ("reproduce --jobs not a number", ["reproduce", "--out", "rep", "--resolution", "tiny", "--jobs", "two"],
+     ["--jobs", "'two'", "valid integer"]),
     ("map --verify a missing store", ["map", "--verify", "nothere.zarr"], ["store", "nothere.zarr", "does not exist"]),
     ("map --verify a user folder", ["map", "--verify", "keep.zarr"], ["store", "keep.zarr", "not a"]),
     # ------------------------------------------------ conflicting settings
@@ -234,6 +238,12 @@ CLI_CASES = [
                                                    "omega=1"], ["--set omega", "conflicts with --param"]),
 ]
 
+def _reproduce(system, out, **kwargs):
+    from geardyn.report.reproduce import reproduce
+
+    return reproduce(system, out, "tiny", **kwargs)
+
+
 #: (id, call(system, workdir), field, [texts in the message])
 API_CASES = [
     ("simulate(None)", lambda s, w: geardyn.simulate(None, 1.0), "system", ["None", "DimensionlessSystem"]),
@@ -246,6 +256,8 @@ API_CASES = [
     ("simulate form unknown", lambda s, w: geardyn.simulate(s, 1.0, form="half"), "form", ["'half'"]),
     ("simulate periods as a float", lambda s, w: geardyn.simulate(s, 1.0, periods=2.5), "periods", ["2.5"]),
     ("simulate periods huge", lambda s, w: geardyn.simulate(s, 1.0, periods=10**9), "periods", ["memory"]),
+    ("reproduce(jobs=0)", lambda s, w: _reproduce(s, w / "rep", jobs=0), "jobs", ["0", "must be >= 1"]),
+    ("reproduce(jobs=1.5)", lambda s, w: _reproduce(s, w / "rep", jobs=1.5), "jobs", ["1.5", "integer"]),
     ("with_params(b=True)", lambda s, w: s.with_params(b=True), "b", ["True", "boolean"]),
     ("with_params(omega='1')", lambda s, w: s.with_params(omega="1"), "omega", ["'1'", "number"]),
     ("load(42)", lambda s, w: geardyn.load(42), "system", ["42", "preset"]),

@@ -24,7 +24,7 @@ MODULES = ["geardyn.schema", "geardyn.options", "geardyn.errors", "geardyn.model
            "geardyn.report.render", "geardyn.model.excitation",
            "geardyn.analysis.runup", "geardyn.plots.runup", "geardyn.model.variants", "geardyn.units",
            "geardyn.matlab", "geardyn.sweeps.design", "geardyn.plots.design", "geardyn.io", "geardyn.report.identify",
-           "geardyn.report.models", "geardyn.sweeps.store"]
+           "geardyn.report.models", "geardyn.sweeps.store", "geardyn.report.worker"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -18,10 +18,11 @@ VERDICT_PREFIXES = ("reproduced", "reproduced with a shift of", "partly reproduc
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce")
     # with an identification of two trials (the end-to-end test of --identify): the search adds its
-    # best set to the table of models and writes its journal, everything else is the plain report
+    # best set to the table of models and writes its journal, everything else is the plain report;
+    # --jobs 2: the table's studies on a worker process (test_table_of_the_worker_is_the_sequential_one)
     proc = subprocess.run([sys.executable, "-m", "geardyn", "reproduce", "--resolution", "tiny", "--out", str(out),
                            "--quiet", "--identify", "--budget", "2", "--seed", "1", "--level", "grazing",
-                           "--unknowns", "inertia"], capture_output=True, text=True, timeout=900)
+                           "--unknowns", "inertia", "--jobs", "2"], capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc
 
@@ -155,3 +156,39 @@ def test_claims_only_study_has_the_whole_studys_verdicts(reproduced):
         assert g == w or (isinstance(g, float) and isinstance(w, float) and g != g and w != w), key
     derived = claims["models"][0]
     assert study.grazing == derived["grazing"] and study.located("SN") == derived["saddle_nodes"]
+
+
+def test_table_of_the_worker_is_the_sequential_one(reproduced):
+    """The fixture ran with --jobs 2: the table's studies on a spawned worker process beside the
+    default study. The sequential path (`model_table` in this process, what --jobs 1 runs) gives
+    the same row, every claim's verdict, value and text, the grazing and the saddle-nodes, bit
+    for bit (compared as claims.json writes them), for one model of the table:
+    paper-mass-identity, the cheapest of its tiny studies."""
+    import geardyn
+    from geardyn.report.models import model_table
+    from geardyn.report.reproduce import _json_default
+    from geardyn.report.study import RESOLUTIONS
+
+    out, _ = reproduced
+    claims = json.loads((out / "claims.json").read_text())
+    assert claims["meta"]["jobs"] == 2
+    worker = next(m for m in claims["models"] if m["name"] == "paper-mass-identity")
+    row, = model_table(geardyn.load("locomotive"), RESOLUTIONS["tiny"], variants=("paper-mass-identity",))
+    here = json.loads(json.dumps(row.as_dict(), default=_json_default))
+    assert len(here["claims"]) == len(CLAIMS) and 0.1 < here["grazing"] < 2.0
+    assert json.dumps(here, sort_keys=True) == json.dumps(worker, sort_keys=True)     # NaN-safe equality
+
+
+def test_a_bad_input_error_crosses_a_process_as_itself():
+    """A worker's GeardynInputError comes back pickled: it must be itself again (field, value,
+    rule, the one-line message), so the command line prints the line it prints without a worker
+    (checked by hand on a worker: docs/cli.md)."""
+    import pickle
+
+    from geardyn.errors import GeardynInputError
+
+    err = GeardynInputError("gear w.mass", -2.0, "must be > 0")
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is GeardynInputError and (back.field, back.value, back.rule) == ("gear w.mass", -2.0,
+                                                                                       "must be > 0")
+    assert str(back) == str(err) == "gear w.mass = -2.0: must be > 0"

@@ -40,6 +40,10 @@ class GeardynInputError(ValueError):
         self.rule = rule
         super().__init__(f"{field} = {value!r}: {rule}")
 
+    def __reduce__(self):
+        # pickled with its three arguments (a report's worker process sends it back as itself)
+        return type(self), (self.field, self.value, self.rule)
+
 
 def require_finite(field: str, value: Any) -> float:
     if isinstance(value, bool) or type(value).__name__ in ("bool_", "bool"):   # True is not 1 here

@@ -41,6 +41,10 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
               unknowns: str = typer.Option("mass,inertia,per-gear,share_2,share_3,bearing_damping", "--unknowns",
                                            help="--identify: comma-separated unknowns to search; per-gear: every "
                                                 "gear's own mass and inertia factors (docs/variants.md)"),
+              jobs: int = typer.Option(None, "--jobs", "-j",
+                                       help="processes: with 2 or more the table of models runs on a worker "
+                                            "process beside the report's own study (same results); 1: one after "
+                                            "the other; default 2 with 2 or more cores, else 1"),
               quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar"),
               overwrite: bool = typer.Option(False, "--overwrite",
                                              help="replace the files of an earlier `geardyn reproduce` in --out")):
@@ -54,6 +58,10 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
         from geardyn.errors import GeardynInputError
 
         raise GeardynInputError("--resolution", res_level, f"must be one of {', '.join(RESOLUTIONS)}")
+    if jobs is not None and jobs < 1:
+        from geardyn.errors import GeardynInputError
+
+        raise GeardynInputError("--jobs", jobs, "must be >= 1")
     # the folder is checked before the study: empty, new, or an earlier report (with --overwrite)
     check_output(out, "--out", "folder", overwrite=overwrite,
                  replace_hint="it holds an earlier report: pass --overwrite to replace it")
@@ -85,7 +93,7 @@ def reproduce(out: Path = typer.Option(Path("reproduce-out"), "--out", help="out
     with progress_bar(total, f"reproduce ({res_level})", quiet) as advance:
         result = run(s, out, res_level, calibrate, progress=advance,
                      status=(lambda msg: None) if quiet else (lambda msg: err_console.print(f"[dim]{msg}[/dim]")),
-                     models=models, identify=ident)
+                     models=models, identify=ident, jobs=jobs)
     table = Table(title="Claims (paper vs geardyn)", title_justify="left")
     for col in ("#", "claim", "verdict") + (("calibrated",) if calibrate else ()):
         table.add_column(col)

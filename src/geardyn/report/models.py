@@ -62,10 +62,86 @@ def _score(row: ModelRow) -> tuple:
     return (c["reproduced"], c["reproduced"] + c["shifted"] + c["partly"], -g)
 
 
+def table_rows(system: DimensionlessSystem, variants=TABLE_VARIANTS, extra: dict | None = None) -> list[ModelRow]:
+    """The rows of the table of models, each with its linear stability; no study run yet.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The base system (its own variant is replaced by each of `variants`).
+    variants : sequence of str
+        Variant names (``"derived"`` for none).
+    extra : dict, optional
+        More models by name: ``{name: (description, DimensionlessSystem)}`` (the identified set).
+
+    Returns
+    -------
+    list of ModelRow
+        In table order: the variants, then `extra`. A row whose meshing state is linearly
+        unstable has ``stable`` False and gets no study.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> rows = table_rows(geardyn.load("locomotive"), variants=("derived", "eq11-as-printed"))
+    >>> [(r.name, r.stable) for r in rows]
+    [('derived', True), ('eq11-as-printed', False)]
+    """
+    models = [(variant_label(system.with_variant(v).variant), VARIANTS.get(v, "the model derived from Eqs. 1-8"),
+               system.with_variant(v)) for v in variants]
+    models += [(name, desc, s) for name, (desc, s) in (extra or {}).items()]
+    rows = []
+    for name, desc, s in models:
+        st = linear_stability(s)
+        rows.append(ModelRow(name, desc, s, st["max_real"],
+                             st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"])))
+    return rows
+
+
+def model_study(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
+                executor=None, grazing_sweep: float | None = None) -> tuple[list, float, list]:
+    """What the table keeps of one model's study: its claims and the points it located.
+
+    The study is run with ``claims_only`` (:func:`geardyn.report.study.run_study`): the
+    table shows no figure, so only what the claims' verdicts read is computed. A
+    module-level function of plain arguments, so that a worker process can run it
+    (:mod:`geardyn.report.worker`).
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The model.
+    resolution : report.study.Resolution
+        Resolution of the study.
+    progress : callable
+        Advanced by :func:`geardyn.report.study.steps` units in all.
+    executor : optional
+        Executor of the sweeps.
+    grazing_sweep : float, optional
+        The sweeps' bracket of the first grazing of mesh 12 when already computed.
+
+    Returns
+    -------
+    tuple
+        (the claims rows of :func:`geardyn.report.claims.evaluate_all`, the located first
+        grazing, the saddle-nodes located on the period-1 branch).
+    """
+    from geardyn.report.study import run_study
+
+    return _outcome(run_study(system, resolution, progress, executor, claims_only=True, grazing_sweep=grazing_sweep))
+
+
+def needs_study(row: ModelRow, resolution, studies: dict | None = None) -> bool:
+    """Whether the table must run `row`'s study (stable, and not one of the `studies` already run)."""
+    study = (studies or {}).get(row.name)
+    return row.stable and not (study is not None and study.resolution == resolution)
+
+
 def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int], None] = lambda n=1: None,
                 executor=None, variants=TABLE_VARIANTS, extra: dict | None = None,
                 status: Callable[[str], None] = lambda s: None, studies: dict | None = None,
-                grazings: dict | None = None) -> list[ModelRow]:
+                grazings: dict | None = None, rows: list[ModelRow] | None = None,
+                outcomes: dict | None = None) -> list[ModelRow]:
     """Every claim under each variant of `system`, and the located points.
 
     Parameters
@@ -90,36 +166,37 @@ def model_table(system: DimensionlessSystem, resolution, progress: Callable[[int
     grazings : dict, optional
         The sweeps' brackets of the first grazing already computed, by model name (the
         report's own study's, for the derived model): not computed again.
+    rows : list of ModelRow, optional
+        The rows of :func:`table_rows` (then `variants` and `extra` are not read).
+    outcomes : dict, optional
+        Outcomes of :func:`model_study` computed elsewhere, by model name (the studies a
+        worker process ran beside the report's own, :mod:`geardyn.report.worker`): read
+        instead of run; their progress was reported where they ran. The rest are run
+        here, in table order.
 
-    Each study is run with ``claims_only`` (:func:`geardyn.report.study.run_study`): the
-    table shows no figure, so only what the claims' verdicts read is computed.
+    Each study is run with ``claims_only`` (:func:`model_study`).
 
     Returns
     -------
     list of ModelRow
     """
-    from geardyn.report.study import run_study, steps
+    from geardyn.report.study import steps
 
-    models = [(variant_label(system.with_variant(v).variant), VARIANTS.get(v, "the model derived from Eqs. 1-8"),
-               system.with_variant(v)) for v in variants]
-    models += [(name, desc, s) for name, (desc, s) in (extra or {}).items()]
-    rows, todo = [], []
-    for name, desc, s in models:
-        st = linear_stability(s)
-        row = ModelRow(name, desc, s, st["max_real"], st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"]))
-        rows.append(row)
+    rows = table_rows(system, variants, extra) if rows is None else rows
+    for row in rows:
         if not row.stable:
             continue
-        study = (studies or {}).get(name)
-        if study is not None and study.resolution == resolution:
-            _fill(row, _outcome(study))
+        if not needs_study(row, resolution, studies):
+            _fill(row, _outcome(studies[row.name]))
             progress(steps(resolution))
-        else:
-            todo.append(row)
-    for row in todo:
+    for row in rows:
+        if not needs_study(row, resolution, studies) or row.name in (outcomes or {}):
+            continue
         status(f"model {row.name}")
-        _fill(row, _outcome(run_study(row.system, resolution, progress, executor, claims_only=True,
-                                      grazing_sweep=(grazings or {}).get(row.name))))
+        _fill(row, model_study(row.system, resolution, progress, executor, grazing_sweep=(grazings or {}).get(row.name)))
+    for row in rows:
+        if row.name in (outcomes or {}) and needs_study(row, resolution, studies):
+            _fill(row, outcomes[row.name])
     return rows
 
 

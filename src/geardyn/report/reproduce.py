@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime
 import json
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable
 
@@ -39,7 +40,7 @@ def model_extras(system: DimensionlessSystem) -> dict:
 def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", resolution: str = "quick",
               calibrate: bool = False, progress: Callable[[int], None] = lambda n=1: None,
               status: Callable[[str], None] = lambda s: None, executor=None, models: bool = True,
-              identify: dict | None = None) -> dict:
+              identify: dict | None = None, jobs: int | None = None) -> dict:
     """Redo the paper's analyses; returns paths and the claims rows.
 
     Parameters
@@ -61,6 +62,12 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         Run the identification first (keyword arguments of
         :func:`geardyn.report.identify.identify`: budget, seed, journal, level, ...) and
         add its best set to the table.
+    jobs : int, optional
+        Processes: with 2 or more (the default when this process has 2 or more cores) the
+        table of models' studies run on ``jobs - 1`` worker processes
+        (:mod:`geardyn.report.worker`) while this one runs the default study, its figures
+        and the sensitivity; 1 runs everything here, one after the other. The results are
+        the same. Only with the local executor (`executor` None).
 
     Returns
     -------
@@ -70,13 +77,57 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
     """
     if resolution not in RESOLUTIONS:
         raise GeardynInputError("resolution", resolution, f"must be one of {', '.join(RESOLUTIONS)}")
+    from geardyn.report.worker import resolve_jobs
+
+    jobs = resolve_jobs(jobs, local_cores())
     res = RESOLUTIONS[resolution]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "data").mkdir(exist_ok=True)
     started = time.perf_counter()
+    table = models or identify is not None
+    workers = None
+    if table and jobs > 1 and executor is None:
+        from geardyn.report.worker import TableWorkers
+
+        try:
+            workers = TableWorkers(jobs - 1, progress, status)
+        except OSError as exc:        # no process can be started here (no semaphores): all in this one
+            status(f"table of models in this process ({exc})")
+    try:
+        result = _reproduce(system, out, res, calibrate, progress, status, executor, models, identify, workers,
+                            started, jobs if workers is not None else 1)
+    except BaseException:
+        if workers is not None:
+            workers.close(cancel=True)      # Ctrl-C or an error: the workers end now, no orphan
+        raise
+    if workers is not None:
+        workers.close()
+    return result
+
+
+def _reproduce(system, out, res, calibrate, progress, status, executor, models, identify, workers, started, jobs):
+    table = models or identify is not None
+    model_res = RESOLUTIONS[MODEL_RESOLUTION[res.name]]
+    # at the tiny resolution the table's derived model is this report's own study
+    same = model_res.name == res.name and not system.variant
+    rows, outcomes = None, {}
+    if table:
+        from geardyn.report.models import needs_study, table_rows
+
+        rows = table_rows(system, extra=model_extras(system) if models else {})
+        if workers is not None:
+            # every model's study starts now on the workers, but the derived one's, which reads the
+            # report's own bracket of the first grazing (when the system is not a variant)
+            for row in rows:
+                if needs_study(row, model_res) and not (row.name == "derived" and not system.variant):
+                    _submit(workers, outcomes, row, model_res)
     status("study: default preset")
     study = run_study(system, res, progress, executor)
+    if workers is not None and not system.variant and not same:
+        derived = next(r for r in rows if r.name == "derived")
+        if derived.stable:
+            _submit(workers, outcomes, derived, model_res, study.grazing_sweep)
     datasets = {}
     for name, ds in study.datasets().items():
         path = out / "data" / f"{name}.nc"
@@ -102,23 +153,32 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
         figures.update({f"calibrated/{k}": v for k, v in cal_figs.items()})
         rows_cal = evaluate_all(cal_study)
     identification = None
-    extra = model_extras(system) if models else {}
     if identify is not None:
         from geardyn.report.identify import identify as run_identify
+        from geardyn.report.models import needs_study, table_rows
 
         status("identification")
         identification = run_identify(system, progress=progress, **identify)
-        extra["identified (this run)"] = (f"best of {len(identification.trials)} trials: {identification.best.variant} "
-                                          f"with {identification.best.values}",
-                                          identification.best.system(system))
+        row, = table_rows(system, variants=(), extra={"identified (this run)": (
+            f"best of {len(identification.trials)} trials: {identification.best.variant} "
+            f"with {identification.best.values}", identification.best.system(system))})
+        rows.append(row)
+        if workers is not None and needs_study(row, model_res):
+            _submit(workers, outcomes, row, model_res)
     model_rows = None
-    if models or identify is not None:
+    if table:
         from geardyn.report.models import model_table
 
-        # at the tiny resolution the table's derived model is this report's own study
-        same = MODEL_RESOLUTION[res.name] == res.name and not system.variant
-        model_rows = model_table(system, RESOLUTIONS[MODEL_RESOLUTION[res.name]], progress, executor,
-                                 extra=extra, status=status, studies={"derived": study} if same else None,
+        if not all(f.done() for f in outcomes.values()):
+            status("table of models: waiting for the worker process")
+        done = {}
+        for name, future in outcomes.items():
+            try:
+                done[name] = future.result()     # a study's own error is raised here, as itself
+            except BrokenProcessPool as exc:      # the worker died (killed): the study is run here instead
+                status(f"model {name}: worker process lost ({exc}); run in this process")
+        model_rows = model_table(system, model_res, progress, executor, status=status, rows=rows, outcomes=done,
+                                 studies={"derived": study} if same else None,
                                  # first_grazing does not depend on the resolution: the report's own serves
                                  grazings={"derived": study.grazing_sweep} if not system.variant else None)
     units = engineering_units(system)
@@ -126,7 +186,7 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
 
     meta = {"system": system.name, "resolution": res.name, "version": __version__,
             "date": datetime.datetime.now().isoformat(timespec="seconds"), "elapsed": time.perf_counter() - started,
-            "cores": local_cores(), "rpm_per_omega": units["input_rpm_per_omega"],
+            "cores": local_cores(), "jobs": jobs, "rpm_per_omega": units["input_rpm_per_omega"],
             "hz_per_omega": units["mesh_hz_per_omega"], "um_per_x": units["um_per_x"],
             "newton_per_kv": units["newton_per_kv"]}
     md, html_path = write_report(out, meta, _relative_figures(figures, out), rows_default, rows_cal, sens,
@@ -149,6 +209,14 @@ def reproduce(system: DimensionlessSystem, out: str | Path = "reproduce-out", re
             "claims": rows_default, "claims_calibrated": rows_cal, "elapsed": meta["elapsed"],
             "models": model_rows, "models_resolution": MODEL_RESOLUTION[res.name] if model_rows else None,
             "identification": identification}
+
+
+def _submit(workers, outcomes: dict, row, resolution, grazing_sweep: float | None = None) -> None:
+    """Model `row`'s study to the workers; if none can be started it is left to this process."""
+    try:
+        outcomes[row.name] = workers.submit(row.name, row.system, resolution, grazing_sweep)
+    except (OSError, BrokenProcessPool):
+        pass
 
 
 def _json_default(x):
