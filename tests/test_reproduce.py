@@ -182,7 +182,7 @@ def test_table_of_the_worker_is_the_sequential_one(reproduced):
 def test_a_bad_input_error_crosses_a_process_as_itself():
     """A worker's GeardynInputError comes back pickled: it must be itself again (field, value,
     rule, the one-line message), so the command line prints the line it prints without a worker
-    (checked by hand on a worker: docs/cli.md)."""
+    (``report/worker.py``; ``concurrent.futures`` re-raises the unpickled exception)."""
     import pickle
 
     from geardyn.errors import GeardynInputError
