@@ -18,8 +18,9 @@ Every map runs in a fresh child process (so that its peak RSS is its own), writi
 Zarr store in a temporary directory as `geardyn map` does (`--in-memory`: no store),
 after a tiny warm-up map that loads the kernels. It prints the wall time, CPU time /
 wall time of the process (all its threads; for Dask only the client's), the peak RSS
-(`ru_maxrss`) and the RSS after each quarter of the rows was stored, which shows
-whether memory grows with the map. The Dask runs start a LocalCluster of N worker
+(`ru_maxrss`, which includes the summary `geardyn map` prints at the end), the RSS after
+each quarter of the rows was stored, which shows whether memory grows with the map, and
+the RSS once the map is returned (with a store: opened lazily from it). The Dask runs start a LocalCluster of N worker
 processes (1 thread each), warm every worker up with a tiny map, then time the map;
 their ratio is the speed-up of the second worker.
 """
@@ -138,10 +139,22 @@ def map_child(nx: int, ny: int, dask_workers: int = 0, in_memory: bool = False) 
         store = None if in_memory else os.path.join(tmp, "map.zarr")
         rss0 = _rss_gb()
         t0, c0 = time.perf_counter(), time.process_time()
-        geardyn.parameter_map(system, omega=np.linspace(0.1, 3.1, nx), b=np.linspace(0, 1, ny), store=store,
-                              progress=progress, **kw)
+        ds = geardyn.parameter_map(system, omega=np.linspace(0.1, 3.1, nx), b=np.linspace(0, 1, ny), store=store,
+                                   progress=progress, **kw)
         wall = time.perf_counter() - t0
         cpu = time.process_time() - c0
+        rss_returned = _rss_gb()
+        # what `geardyn map` does next: the summary per mesh (reads status, motion_nti per mesh, kv_max)
+        import io
+
+        from rich.console import Console
+
+        from geardyn.cli.map import summary
+
+        t1 = time.perf_counter()
+        summary(ds, Console(file=io.StringIO()))
+        summary_wall = time.perf_counter() - t1
+        del ds
     if client is not None:
         client.close()
         cluster.close()
@@ -153,6 +166,8 @@ def map_child(nx: int, ny: int, dask_workers: int = 0, in_memory: bool = False) 
     return {"tasks": len(tasks_cpu), "task_cpu": round(sum(per_thread.values()), 1), "balance_bound": balance,
             "nx": nx, "ny": ny, "dask_workers": dask_workers, "wall": wall, "cpu_wall": cpu / wall,
             "rss_start_gb": round(rss0, 3), "rss_quarters_gb": quarters, "peak_rss_gb": round(_peak_gb(), 3),
+            "rss_returned_gb": round(rss_returned, 3), "summary_wall": summary_wall,
+            "lazy": store is not None,
             "load_average": os.getloadavg()}
 
 
@@ -172,8 +187,10 @@ def report_map(r: dict) -> None:
     print(f"map {r['nx']} x {r['ny']}, one direction, {where}: {r['wall']:.1f} s, "
           f"{r['nx'] * r['ny'] / r['wall']:.0f} points/s, CPU/wall {r['cpu_wall']:.2f}, peak RSS "
           f"{r['peak_rss_gb']:.2f} GB (RSS {r['rss_start_gb']:.2f} GB at the start; after each quarter of the rows "
-          f"{', '.join(f'{g:.2f}' for _, g in r['rss_quarters_gb'])} GB); load average at the end "
+          f"{', '.join(f'{g:.2f}' for _, g in r['rss_quarters_gb'])} GB; {r['rss_returned_gb']:.2f} GB with the "
+          f"map returned{' (lazy, from the store)' if r['lazy'] else ' (in memory)'}); load average at the end "
           f"{', '.join(f'{v:.2f}' for v in r['load_average'])}")
+    print(f"  then the summary of `geardyn map` (status, motions per mesh, K_vmax): {r['summary_wall']:.1f} s")
     if r["tasks"]:
         print(f"  {r['tasks']} row groups, {r['task_cpu']:.1f} s thread CPU in them; balance bound (their CPU / the "
               f"busiest thread's, what CPU/wall would be on idle cores without serial phases) {r['balance_bound']:.2f}")

@@ -115,9 +115,39 @@ def test_executor_streams_results_to_on_done():
     assert LocalExecutor(2).run(lambda k: k * k, range(4)) == [0, 1, 4, 9]     # without on_done: in order
 
 
-def test_in_memory_equals_store(system, reference):
+def test_in_memory_equals_store(system, reference, monkeypatch):
+    """Without a store the map comes back in memory; with one it is read lazily from the store
+    (a selection reads only the rows it touches), bit for bit the same."""
+    from geardyn.sweeps import store as store_module
+
     ds = parameter_map(system, config=CFG, group_size=2, **AXES)
     assert ds.identical(open_map(reference))
+    reads, read = [], store_module._StoredArray._read
+    monkeypatch.setattr(store_module._StoredArray, "_read",
+                        lambda self, key: reads.append((self.array.basename, key)) or read(self, key))
+    lazy = parameter_map(system, config=CFG, store=reference, resume=True, **AXES)     # every row done: no work
+    assert [name for name, _ in reads] == ["status"]          # only the labels ("pending" where not done)
+    reads.clear()
+    assert np.array_equal(lazy["poincare_x"].isel(b=1).values, ds["poincare_x"].isel(b=1).values, equal_nan=True)
+    assert reads == [("poincare_x", (slice(1, 2), slice(0, 1), slice(0, 4), slice(0, 3), slice(0, 16)))]
+    assert lazy.identical(ds) and open_map(reference, lazy=True).identical(ds)
+
+
+def test_memory_check_counts_only_rows_in_flight_with_a_store(system, reference, monkeypatch):
+    """A store holds the finished rows: the estimate counts the row groups in flight (one per
+    worker plus one waiting for the writer), so a limit below the whole map refuses the map in
+    memory, before any work, and lets it stream to the store."""
+    from geardyn.sizes import map_bytes, point_bytes
+    from geardyn.sweeps.parameter_map import map_memory
+
+    whole, point = map_bytes(system, CFG, 3, 4), point_bytes(system, 16)
+    streamed = map_memory(system, CFG, 3, 4, True, workers=1, group_size=1)
+    assert whole == 12 * point and streamed == 2 * 4 * point + 12 * (4 * 32 + 8 + 3)   # 2 of the 3 rows in flight
+    monkeypatch.setenv("GEARDYN_MEMORY_LIMIT", str((whole + streamed) // 2))
+    with pytest.raises(GeardynInputError, match="axes = '4 x 3': needs about"):
+        parameter_map(system, config=CFG, workers=1, group_size=1, **AXES)
+    lazy = parameter_map(system, config=CFG, store=reference, resume=True, workers=1, group_size=1, **AXES)
+    assert lazy["row_done"].values.all()
 
 
 def test_map_row_equals_bifurcation(system):

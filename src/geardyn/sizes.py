@@ -93,6 +93,20 @@ def map_bytes(system, config, rows: int, columns: int) -> int:
     return int(rows) * int(columns) * point_bytes(system, _samples(config))
 
 
+#: bytes per map point (and direction) that a map read lazily from its store still holds:
+#: the status label (fixed-width unicode, 32 characters of 4 bytes) and the coexist mask
+LAZY_POINT_BYTES = 4 * 32 + 8
+
+
+def map_store_bytes(system, config, rows: int, columns: int, rows_in_flight: int) -> int:
+    """A parameter map written to a store: the rows computed but not yet written (the
+    running row groups and the results waiting for the writer) and what the Dataset read
+    lazily from the store keeps in memory (status labels and the coexist mask per point)."""
+    nm = len(system.mesh_labels)
+    held = min(int(rows), int(rows_in_flight)) * int(columns) * point_bytes(system, _samples(config))
+    return held + int(rows) * int(columns) * (LAZY_POINT_BYTES + nm)
+
+
 def simulate_bytes(system, periods: int, samples_per_period: int, transient: int = 0) -> int:
     """One run's time series (x, v, K_v per mesh, tau), crossings and Dataset copies."""
     nm, n_state = _counts(system, 0)

@@ -138,15 +138,17 @@ def add_coexistence(ds, tolerance: float = COEXISTENCE_TOLERANCE):
     rows = []
     directions = [str(d) for d in ds[schema.DIRECTION].values]
     if "up" in directions and "down" in directions:
-        up, down = ds.sel(direction="up"), ds.sel(direction="down")
         n_rows = ds.sizes[yp] if is_map else 1
         done = ds["row_done"].all(schema.DIRECTION).values if "row_done" in ds else np.ones(n_rows, dtype=bool)
         has_kind = "motion_kind" in ds
+        # only the variables compared, one row at a time: a map read lazily from its store
+        # (parameter_map with store=, open_map(lazy=True)) is never loaded whole here
+        needed = ds[["motion", "poincare_x"] + (["motion_kind"] if has_kind else [])]
         for r in range(n_rows):
             if not done[r]:
                 continue
-            u_row = up.isel({yp: r}) if is_map else up
-            d_row = down.isel({yp: r}) if is_map else down
+            row = (needed.isel({yp: r}) if is_map else needed).load()
+            u_row, d_row = row.sel(direction="up"), row.sel(direction="down")
             for k, pair in enumerate(pairs):
                 u, d = u_row.isel(pair=k), d_row.isel(pair=k)
                 found = coexistence_intervals(

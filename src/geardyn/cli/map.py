@@ -215,7 +215,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     from geardyn.errors import GeardynInputError
     from geardyn.io import check_output
     from geardyn.sizes import check_memory, map_bytes
-    from geardyn.sweeps.parameter_map import DIRECTIONS, parameter_map
+    from geardyn.sweeps.parameter_map import DIRECTIONS, map_memory, parameter_map
     from geardyn.sweeps.parameter_map import export_netcdf
 
     if verify is not None:
@@ -255,7 +255,10 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                    backlash_um=backlash_um)
     nx, ny = (_axis_size(name, given, which) for name, given, which in ((x_given, x_range, "x"),
                                                                       (y_given, y_range, "y")))
-    check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx), "--x-range/--y-range", f"{nx} x {ny}")
+    # the map streams to its store: only the rows in flight are held, unless --mat (written from memory)
+    check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx) if mat is not None else
+                 map_memory(s, config, ny * len(DIRECTIONS[direction]), nx, True, workers or threads, group_size),
+                 "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
         for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction], plot):
             check_output(path, "--plot", "figure", overwrite=overwrite or resume)

@@ -28,7 +28,7 @@ import numpy as np
 from geardyn.errors import GeardynInputError, require_bool, require_callable, require_int
 from geardyn.model.files import as_system
 from geardyn.schema import DIRECTIONS  # noqa: F401  (re-exported for the CLI)
-from geardyn.sizes import check_memory, map_bytes
+from geardyn.sizes import check_memory, map_bytes, map_store_bytes
 from geardyn.sweeps.store import holds_store_lock
 from geardyn.units import engineering_keywords
 
@@ -273,6 +273,49 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> l
     return [tuple(slots[g::n_groups]) for g in range(n_groups)]
 
 
+def map_memory(system, config, rows: int, columns: int, stored: bool, workers: int | None = None,
+               group_size: int | None = None) -> int:
+    """Estimated peak memory of a map (bytes), checked before it starts.
+
+    Without a store the whole map is held, about ``geardyn.sizes.point_bytes`` per
+    point and direction while it is assembled (the Dataset returned is about 14 KB per
+    point for three meshes and 256 samples, 12 KB of it the sigma_n points). With a
+    store only the rows in flight are held: one row group running per worker plus one
+    waiting for the writer, each at most `group_size` (default `MAX_GROUP`) rows.
+
+    Parameters
+    ----------
+    system : DimensionlessSystem
+        The gear system (its meshes and states size a point).
+    config : SolverOptions
+        Its ``samples`` sizes the sigma_n points.
+    rows, columns : int
+        Rows (y values times directions) and x values.
+    stored : bool
+        Whether the map streams to a store.
+    workers, group_size : int, optional
+        Row groups running at once (default: the local cores) and rows per group.
+
+    Returns
+    -------
+    int
+        Bytes.
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> s, opts = geardyn.load("locomotive"), geardyn.SolverOptions()
+    >>> map_memory(s, opts, 101, 1001, False) > 2 * 1024 ** 3 > map_memory(s, opts, 101, 1001, True, 2)
+    True
+    """
+    if not stored:
+        return map_bytes(system, config, rows, columns)
+    from geardyn.sweeps.executors import local_cores
+
+    in_flight = (int(workers or local_cores()) + 1) * int(group_size or MAX_GROUP)
+    return map_store_bytes(system, config, rows, columns, in_flight)
+
+
 # ------------------------------------------------------------------------ progress
 class _Tracker:
     """Thread-safe progress: points as they are integrated, rows when they are stored."""
@@ -401,7 +444,8 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
         raise GeardynInputError("group_size", group_size, "must be a positive integer")
     system, x, xs, y, ys = parse_axes(system, axes)
     directions = DIRECTIONS[direction]
-    check_memory(map_bytes(system, config, len(ys) * len(directions), len(xs)), "axes", f"{len(xs)} x {len(ys)}")
+    check_memory(map_memory(system, config, len(ys) * len(directions), len(xs), store is not None, workers, group_size),
+                 "axes", f"{len(xs)} x {len(ys)}")
     layout, pairs = map_layout(system, x, xs, y, ys, directions, direction, config, form)
     # an existing store is checked first, the executor started next, a new store created last:
     # a refused resume or an unreachable scheduler leaves nothing behind
@@ -471,17 +515,24 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
 
 def _finish(ms, throw: bool):
     """The map as a dataset of the schema (the store's arrays, with the coexistence the
-    analysis computes from them); throw=True raises."""
+    analysis computes from them); throw=True raises.
+
+    A map with a store comes back lazy: its row variables are read from the store (opened
+    read-only) only where they are used, so a map of any size is never held whole in
+    memory. Without a store the arrays are in memory."""
     from geardyn.analysis.hysteresis import add_coexistence
     from geardyn.schema import raise_on_failure
+    from geardyn.sweeps.store import MapStore
 
-    ds = add_coexistence(ms.to_dataset())
+    if ms.path is not None:
+        ms = MapStore.open(ms.path, mode="r")
+    ds = add_coexistence(ms.to_dataset(lazy=ms.path is not None))
     if throw:
         raise_on_failure(ds)
     return ds
 
 
-def open_map(path):
+def open_map(path, *, lazy: bool = False):
     """A parameter-map store (written by parameter_map / geardyn map) as the verb returns it.
 
     The store holds the arrays (:func:`geardyn.sweeps.store.load_map` reads them as
@@ -492,6 +543,11 @@ def open_map(path):
     ----------
     path : str or Path
         The store folder (finished or not).
+    lazy : bool
+        Read the row variables only where they are used (xarray lazy indexing: a
+        selection reads just the chunks, i.e. rows, it touches), as ``parameter_map``
+        with a store returns them; for maps too large for memory. Default: read
+        everything now. The values are the same either way.
 
     Returns
     -------
@@ -515,7 +571,7 @@ def open_map(path):
     from geardyn.analysis.hysteresis import add_coexistence
     from geardyn.sweeps.store import load_map
 
-    return add_coexistence(load_map(path))
+    return add_coexistence(load_map(path, lazy=lazy))
 
 
 def export_netcdf(ds, path, *, overwrite: bool = False) -> None:
@@ -551,9 +607,15 @@ def export_netcdf(ds, path, *, overwrite: bool = False) -> None:
 
     if Path(path).suffix != ".nc":
         raise GeardynInputError("netcdf", str(path), "must end in .nc")
+    import dask
+
     if isinstance(ds, (str, Path)):
-        ds = open_map(ds)
-    write_dataset(ds, path, overwrite=overwrite, field="netcdf")  # booleans: int8 with dtype="bool"
+        ds = open_map(ds, lazy=True)
+    # written one row (y value) at a time: a map read lazily from its store is never loaded whole.
+    # Dask's synchronous scheduler, in this process: not a Dask client's cluster, which may not see the store
+    ds = ds.chunk({ds.attrs["y_parameter"]: 1})
+    with dask.config.set(scheduler="synchronous"):
+        write_dataset(ds, path, overwrite=overwrite, field="netcdf")  # booleans: int8 with dtype="bool"
 
 
 def _on_event(tracker: _Tracker, event):

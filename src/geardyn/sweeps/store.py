@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from xarray.backends import BackendArray
+from xarray.core import indexing
 
 from geardyn.errors import GeardynInputError
 
@@ -317,9 +319,10 @@ class MapStore:
         return messages
 
     # ---------------------------------------------------------------- reading
-    def to_dataset(self):
+    def to_dataset(self, lazy: bool = False):
+        """The store as a Dataset; lazy=True reads a row variable only where it is used."""
         try:
-            return _dataset(self.group)
+            return _dataset(self.group, lazy)
         except GeardynInputError:
             raise
         except Exception as exc:      # a damaged chunk or array: say so, not a codec traceback
@@ -682,7 +685,31 @@ def _remove_partials(path: Path) -> None:
         p.unlink(missing_ok=True)
 
 
-def _dataset(group):
+class _StoredArray(BackendArray):
+    """A stored row variable for xarray's lazy indexing (xarray's backend-array protocol,
+    as ``xarray.open_zarr(chunks=None)`` uses it): a selection reads only the chunks it touches."""
+
+    def __init__(self, array):
+        self.array = array
+        self.shape = tuple(array.shape)
+        self.dtype = _native(np.dtype(array.dtype))
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._read)
+
+    def _read(self, key):
+        return np.asarray(self.array[key]).view(self.dtype)
+
+
+def _native(dtype: np.dtype) -> np.dtype:
+    """The dtype with native byte order: zarr names it (``<f8``), which netCDF4 and Dask's
+    dtype comparisons treat as foreign, although the bytes are the same here."""
+    return dtype.newbyteorder("=") if dtype.byteorder not in "=|" and dtype.newbyteorder("=") == dtype else dtype
+
+
+def _dataset(group, lazy: bool = False):
+    """The arrays of a store as a Dataset; lazy: the row variables stay on disk until used
+    (read chunk by chunk where selected), the rest (coordinates, constants, row_done) is read."""
     import xarray as xr
 
     attrs = dict(group.attrs)
@@ -698,7 +725,11 @@ def _dataset(group):
         arr = group[name]
         a = dict(arr.attrs)
         dims = tuple(a.pop("_ARRAY_DIMENSIONS"))
-        values = arr[...]
+        if lazy and name in row_vars:
+            values = indexing.LazilyIndexedArray(_StoredArray(arr))
+        else:
+            values = arr[...]
+            values = values.view(_native(values.dtype)) if isinstance(values, np.ndarray) else values
         if name in coord_names:
             coords[name] = (dims, values, a)
         else:
@@ -712,7 +743,7 @@ def _dataset(group):
     return ds.transpose(ddim, ...)
 
 
-def load_map(path):
+def load_map(path, *, lazy: bool = False):
     """A parameter-map store as stored: its arrays, rows not done labelled ``pending``.
 
     The coexistence of the schema (intervals and mask) is not in the store; it is
@@ -723,6 +754,9 @@ def load_map(path):
     ----------
     path : str or Path
         A store written by ``parameter_map(..., store=)`` or ``geardyn map``.
+    lazy : bool
+        Leave the row variables on disk, read where they are used (xarray lazy
+        indexing, a selection reads only its rows' chunks); default: read all now.
 
     Returns
     -------
@@ -741,7 +775,7 @@ def load_map(path):
     ...
     geardyn.errors.GeardynInputError: store = 'missing.zarr': does not exist
     """
-    return MapStore.open(path, mode="r").to_dataset()
+    return MapStore.open(path, mode="r").to_dataset(lazy=lazy)
 
 
 def __getattr__(name):
