@@ -38,15 +38,19 @@ def _changes_step(parameter: str) -> bool:
     return parameter.startswith("k_") and parameter != "k_a"
 
 
-def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None) -> list[list[PointResult]]:
-    """Results[chain][value index] for every chain of the group."""
+def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None,
+              sink: Callable[[int, int, PointResult], None] | None = None) -> list[list[PointResult]]:
+    """Results[chain][value index] for every chain of the group.
+
+    With `sink`, each result is handed over as ``sink(chain, value index, result)`` when
+    its point is settled and not kept (the lists returned are empty)."""
     chains = [group.system.with_params(**row) for row in group.rows]
     compiled = chains[0].compile(group.form)
     states = np.stack([initial_state(s, group.form) for s in chains], axis=1)
     results: list[list[PointResult]] = [[] for _ in chains]
     base_columns = np.stack([s.compile(group.form).column for s in chains], axis=1)
     fastest = np.array([omega_max(s) for s in chains])
-    for value in group.values:
+    for k, value in enumerate(group.values):
         if group.parameter == "omega":
             # omega is one row of the parameter block: no need to rebuild the system
             columns = base_columns.copy()
@@ -59,7 +63,10 @@ def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None) 
                 fastest = np.array([omega_max(p) for p in points])
         settled = settle_points(compiled, columns, states, fastest, group.config, form=group.form)
         for c, res in enumerate(settled):
-            results[c].append(res)
+            if sink is not None:
+                sink(c, k, res)
+            else:
+                results[c].append(res)
             if not res.failed:
                 states[:, c] = res.final_state
             else:

@@ -55,25 +55,21 @@ class RowTask:
 
 
 def compute_rows(task: RowTask, progress: Callable[[int], None] | None = None) -> list[dict]:
-    """Run a task's chains; per chain a dict of arrays over x (ascending) for the store."""
-    from geardyn.sweeps.continuation import run_group
-    from geardyn.sweeps.results import final_states, stack_points
+    """Run a task's chains; per chain a dict of arrays over x (ascending) for the store.
 
-    chains = run_group(task.group, progress)
-    out = []
-    options = task.group.config
-    for c in range(len(chains)):
-        chain, chains[c] = chains[c], None        # each chain's points freed once stacked: one copy at a time
-        points = np.empty(len(chain), dtype=object)
-        for k, r in enumerate(chain[::-1] if task.descending else chain):
-            points[k] = r
-        del chain
-        data = stack_points(points, list(task.pairs), options.value("samples"), ("x",))
-        row = {name: values for name, (_, values, _) in data.items()}
-        row["final_state"] = final_states(points)
-        del points, data
-        out.append(row)
-    return out
+    Every point goes into its row's arrays as soon as it is settled (RowBuffer), so a
+    running group holds its rows as compact arrays, not one object per point."""
+    from geardyn.sweeps.continuation import run_group
+    from geardyn.sweeps.results import RowBuffer
+
+    n = len(task.group.values)
+    rows = [RowBuffer(n, task.group.config.value("samples")) for _ in task.slots]
+
+    def sink(c, k, result):
+        rows[c].put(n - 1 - k if task.descending else k, result)
+
+    run_group(task.group, progress, sink)
+    return [row.arrays for row in rows]
 
 
 def _run_remote(task: RowTask) -> list[dict]:

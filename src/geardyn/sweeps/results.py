@@ -50,3 +50,39 @@ def stack_points(points: np.ndarray, pairs: list[str], samples: int, lead_dims: 
 def final_states(points: np.ndarray) -> np.ndarray:
     """(lead..., n_state) final states of an object array of PointResult."""
     return np.array([r.final_state for r in points.ravel()]).reshape(points.shape + (-1,))
+
+
+class RowBuffer:
+    """The arrays of one row of points, filled point by point as its chain reaches them.
+
+    ``arrays`` holds what :func:`stack_points` (with lead dims ``(x,)``) and
+    :func:`final_states` give for the row's points, the same values, but a point's
+    PointResult can be dropped as soon as it is put: a row group keeps one compact block
+    of arrays per row, not one Python object per point (parameter maps, whose finished
+    rows stream to a store). Strings stay Python strings (the store checks their width).
+    """
+
+    def __init__(self, n: int, samples: int):
+        self.n, self.samples = int(n), int(samples)
+        self.arrays: dict | None = None
+
+    def _values(self, r: PointResult) -> dict:
+        out = {name: get(r) for name, (get, _) in FIELDS.items()}
+        out.update({name: get(r) for name, get in LABELS.items()})
+        out["status"] = r.status
+        out["poincare_x"] = r.poincare_x[:, :self.samples]
+        out["poincare_v"] = r.poincare_v[:, :self.samples]
+        out["final_state"] = r.final_state
+        return out
+
+    def put(self, k: int, r: PointResult) -> None:
+        """Point `k` of the row (0 <= k < n) is `r`."""
+        values = self._values(r)
+        if self.arrays is None:
+            self.arrays = {}
+            for name, v in values.items():
+                a = np.asarray(v)
+                dtype = object if a.dtype.kind in "OUS" else (np.int64 if a.dtype.kind in "iub" else np.float64)
+                self.arrays[name] = np.empty((self.n,) + a.shape, dtype=dtype)
+        for name, v in values.items():
+            self.arrays[name][k] = v
