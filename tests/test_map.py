@@ -128,8 +128,11 @@ def test_in_memory_equals_store(system, reference, monkeypatch):
     lazy = parameter_map(system, config=CFG, store=reference, resume=True, **AXES)     # every row done: no work
     assert [name for name, _ in reads] == ["status"]          # only the labels ("pending" where not done)
     reads.clear()
-    assert np.array_equal(lazy["poincare_x"].isel(b=1).values, ds["poincare_x"].isel(b=1).values, equal_nan=True)
-    assert reads == [("poincare_x", (slice(1, 2), slice(0, 1), slice(0, 4), slice(0, 3), slice(0, 16)))]
+    row = lazy.sel(pair="13")["poincare_x"].isel(b=1)
+    # outer (not vectorised) lazy indexing: xarray would build index arrays as large as the variable
+    assert type(row.variable._data).__name__ == "LazilyIndexedArray"
+    assert np.array_equal(row.values, ds.sel(pair="13")["poincare_x"].isel(b=1).values, equal_nan=True)
+    assert reads == [("poincare_x", (slice(None), 1, slice(None), 1, slice(None)))]     # row b[1], mesh 13 only
     assert lazy.identical(ds) and open_map(reference, lazy=True).identical(ds)
 
 

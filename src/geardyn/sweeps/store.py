@@ -687,18 +687,27 @@ def _remove_partials(path: Path) -> None:
 
 class _StoredArray(BackendArray):
     """A stored row variable for xarray's lazy indexing (xarray's backend-array protocol,
-    as ``xarray.open_zarr(chunks=None)`` uses it): a selection reads only the chunks it touches."""
+    as ``xarray.open_zarr(chunks=None)`` uses it): a selection reads only the chunks it touches.
+
+    It shows the stored (row, direction, ...) axes as (direction, row, ...), the order of the
+    Dataset: transposing a lazy array in xarray would make every later selection vectorised,
+    which xarray resolves with index arrays as large as the variable."""
 
     def __init__(self, array):
         self.array = array
-        self.shape = tuple(array.shape)
+        shape = tuple(array.shape)
+        self.shape = (shape[1], shape[0]) + shape[2:]
         self.dtype = _native(np.dtype(array.dtype))
 
     def __getitem__(self, key):
         return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._read)
 
     def _read(self, key):
-        return np.asarray(self.array[key]).view(self.dtype)
+        key = tuple(key) + (slice(None),) * (len(self.shape) - len(key))
+        data = np.asarray(self.array[(key[1], key[0]) + key[2:]]).view(self.dtype)
+        if not isinstance(key[0], (int, np.integer)) and not isinstance(key[1], (int, np.integer)):
+            data = data.swapaxes(0, 1)          # both axes kept: back to (direction, row, ...)
+        return data
 
 
 def _native(dtype: np.dtype) -> np.dtype:
@@ -727,6 +736,7 @@ def _dataset(group, lazy: bool = False):
         dims = tuple(a.pop("_ARRAY_DIMENSIONS"))
         if lazy and name in row_vars:
             values = indexing.LazilyIndexedArray(_StoredArray(arr))
+            dims = (dims[1], dims[0]) + dims[2:]
         else:
             values = arr[...]
             values = values.view(_native(values.dtype)) if isinstance(values, np.ndarray) else values
