@@ -251,12 +251,14 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
             n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, recent_tau, recent_kv,  # noqa: F821
                                  recent_kink, n_recent)
-            # the step's end becomes the next step's start: the buffers trade places (a copy of
-            # state, slope, tangents and observed points cost more than a step's observers)
-            y, y1 = y1, y
-            f, f1 = f1, f
-            W, W1 = W1, W
-            obs0, obs1 = obs1, obs0
+            for r in range(n):
+                y[r] = y1[r]
+                f[r] = f1[r]
+            for t in range(n_tan):
+                for r in range(n):
+                    W[t, r] = W1[t, r]
+            for q in range(obs1.shape[0]):
+                obs0[q] = obs1[q]
             if not adaptive and ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
                 record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, obs0)  # noqa: F821
             if to_boundary:
