@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, _side_pool, affine_columns,
+from geardyn.analysis.orbits import (FORM, Shooter, ShootingError, affine_columns,
                                      check_continuation_value, check_parameter_value, check_period,
                                      damping_basis, is_damping, newton, orbit_summary, parameter_column,
                                      set_parameter, shooting_options, sorted_multipliers, _guess_state,
@@ -41,6 +41,7 @@ from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.schema import RunFailed, Status
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
+from geardyn.threads import shared_pool
 
 EVENT_KINDS = ("SN", "PD", "NS", "grazing")
 
@@ -219,7 +220,7 @@ class Continuer:
                 if fresh is None and not chord and _OVERLAP_SUMMARY:
                     # the point's orbit summary (extremes, distances, motion) on the other core
                     # while this one integrates its variational equations
-                    summary = _side_pool().submit(_summary_or_none, self.shooter, u[:n].copy(), self.column(u[n]))
+                    summary = shared_pool("geardyn-orbits", 1).submit(_summary_or_none, self.shooter, u[:n].copy(), self.column(u[n]))
                     try:
                         fresh = self.evaluate(u[:n], u[n])
                     except ShootingError:

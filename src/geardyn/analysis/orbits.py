@@ -22,7 +22,6 @@ Two small functions isolate what the engine will provide (issue 8):
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -31,6 +30,7 @@ import xarray as xr
 from geardyn.analysis.classify import label_npq, label_nti, impact_state
 from geardyn.errors import GeardynInputError, require_finite, require_positive
 from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
+from geardyn.threads import shared_pool
 from geardyn.model.compiled import CompiledSystem
 from geardyn.model.describe import dataset_attrs
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -460,7 +460,8 @@ def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_col
         # (carrying the n x n tangent along would triple the cost), run on the other core while
         # this thread integrates the variational equations (the kernels release the GIL)
         c_plus, c_minus, h = parameter_columns
-        side = _side_pool().submit(shooter.map, np.repeat(y[:, None], 2, axis=1), np.stack([c_plus, c_minus], axis=1))
+        # one thread for the integrations that run beside the variational equations
+        side = shared_pool("geardyn-orbits", 1).submit(shooter.map, np.repeat(y[:, None], 2, axis=1), np.stack([c_plus, c_minus], axis=1))
     try:
         run = run_adaptive(shooter.compiled, np.ascontiguousarray(column[:, None]), np.ascontiguousarray(y[:, None]),
                            shooter.period, rtol=o.rtol, atol=o.atol, locate_events=True, parallel=o.parallel,
@@ -480,19 +481,6 @@ def monodromy(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_col
     return run.state[:, 0].copy(), np.array(run.monodromy[:, :, 0]), dp
 
 
-_SIDE_POOL = None
-_SIDE_LOCK = threading.Lock()
-
-
-def _side_pool():
-    """One worker thread for the integrations that run beside the variational equations."""
-    global _SIDE_POOL
-    with _SIDE_LOCK:
-        if _SIDE_POOL is None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            _SIDE_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="geardyn-orbits")
-    return _SIDE_POOL
 
 
 def monodromy_fd(shooter: Shooter, y: np.ndarray, column: np.ndarray, parameter_columns: tuple | None = None):

@@ -41,7 +41,6 @@ import os
 import shutil
 import socket
 import sys
-import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -52,6 +51,7 @@ from xarray.backends import BackendArray
 from xarray.core import indexing
 
 from geardyn.errors import GeardynInputError
+from geardyn.threads import shared_pool
 
 FORMAT = 2                    # 2: row checksums (row_sha256)
 KIND = "geardyn-parameter-map"
@@ -269,7 +269,8 @@ class MapStore:
             arr, data = item
             arr[iy, idir] = data
 
-        list(_writers().map(put, converted.values()))
+        # threads that write a row's arrays concurrently, shared by every store of the process
+        list(shared_pool("geardyn-store", 8).map(put, converted.values()))
         if CHECKSUM in self.group:
             self._array(CHECKSUM)[iy, idir] = digest
         self._array("row_done")[iy, idir] = True         # last: the row is complete
@@ -332,21 +333,6 @@ class MapStore:
             first = report.lines()[1].strip() if len(report.lines()) > 1 else f"{type(exc).__name__}: {exc}"
             raise GeardynInputError("store", str(self.path), f"is damaged ({first}); `geardyn map --verify` lists "
                                     "the damage, the same map command with --resume repairs it") from None
-
-
-_WRITERS = None
-_WRITERS_LOCK = threading.Lock()
-
-
-def _writers():
-    """Threads that write a row's arrays concurrently (shared by every store of the process)."""
-    global _WRITERS
-    with _WRITERS_LOCK:
-        if _WRITERS is None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            _WRITERS = ThreadPoolExecutor(max_workers=8, thread_name_prefix="geardyn-store")
-    return _WRITERS
 
 
 # ------------------------------------------------------------------------------ integrity
