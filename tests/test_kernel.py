@@ -121,6 +121,47 @@ def test_a_member_does_not_depend_on_the_grouping(form, path):
         assert_member_equal(run(columns[:, [m]], states[:, [m]]), threaded, m)
 
 
+def _scalar_only(monkeypatch):
+    monkeypatch.setattr(geardyn.integrate, "LANE_MIN", 10**9)
+
+
+@pytest.mark.parametrize("train, form, method, tangent", [("locomotive", "reduced", "rk4", False),
+                                                          ("locomotive", "reduced", "rk4", True),
+                                                          ("three-gear-idler", "full", "rk38", True)])
+def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method, tangent, monkeypatch):
+    """21 members (a block of 16 and a partial one of 5) in lane form against each member
+    on the scalar path: states, sections, impacts, K_v extremes (refined peaks included),
+    series, crossings, statistics, and with the tangent its vector and Lyapunov samples,
+    serial and on two threads; one member diverges."""
+    if train == "locomotive":
+        cs, columns, states = ensemble(form, 1.05, 21, spread=3.0)
+    else:
+        base = geardyn.load(SYSTEMS[train])
+        cs = base.compile(form)
+        columns = np.repeat(cs.column[:, None], 21, axis=1)
+        columns[cs.layout.omega] = np.linspace(0.6, 1.6, 21)
+        states = np.repeat(initial_state(base, form)[:, None], 21, axis=1)
+    if train == "locomotive":
+        columns[cs.layout.omega, 19] = 0.05    # 64 steps a period resolve nothing: it diverges
+    else:
+        states[0, 19] = 5e6                    # past the divergence bound from the start
+    assert geardyn.integrate.LANE_MIN <= 16
+    run = lambda c, s, **kw: run_fixed(cs, c, s, 5, 64, method=method, series_stride=3, crossing_capacity=200,
+                                       with_tangent=tangent, **kw)
+    block, threaded = run(columns, states), run(columns, states, parallel=True)
+    assert block.status[19] == STATUS_DIVERGED and (np.delete(block.status, 19) == STATUS_OK).all()
+    assert sum(len(block.crossings[m]["tau"]) for m in range(21)) > 3
+    assert np.isfinite(block.kv_max[:, :, :19]).all() and (block.kv_max[:, :, :19] > 0).any()
+    assert (np.abs(block.log_growth[:, :19]) > 0).all() == tangent
+    _scalar_only(monkeypatch)
+    scalar = run(columns, states)
+    for m in range(21):
+        assert_member_equal(run(columns[:, [m]], states[:, [m]]), block, m)
+        assert_member_equal(run(columns[:, [m]], states[:, [m]]), threaded, m)
+    for key in scalar.stats:
+        assert np.array_equal(scalar.stats[key], block.stats[key]), key
+
+
 def run_reference_case():
     """The case stored in tests/data: 5 members, 8 periods with a tangent, then 4 more with
     series and crossings, restarted from the first run's state."""

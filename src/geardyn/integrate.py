@@ -20,7 +20,8 @@ import numpy as np
 
 from geardyn.errors import GeardynInputError
 from geardyn.kernels import arguments
-from geardyn.kernels.arguments import Controls, Outputs, Problem, Workspace
+from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
+from geardyn.kernels.lanes import LANES, block_size
 from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.stages import method_index
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
@@ -39,6 +40,12 @@ STATUS_OK, STATUS_DIVERGED, STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW = (
 STATUS_NAMES = arguments.STATUS_NAMES
 #: members per thread task at least (smaller tasks cost more in set-up than they gain)
 MIN_TASK = 4
+#: a fixed-step task of at least this many members advances in blocks of LANES members in
+#: lockstep (kernels/core/block.py: the step in lane form, vectorised across members);
+#: smaller ones (single trajectories, continuation chains, shooting, small ensembles) keep
+#: the scalar member loop, which needs no second compile. Both give the same numbers bit
+#: for bit, so this changes no result, only speed and which entry compiles.
+LANE_MIN = 8
 
 
 def steps_per_period(omega: float, omega_max: float, resolution: float = DEFAULT_RESOLUTION,
@@ -208,17 +215,18 @@ def thread_count() -> int:
 _local = threading.local()
 
 
-def _workspace(system: CompiledSystem, problem: Problem, controls: Controls) -> Workspace:
-    """Scratch arrays for one task, kept per thread and shape (nothing in them outlives a member)."""
+def _workspace(system: CompiledSystem, problem: Problem, controls: Controls, block: bool = False):
+    """Scratch arrays for one task, kept per thread and shape (nothing in them outlives a
+    member, or a block); block: the lane path's Block instead of the Workspace."""
     shape = (system.n_coord, system.n_mesh, len(system.bearing_coord), problem.par.shape[0],
-             problem.tangent.shape[0], len(controls.b))
+             problem.tangent.shape[0], len(controls.b), block)
     cache = getattr(_local, "workspaces", None)
     if cache is None:
         cache = _local.workspaces = {}
     if shape not in cache:
         if len(cache) > 32:
             cache.clear()
-        cache[shape] = _new_workspace(system, problem, controls)
+        cache[shape] = (_new_block if block else _new_workspace)(system, problem, controls)
     return cache[shape]
 
 
@@ -237,24 +245,59 @@ def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls)
                      recent_kink=np.zeros(nm, dtype=np.bool_), engaged=np.zeros(nm + nb), **vectors)
 
 
+def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> Block:
+    """Scratch of one block of LANES members (kernels/core/block.py)."""
+    nm, nb = system.n_mesh, len(system.bearing_coord)
+    n_rows, n_obs, n_sw = problem.par.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
+    return Block(S=np.zeros(block_size(equations(system), METHODS)), P=np.zeros(n_rows * LANES),
+                 OB=np.zeros(2 * n_obs * LANES),
+                 kv_max=np.zeros(nm * LANES), kv_min=np.zeros(nm * LANES), kv_old=np.zeros(nm * LANES),
+                 p_rows=np.zeros((LANES, n_rows)), period=np.zeros(LANES), tau_old=np.zeros(LANES),
+                 tau_mid=np.zeros(LANES), active=np.zeros(LANES, dtype=np.bool_),
+                 evaluations=np.zeros(LANES, dtype=np.int64), side=np.zeros((LANES, n_sw), dtype=np.int64),
+                 surface_position=np.zeros((LANES, n_sw), dtype=np.int64),
+                 surface_rate=np.zeros((LANES, n_sw), dtype=np.int64), surface_level=np.zeros((LANES, n_sw)),
+                 surface_tol=np.zeros((LANES, n_sw)))
+
+
+def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
+    """Whether a task of `members` members takes the block path (kernels/core/block.py)."""
+    return (not controls.adaptive and problem.tangent.shape[0] <= 1 and not controls.track_extremes
+            and controls.n_periods > 0 and members >= LANE_MIN)
+
+
+def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None:
+    """Members lo..hi-1 on the calling thread: the block entry or the member loop of the
+    tableau (kernels/core/block.py, drive.py; each compiles on its first call)."""
+    module, name = kernel(system), METHOD_NAMES[controls.method]
+    ws = _workspace(system, problem, controls) if cached else _new_workspace(system, problem, controls)
+    if _in_blocks(problem, controls, hi - lo):
+        bs = _workspace(system, problem, controls, block=True) if cached else _new_block(system, problem, controls)
+        entry = f"integrate_blocks_{name}{'_tangent' if problem.tangent.shape[0] else ''}"
+        getattr(module, entry)(problem, controls, outputs, ws, bs, mesh_sign, lo, hi)
+    else:
+        getattr(module, f"integrate_members_{name}")(problem, controls, outputs, ws, mesh_sign, lo, hi)
+
+
 def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, outputs: Outputs,
                 parallel: bool, min_task: int) -> None:
     """Members in contiguous ranges, one task per core when parallel (same numbers either way)."""
-    # one member loop per tableau (kernels/core/drive.py); each compiles on its first call
-    entry = getattr(kernel(system), f"integrate_members_{METHOD_NAMES[controls.method]}")
     mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
     M = problem.state.shape[1]
     n_tasks = min(thread_count(), max(1, M // max(min_task, 1))) if parallel else 1
     if n_tasks <= 1:
-        entry(problem, controls, outputs, _workspace(system, problem, controls), mesh_sign, 0, M)
+        _task(system, problem, controls, outputs, mesh_sign, 0, M, True)
         return
     global _pool
     with _pool_lock:
         if _pool is None:
             _pool = ThreadPoolExecutor(max_workers=thread_count(), thread_name_prefix="geardyn-kernel")
     bounds = np.linspace(0, M, n_tasks + 1).astype(int)
-    futures = [_pool.submit(entry, problem, controls, outputs,
-                            _new_workspace(system, problem, controls), mesh_sign, int(lo), int(hi))
+    blocks = -(-M // LANES)
+    if _in_blocks(problem, controls, M // n_tasks) and blocks >= n_tasks:
+        # whole blocks per task (each task still chooses its path by its own size)
+        bounds = np.minimum(np.linspace(0, blocks, n_tasks + 1).astype(int) * LANES, M)
+    futures = [_pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), False)
                for lo, hi in zip(bounds[:-1], bounds[1:])]
     for future in futures:
         future.result()

@@ -34,6 +34,16 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
                                     "surface_position surface_rate surface_level surface_tol recent_tau recent_kv "
                                     "recent_kink engaged")
 
+#: one task's scratch for blocks of LANES members in lockstep (core/block.py): flat
+#: member-innermost buffers S (y, f, y1, f1, step sizes, tangent vector and its step end,
+#: the stages' contacts), P (parameters), OB (observed
+#: points at the step's start and end), kv_max, kv_min (the period's K_v extremes),
+#: kv_old (K_v one step before the start); per lane: p_rows (its parameter column),
+#: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
+#: side and the surface tables (rows of events.surface_tables)
+Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old tau_mid active evaluations side "
+                            "surface_position surface_rate surface_level surface_tol")
+
 # rows of Outputs.stats
 ACCEPTED, REJECTED, EVENTS, RHS_EVALUATIONS, STATUS = 0, 1, 2, 3, 4
 N_STATS = 5

@@ -1,12 +1,14 @@
 """Compile the integration core for one gear train, and keep it on disk.
 
 The generated equations of a system (geardyn/model/codegen.py) and the core's modules
-(core/step.py, events.py, observers.py, drive.py) are written into one Python file whose
+(core/step.py, events.py, observers.py, drive.py, block.py) and the lane forms of the
+fixed steps (kernels/lanes.py) are written into one Python file whose
 name is a hash of its whole text, then every function in it is compiled by numba with
 `cache=True`. The core calls `rhs`, `jvp` and `observe` as plain globals of that file, so
 they are direct calls into straight-line code. A second process, a Dask worker or a later
 session finds the file and numba's cache beside it, and loads the machine code instead
-of compiling (see `geardyn bench` for the times).
+of compiling (see `geardyn bench` for the times). numba compiles a function at its first
+call, so a process pays for a member loop or a block entry only when it runs one.
 
 This is the CPU target; a GPU target would compile the same generated equations as
 device functions and bring its own driver (one thread per member).
@@ -27,13 +29,18 @@ from types import ModuleType
 
 import numba
 
-from geardyn.kernels.core import drive, events, observers, step
+from geardyn.kernels.core import block, drive, events, observers, step
+from geardyn.kernels.lanes import block_methods, lane_source
 from geardyn.kernels.stages import stage_sum_source, step_source
 from geardyn.kernels.tableau import METHODS
 from geardyn.model.codegen import GeneratedEquations
 
 #: the core's modules, in the order they are written into a specialised file
-CORE_MODULES = (step, events, observers, drive)
+CORE_MODULES = (step, events, observers, drive, block)
+#: per module, its template function and the tableaux it is written out for (METHOD replaced
+#: by the name, so each copy calls its own tableau's step)
+TEMPLATES = {drive: (drive.integrate_members_METHOD, lambda: list(METHODS)),
+             block: (block.integrate_blocks_METHOD, lambda: block_methods(METHODS))}
 _lock = threading.Lock()
 _loaded: dict[str, ModuleType] = {}
 
@@ -58,13 +65,14 @@ def module_source(equations: GeneratedEquations) -> str:
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
              "import math", "import numba", "import numpy as np", "", equations.source,
              "# ---- the stage sums and steps of every tableau (kernels/stages.py)", stage_sum_source(METHODS),
-             step_source(METHODS, equations)]
+             step_source(METHODS, equations), "# ---- the same in lane form (kernels/lanes.py)",
+             lane_source(METHODS, equations)]
     for module in CORE_MODULES:
         text = inspect.getsource(module)
-        if module is drive:
-            # the member loop once per tableau, each calling that tableau's step
-            template = inspect.getsource(drive.integrate_members_METHOD)
-            text = text.replace(template, "\n\n".join(template.replace("_METHOD", f"_{name}") for name in METHODS))
+        if module in TEMPLATES:
+            function, names = TEMPLATES[module]
+            template = inspect.getsource(function)
+            text = text.replace(template, "\n\n".join(template.replace("_METHOD", f"_{name}") for name in names()))
         parts.append(f"# ---- {module.__name__}\n{text}")
     return _DEF.sub(_decorate, "\n".join(parts))
 
@@ -79,7 +87,7 @@ _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv", "refine_kv", "side_of",
                     "surface", "n_surfaces", "surface_tables", "renormalise_tangent", "start_extremes",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
-                    "hermite_slope"})
+                    "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces"})
 
 
 def _decorate(match: re.Match) -> str:

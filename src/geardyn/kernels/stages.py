@@ -87,8 +87,11 @@ def carries_tangent(name: str) -> bool:
     return name not in ADAPTIVE_METHODS
 
 
-def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
-    """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
+def _step_source(name: str, tableau: ButcherTableau, equations, with_tangent: bool = True) -> list[str]:
+    """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring).
+
+    with_tangent=False: the step of the state alone (no contacts stored, no tangent vectors,
+    and W, W1 not read), the body the lane form of kernels/lanes.py is made from."""
     n = equations.n_state
     carries = carries_tangent(name)
     if carries and tableau.dense is not None:
@@ -116,13 +119,14 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
     lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
     # every input is read before the first store, which the compiler must assume may alias it
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
-    lines.append("    tangent = W.shape[0] > 0")
+    if with_tangent:
+        lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
         lines += [f"    z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
-        if i in needed:
+        if with_tangent and i in needed:
             lines += _store_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"), n)
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
@@ -131,13 +135,13 @@ def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
-    if 0 in needed:
+    if with_tangent and 0 in needed:
         # stage 0 is the start state, whose right-hand side the step does not evaluate
         body, conditions = equations.engagement_body.render([f"u{r}" for r in range(n)], "cw0", "sw0",
                                                             indent="    ", suffix="_e0_")
         lines += ["    if tangent:", "        cw0, sw0 = cw[0], sw[0]"] + body + [
             f"        Z[0, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
-    if carries:
+    if with_tangent and carries:
         lines += ["    if tangent:"] + _read_contacts(tableau, equations, "        ", phases=True)
         lines += _tangent_loop(tableau, equations, "        ", phase="t")
     return lines

@@ -43,29 +43,11 @@ def refine_kv(out, m, tau, obs, kink_mesh, period, recent_tau, recent_kv, recent
     and a parabola across it would overshoot; kink_mesh: the same for the new point, or -1.
     tau counts from the run's start. Returns the number of stored points (at most 2).
     """
-    n_periods = out.kv_max.shape[0]
     if n_recent >= 2:
-        t0, t1, t2 = recent_tau[0], recent_tau[1], tau
         for j in range(N_MESH):  # noqa: F821
-            if recent_kink[j]:
-                continue
-            y0, y1 = recent_kv[0, j], recent_kv[1, j]
-            y2 = obs[2 * N_MESH + j]  # noqa: F821
-            if not ((y1 >= y0 and y1 >= y2) or (y1 <= y0 and y1 <= y2)):
-                continue
-            slope01 = (y1 - y0) / (t1 - t0)
-            curvature = ((y2 - y1) / (t2 - t1) - slope01) / (t2 - t0)
-            if curvature == 0.0 or not math.isfinite(curvature):
-                continue
-            t_peak = 0.5 * (t0 + t1) - slope01 / (2.0 * curvature)
-            if t_peak < t0 or t_peak > t2:
-                continue
-            peak = y0 + slope01 * (t_peak - t0) + curvature * (t_peak - t0) * (t_peak - t1)
-            k = min(max(int(math.floor(t_peak / period)), 0), n_periods - 1)
-            if peak > out.kv_max[k, j, m]:
-                out.kv_max[k, j, m] = peak
-            if peak < out.kv_min[k, j, m]:
-                out.kv_min[k, j, m] = peak
+            if not recent_kink[j]:
+                refine_peak(out, m, j, recent_tau[0], recent_tau[1], tau, recent_kv[0, j], recent_kv[1, j],
+                            obs[2 * N_MESH + j], period)  # noqa: F821
     recent_tau[0] = recent_tau[1]
     recent_tau[1] = tau
     for j in range(N_MESH):  # noqa: F821
@@ -73,6 +55,26 @@ def refine_kv(out, m, tau, obs, kink_mesh, period, recent_tau, recent_kv, recent
         recent_kv[1, j] = obs[2 * N_MESH + j]  # noqa: F821
         recent_kink[j] = j == kink_mesh
     return min(n_recent + 1, 2)
+
+
+def refine_peak(out, m, j, t0, t1, t2, y0, y1, y2, period):
+    """Mesh j's K_v at times t0 < t1 < t2 (y0, y1, y2): where y1 is a turning point, the
+    parabola's vertex into the extremes of the period it falls in."""
+    if not ((y1 >= y0 and y1 >= y2) or (y1 <= y0 and y1 <= y2)):
+        return
+    slope01 = (y1 - y0) / (t1 - t0)
+    curvature = ((y2 - y1) / (t2 - t1) - slope01) / (t2 - t0)
+    if curvature == 0.0 or not math.isfinite(curvature):
+        return
+    t_peak = 0.5 * (t0 + t1) - slope01 / (2.0 * curvature)
+    if t_peak < t0 or t_peak > t2:
+        return
+    peak = y0 + slope01 * (t_peak - t0) + curvature * (t_peak - t0) * (t_peak - t1)
+    k = min(max(int(math.floor(t_peak / period)), 0), out.kv_max.shape[0] - 1)
+    if peak > out.kv_max[k, j, m]:
+        out.kv_max[k, j, m] = peak
+    if peak < out.kv_min[k, j, m]:
+        out.kv_min[k, j, m] = peak
 
 
 def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, omega, s0, h, y, f, y1, f1, K,

@@ -1,0 +1,221 @@
+"""The constant controller for a block of LANES members in lockstep (fixed-step ensembles).
+
+With fixed steps every member takes n_steps steps a forcing period and time runs in
+periods, so at a given step all members of a block sit at the same forcing phase: one
+call of the lane-form step (kernels/lanes.py) advances the whole block, with the stage
+phases of the shared table; only the step sizes and the parameters differ by lane.
+
+Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
+states (y, f, y1, f1, then the step sizes), OB the observed points at the step's start
+and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of the
+step end before the start. The per-step bookkeeping is a pass over the lanes that
+compares numbers only: K_v into the period's extremes, a K_v turning point in the last
+three step ends (the scalar path's parabola, `refine_peak`), a side change of a mesh
+surface. Only a lane with a turning point or a crossing gets the scalar path's own
+observers (`refine_peak`, `record_crossings`) on contiguous copies of its points; a
+period end gets sections, the extremes and the divergence check per lane.
+
+Every lane computes the scalar path's expressions in the scalar path's order, extremes
+are maxima and minima of the same numbers, so a member's results are the same bit for
+bit in a block or on the scalar path (tests/test_kernel.py). A partial block fills its
+spare lanes with copies of its last member, computed and never recorded. A member that
+diverges stops at the period end where it is found, as on the scalar path; its lane goes
+on being computed, and nothing more of it is recorded.
+
+A template: specialise.py writes one copy per fixed-step tableau and per tangent (none,
+or one vector per member: Lyapunov), METHOD replaced by `rk4`, `rk4_tangent`, ...; each
+calls its own lane step, and IS_TANGENT_<METHOD> is a constant, so a copy without the
+tangent holds none of its code. Only fixed-step runs without running extremes and with at
+most one tangent vector come here (geardyn.integrate decides); they leave the continuous
+extension unused, so the scalar workspace `ws` passed to the observers serves only for
+their types and copies.
+"""
+
+import math
+
+import numpy as np
+
+
+def lane_row(flat, l, row):
+    """row[q] = flat[q * LANES + l]: lane l's vector, contiguous."""
+    for q in range(row.shape[0]):
+        row[q] = flat[q * LANES + l]  # noqa: F821 (lanes.py)
+
+
+def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
+    """Advance members lo..hi-1 in blocks of LANES by ct.n_periods periods (the GIL is released)."""
+    n = N_STATE  # noqa: F821 (generated constants)
+    n_obs = N_OBSERVED  # noqa: F821
+    n_rows = pr.par.shape[0]
+    stages = ct.b.shape[0]
+    evaluations_per_step = stages - 1 if ct.fsal else stages
+    n_steps = ct.n_steps
+    P = ct.n_periods
+    tangent = IS_TANGENT_METHOD  # noqa: F821 (lanes.py; a constant per copy)
+    S, OB, KV_MAX, KV_MIN, KV_OLD = bs.S, bs.OB, bs.kv_max, bs.kv_min, bs.kv_old
+    for first in range(lo, hi, LANES):  # noqa: F821
+        L = min(LANES, hi - first)  # noqa: F821
+        # ---- the start: each real member as on the scalar path, spare lanes copy the last one
+        for l in range(LANES):  # noqa: F821
+            m = first + min(l, L - 1)
+            p = bs.p_rows[l]
+            for r in range(n_rows):
+                p[r] = pr.par[r, m]
+                bs.P[r * LANES + l] = p[r]  # noqa: F821
+            for r in range(n):
+                ws.y[r] = pr.state[r, m]
+            rhs(ws.y, ws.f, 1.0, 0.0, p, pr.cf)  # noqa: F821
+            observe(ws.y, 1.0, 0.0, p, pr.cf, ws.obs0)  # noqa: F821
+            for r in range(n):
+                S[S_Y + r * LANES + l] = ws.y[r]  # noqa: F821
+                S[S_F + r * LANES + l] = ws.f[r]  # noqa: F821
+                if tangent:
+                    S[S_W + r * LANES + l] = pr.tangent[0, r, m]  # noqa: F821
+            for q in range(n_obs):
+                OB[q * LANES + l] = ws.obs0[q]  # noqa: F821
+            _start_kv(KV_MAX, KV_MIN, OB, l)
+            bs.period[l] = 2.0 * math.pi / p[0]
+            S[S_H + l] = bs.period[l] / n_steps  # noqa: F821
+            bs.tau_mid[l] = 0.0
+            bs.active[l] = l < L
+            bs.evaluations[l] = 1
+            if l < L:
+                surfaces = _surfaces(bs, l)
+                surface_tables(p, surfaces)  # noqa: F821 (events.py)
+                for e in range(n_surfaces()):  # noqa: F821
+                    value, rate = surface(e, ws.obs0, surfaces)  # noqa: F821
+                    bs.side[l, e] = side_of(value, rate, surfaces[3][e], 1)  # noqa: F821
+                record_section(out, 0, m, ws.obs0)  # noqa: F821 (observers.py)
+                if ct.series_stride > 0:
+                    record_series(out, 0, m, ws.obs0)  # noqa: F821
+        n_active = L
+        done = 0
+        k = np.int64(0)
+        while k < P and n_active > 0:
+            for step_index in range(n_steps):
+                nxt = 0 if step_index + 1 == n_steps else step_index + 1
+                cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
+                rk_step_lanes_METHOD(S, ct.table_cos[step_index], ct.table_sin[step_index], cw_end, sw_end,  # noqa: F821
+                                     bs.P, pr.cf)
+                observe_lanes(S, cw_end, sw_end, bs.P, pr.cf, OB)  # noqa: F821 (lanes.py)
+                done += 1
+                for l in range(L):
+                    if not bs.active[l]:
+                        continue
+                    m = first + l
+                    h = S[S_H + l]  # noqa: F821
+                    s = step_index * h
+                    tau = k * bs.period[l] + (s + h)     # the scalar path's refine_kv time, from the run's start
+                    turning = False
+                    for j in range(N_MESH):  # noqa: F821
+                        kv = OB[OB_1 + (2 * N_MESH + j) * LANES + l]  # noqa: F821
+                        if kv > KV_MAX[j * LANES + l]:  # noqa: F821
+                            KV_MAX[j * LANES + l] = kv  # noqa: F821
+                        if kv < KV_MIN[j * LANES + l]:  # noqa: F821
+                            KV_MIN[j * LANES + l] = kv  # noqa: F821
+                        if done >= 2:
+                            before, middle = KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
+                            if (middle >= before and middle >= kv) or (middle <= before and middle <= kv):
+                                turning = True
+                    if turning:
+                        for j in range(N_MESH):  # noqa: F821
+                            refine_peak(out, m, j, bs.tau_old[l], bs.tau_mid[l], tau,  # noqa: F821
+                                        KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l],  # noqa: F821
+                                        OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l])  # noqa: F821
+                    surfaces = _surfaces(bs, l)
+                    crossed = False
+                    for e in range(2 * N_MESH):  # noqa: F821
+                        value = OB[OB_1 + surfaces[0][e] * LANES + l] - surfaces[2][e]  # noqa: F821
+                        rate = OB[OB_1 + surfaces[1][e] * LANES + l]  # noqa: F821
+                        if side_of(value, rate, surfaces[3][e], bs.side[l, e]) != bs.side[l, e]:  # noqa: F821
+                            crossed = True
+                    if crossed:
+                        lane_row(OB, l, ws.obs0)
+                        lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                        bs.evaluations[l] += record_crossings(  # noqa: F821 (observers.py)
+                            out, m, k, pr.tau0[m] + k * bs.period[l] + s, mesh_sign, bs.side[l], 2 * N_MESH,  # noqa: F821
+                            ws.obs0, ws.obs1, bs.p_rows[l, 0], s, h, ws.y, ws.f, ws.y1, ws.f1, ws.K, ct.dense,
+                            bs.p_rows[l], pr.cf, surfaces, ws.z_tmp, ws.obs_tmp)
+                    if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
+                        lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                        record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
+                    bs.tau_old[l] = bs.tau_mid[l]
+                    bs.tau_mid[l] = tau
+                    bs.evaluations[l] += evaluations_per_step
+                # the step's end is the next step's start
+                for j in range(N_MESH):  # noqa: F821
+                    for l in range(LANES):  # noqa: F821
+                        KV_OLD[j * LANES + l] = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
+                for q in range(n_obs * LANES):  # noqa: F821
+                    OB[q] = OB[OB_1 + q]  # noqa: F821
+                for q in range(n * LANES):  # noqa: F821
+                    S[S_Y + q] = S[S_Y1 + q]  # noqa: F821
+                    S[S_F + q] = S[S_F1 + q]  # noqa: F821
+                    if tangent:
+                        S[S_W + q] = S[S_W1 + q]  # noqa: F821
+            # ---- the period's end
+            for l in range(L):
+                if tangent and ct.renormalise and bs.active[l]:
+                    lane_row(S[S_W:], l, ws.W[0])  # noqa: F821
+                    renormalise_tangent(out, k, first + l, ws.W)  # noqa: F821 (observers.py)
+                    for r in range(n):
+                        S[S_W + r * LANES + l] = ws.W[0, r]  # noqa: F821
+            k += 1
+            for l in range(L):
+                if not bs.active[l]:
+                    continue
+                m = first + l
+                _flush_kv(out, k - 1, m, KV_MAX, KV_MIN, l)
+                # the period's end is the next period's first point
+                _start_kv(KV_MAX, KV_MIN, OB, l)
+                lane_row(OB, l, ws.obs0)
+                record_section(out, k, m, ws.obs0)  # noqa: F821
+                lane_row(S[S_Y:], l, ws.y)  # noqa: F821
+                if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
+                    if k < P:
+                        # the scalar path has taken the next period's first point before it stops
+                        _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
+                    _finish(pr, out, bs, ws, first, l, k * n_steps, S_DIVERGED)  # noqa: F821
+                    n_active -= 1
+        for l in range(L):
+            if bs.active[l]:
+                lane_row(S[S_Y:], l, ws.y)  # noqa: F821
+                _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK if finite_and_bounded(ws.y) else S_DIVERGED)  # noqa: F821
+
+
+def _flush_kv(out, k, m, kv_max, kv_min, l):
+    """Lane l's K_v extremes into period k of member m (with any refined peaks already there)."""
+    for j in range(N_MESH):  # noqa: F821
+        if kv_max[j * LANES + l] > out.kv_max[k, j, m]:  # noqa: F821
+            out.kv_max[k, j, m] = kv_max[j * LANES + l]  # noqa: F821
+        if kv_min[j * LANES + l] < out.kv_min[k, j, m]:  # noqa: F821
+            out.kv_min[k, j, m] = kv_min[j * LANES + l]  # noqa: F821
+
+
+def _start_kv(kv_max, kv_min, OB, l):
+    """A period's K_v extremes of lane l start from its point in OB's first half, as
+    record_kv takes it into the -inf / +inf of a new period (a NaN is not taken)."""
+    for j in range(N_MESH):  # noqa: F821
+        kv = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
+        kv_max[j * LANES + l] = kv if kv > -math.inf else -math.inf  # noqa: F821
+        kv_min[j * LANES + l] = kv if kv < math.inf else math.inf  # noqa: F821
+
+
+def _surfaces(bs, l):
+    return bs.surface_position[l], bs.surface_rate[l], bs.surface_level[l], bs.surface_tol[l]
+
+
+def _finish(pr, out, bs, ws, first, l, accepted, status):
+    """Member first + l stops after `accepted` steps: its state (in ws.y) out, its statistics."""
+    m = first + l
+    for r in range(ws.y.shape[0]):
+        pr.state[r, m] = ws.y[r]
+    if pr.tangent.shape[0] > 0:
+        for r in range(ws.y.shape[0]):
+            pr.tangent[0, r, m] = bs.S[S_W + r * LANES + l]  # noqa: F821
+    out.stats[ST_ACCEPTED, m] = accepted  # noqa: F821 (drive.py)
+    out.stats[ST_REJECTED, m] = 0  # noqa: F821
+    out.stats[ST_EVENTS, m] = 0  # noqa: F821
+    out.stats[ST_RHS, m] = bs.evaluations[l]  # noqa: F821
+    out.stats[ST_STATUS, m] = status  # noqa: F821
+    bs.active[l] = False

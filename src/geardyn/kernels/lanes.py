@@ -1,0 +1,219 @@
+"""The step in lane form: one call advances a block of LANES members at once.
+
+A fixed-step ensemble can advance its members in lockstep: time runs in forcing periods
+and every member takes n_steps steps a period, so at a given step all sit at the same
+forcing phase and only their step sizes and parameters differ (kernels/core/block.py).
+This module writes, per fixed-step tableau, the scalar step of kernels/stages.py (the
+equations' statements in every stage, without the tangent) inside a loop over the lanes,
+every element `a[k]` of a member's vectors becoming `a[k * LANES + l]`; and `observe`
+the same way. Each lane computes exactly the scalar step's expressions in their order,
+so a member's numbers are the same bit for bit in a block or alone.
+
+What lets the compiler vectorise the loop: a literal trip count, a stride it can see,
+and few distinct arrays. The state, its derivative, the step's end and the step sizes
+share one buffer `S` (segments at constant offsets, so the compiler proves by their
+distances that no store reaches a load of another lane): with the four vectors apart,
+the run-time alias checks between every stored and every loaded array exceed LLVM's
+limit and the loop stays scalar (measured: 179 ns a member-step against 88 on the
+locomotive, 4-wide AVX2).
+"""
+
+from __future__ import annotations
+
+import re
+
+from geardyn.kernels.stages import _open_dead_zones, _step_source, carries_tangent
+
+#: members per block: a multiple of the vector width, and the block's working set
+#: (stages, states, parameters) stays in the L1 cache (32 lanes measured 8 % faster per
+#: member than 16, but a map's row group of 16 to 31 members would fill few of them)
+LANES = 16
+#: segments of the block state buffer S, in vectors of LANES: y, f = f(y), y1, f1 = f(y1),
+#: then the step sizes (one per lane)
+SEGMENTS = ("y", "f", "y1", "f1")
+
+
+def _lane_index(arrays: dict[str, tuple[str, int]], lanes: int):
+    """The substitution a[k] -> buffer[(offset + k) * lanes + l] for the named arrays."""
+    pattern = re.compile(r"\b(" + "|".join(sorted(arrays, key=len, reverse=True)) + r")\[(\d+)\]")
+
+    def replace(match: re.Match) -> str:
+        buffer, offset = arrays[match.group(1)]
+        return f"{buffer}[{(offset + int(match.group(2))) * lanes} + l]"
+
+    return lambda line: pattern.sub(replace, line)
+
+
+def _unwrap(lines: list[str], header: re.Pattern) -> list[str]:
+    """The lines with every block opened by a line matching `header` dedented into its
+    parent (the header removed): `if tangent:` and the loop over tangent vectors, when
+    a lane step always has one."""
+    out, stack = [], []
+    for line in lines:
+        indent = len(line) - len(line.lstrip())
+        while stack and indent <= stack[-1]:
+            stack.pop()
+        if header.match(line.strip()):
+            stack.append(indent)
+            continue
+        out.append(line[4 * len(stack):])
+    return out
+
+
+_PHASES = re.compile(r"^\w+, \w+ = cw\[\d+\], sw\[\d+\]$")
+_COEFFICIENT = re.compile(r"\bcf\[(\d+)\]")
+
+
+def _hoist(body: list[str]) -> tuple[list[str], list[str]]:
+    """(before the loop, inside it): the stage phases and the structural coefficients cf
+    are the same for every lane, read once before the loop. Read inside it, each of
+    those arrays would be one more run-time alias check against the stored buffer, and
+    past LLVM's limit of 8 the loop is not vectorised."""
+    before = [line.strip() for line in body if _PHASES.match(line.strip())]
+    inside = [_COEFFICIENT.sub(lambda m: f"cf_{m[1]}", line) for line in body if not _PHASES.match(line.strip())]
+    used = sorted({int(k) for line in body for k in _COEFFICIENT.findall(line)})
+    return ["    " + line for line in before] + [f"    cf_{k} = cf[{k}]" for k in used], inside
+
+
+_TANGENT_BLOCKS = re.compile(r"^(if tangent:|for t in range\(W\.shape\[0\]\):)$")
+
+
+def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list[str]:
+    """`rk_step_lanes_<name>[_tangent](S, cw, sw, cw_end, sw_end, P, cf)`: one step of
+    every lane; with the tangent, of one tangent vector per lane too (S's W1 from its W).
+
+    With the tangent, two loops over the lanes: the state's stages, which store each
+    stage's contacts (packed, see `_packed_contacts`), then the tangent's, which read them
+    (its Jacobian depends on the state only through them). In one loop, LLVM cannot prove
+    the many accesses to S apart and gives up ("too many memory checks needed"), and the
+    loop stays scalar."""
+    n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
+    scalar = _step_source(name, tableau, equations, with_tangent=tangent)
+    body = [line for line in scalar[2:] if line.strip() != "tangent = W.shape[0] > 0"]
+    parts = [body]
+    if tangent:
+        # the last `if tangent:` block is the tangent's: contacts read back, the loop over vectors
+        split = max(i for i, line in enumerate(body) if line == "    if tangent:")
+        parts = [_unwrap(body[:split], _TANGENT_BLOCKS), _unwrap(body[split:], _TANGENT_BLOCKS)]
+    layout = block_layout(equations, tableau.stages)
+    arrays = {segment: ("S", layout[segment]) for segment in SEGMENTS}
+    arrays["p"] = ("P", 0)
+    index = _lane_index(arrays, lanes)
+
+    def vectors(line: str) -> str:
+        # the tangent vector lives in S
+        return re.sub(r"\b(W1?)\[t, (\d+)\]", lambda m: f"S[{(layout[m[1]] + int(m[2])) * lanes} + l]", line)
+
+    suffix = "_tangent" if tangent else ""
+    what = ", and one tangent vector per lane" if tangent else ""
+    lines = [f"def rk_step_lanes_{name}{suffix}(S, cw, sw, cw_end, sw_end, P, cf):",
+             f'    """One {tableau.name} step of every lane{what} (generated; kernels/lanes.py)."""']
+    for part in _packed_contacts(parts, n, n_contacts, layout["Z"] * lanes, lanes):
+        before, inside = _hoist(part)
+        loop = [f"    for l in range({lanes}):", f"        h = S[{layout['h'] * lanes} + l]"]
+        loop += ["    " + vectors(index(line)) for line in inside]
+        leftover = re.findall(r"\b(?:y|f|y1|f1|p|K|Z|W|W1)\[", "\n".join(loop))
+        if leftover or "for t in" in "\n".join(loop):
+            raise ValueError(f"{name}: the lane form of the step still indexes {sorted(set(leftover))}")
+        lines += before + loop
+    return lines
+
+
+_CONTACT_STORE = re.compile(r"^(\s*)Z\[(\d+), (\d+)\] = (.*)$")
+_CONTACT_LOAD = re.compile(r"^(\s*)(\w+) = Z\[(\d+), (\d+)\]$")
+
+
+def _packed_contacts(parts: list[list[str]], n: int, n_contacts: int, offset: int, lanes: int) -> list[list[str]]:
+    """Each stage's contacts Z[i, n + q] (1.0 or 0.0) pass from the state's loop to the
+    tangent's as one number per stage and lane, sum_q 2^q contact_q, in S: one store a
+    stage instead of one per contact (with a store per contact, LLVM cannot prove the
+    accesses apart, "too many memory checks needed", and leaves the loop scalar). The
+    unpacking is exact (integers below 2^53, halving and floor), so the bits are those of
+    the contacts themselves."""
+    def slot(i: int) -> str:
+        return f"S[{offset + i * lanes} + l]"
+
+    out = []
+    for part in parts:
+        lines, stored = [], {}
+        for line in part:
+            store, load = _CONTACT_STORE.match(line), _CONTACT_LOAD.match(line)
+            if store:
+                indent, i, q = store[1], int(store[2]), int(store[3]) - n
+                lines.append(f"{indent}contact{i}_{q} = {store[4]}")
+                stored.setdefault(i, []).append(q)
+                if len(stored[i]) == n_contacts:
+                    terms = " + ".join(f"contact{i}_0" if q == 0 else f"{float(2 ** q)!r} * contact{i}_{q}"
+                                       for q in range(n_contacts))
+                    lines.append(f"{indent}{slot(i)} = {terms}")
+            elif load:
+                indent, name, i, q = load[1], load[2], int(load[3]), int(load[4]) - n
+                if q == 0:
+                    lines.append(f"{indent}packed{i} = {slot(i)}")
+                lines += [f"{indent}half{i}_{q} = np.floor(packed{i} * 0.5)",
+                          f"{indent}{name} = packed{i} - 2.0 * half{i}_{q}",
+                          f"{indent}packed{i} = half{i}_{q}"]
+            else:
+                lines.append(line)
+        out.append(lines)
+    return out
+
+
+def block_layout(equations, stages: int) -> dict[str, int]:
+    """Offsets (in vectors of LANES) of the segments of the block buffer S: y, f, y1, f1,
+    the step sizes h, the tangent vector W, its step end W1 and the stages' packed contacts Z."""
+    n = equations.n_state
+    layout = {segment: k * n for k, segment in enumerate(SEGMENTS)}
+    layout["h"] = len(SEGMENTS) * n
+    layout["W"] = layout["h"] + 1
+    layout["W1"] = layout["W"] + n
+    layout["Z"] = layout["W1"] + n
+    layout["size"] = layout["Z"] + stages
+    return layout
+
+
+def _lane_observe(equations, lanes: int) -> list[str]:
+    """`observe_lanes(S, cw, sw, P, cf, OB)`: the observed points of every lane's step end
+    (S's y1) into OB's second half (its first half holds the step's start)."""
+    n, n_obs = equations.n_state, equations.n_observed
+    body, outputs = equations.observe_body.render(
+        [f"S[{(2 * n + k) * lanes} + l]" for k in range(n)], "cw", "sw")
+    index = _lane_index({"p": ("P", 0)}, lanes)
+    before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in equations.observe_order])
+    body, stores = body[:-len(outputs)], body[-len(outputs):]
+    lines = ["def observe_lanes(S, cw, sw, P, cf, OB):",
+             '    """observe at every lane\'s step end into OB[N_OBSERVED LANES:] (generated; kernels/lanes.py)."""',
+             *before, f"    for l in range({lanes}):"]
+    lines += ["    " + _open_dead_zones(index(line)) for line in body]
+    lines += [f"        OB[{(n_obs + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
+              for q, store in zip(equations.observe_order, stores)]
+    return lines
+
+
+def lane_source(methods, equations, lanes: int = LANES) -> str:
+    """The lane forms of the fixed-step tableaux' steps (without and with a tangent vector)
+    and of `observe`, and the block's layout constants (read by kernels/core/block.py)."""
+    stages = max(tableau.stages for tableau in methods.values())
+    layout = block_layout(equations, stages)
+    lines = [f"LANES = {lanes}",
+             "S_Y, S_F, S_Y1, S_F1, S_H, S_W, S_W1 = " + ", ".join(
+                 str(layout[segment] * lanes) for segment in ("y", "f", "y1", "f1", "h", "W", "W1")),
+             f"OB_1 = {equations.n_observed * lanes}", ""]
+    for name in block_methods(methods):
+        method = name.removesuffix("_tangent")
+        lines.append(f"IS_TANGENT_{name} = {name != method}")
+        lines += _lane_step(method, methods[method], equations, lanes, name != method) + [""]
+    lines += _lane_observe(equations, lanes) + [""]
+    return "\n".join(lines)
+
+
+def block_methods(methods) -> list[str]:
+    """The names of the block entries: each fixed-step tableau (constant controller),
+    without and with one tangent vector per member."""
+    return [f"{name}{suffix}" for name in methods if carries_tangent(name) for suffix in ("", "_tangent")]
+
+
+def block_size(equations, methods) -> int:
+    """Length of the block buffer S."""
+    return block_layout(equations, max(tableau.stages for tableau in methods.values()))["size"] * LANES
+
