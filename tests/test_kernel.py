@@ -106,7 +106,8 @@ def assert_member_equal(one, full, m):
 @pytest.mark.parametrize("form", ["reduced", "full"])
 @pytest.mark.parametrize("path", ["rk4", "rk38", "dopri5"])
 def test_a_member_does_not_depend_on_the_grouping(form, path):
-    cs, columns, states = ensemble(form, 1.05, 9)
+    # 7 members: the scalar path throughout (fewer than LANE_MIN); the block path has its own test
+    cs, columns, states = ensemble(form, 1.05, 7)
     if path == "dopri5":
         run = lambda c, s, **kw: run_adaptive(cs, c, s, 3, samples_per_period=16, crossing_capacity=300,
                                               with_tangent=True, **kw)
@@ -126,13 +127,15 @@ def _scalar_only(monkeypatch):
 
 
 @pytest.mark.parametrize("train, form, method, tangent", [("locomotive", "reduced", "rk4", False),
-                                                          ("locomotive", "reduced", "rk4", True),
-                                                          ("three-gear-idler", "full", "rk38", True)])
+                                                          ("locomotive", "reduced", "rk38", True),
+                                                          ("three-gear-idler", "full", "rk4", True)])
 def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method, tangent, monkeypatch):
     """21 members (a block of 16 and a partial one of 5) in lane form against each member
     on the scalar path: states, sections, impacts, K_v extremes (refined peaks included),
     series, crossings, statistics, and with the tangent its vector and Lyapunov samples,
-    serial and on two threads; one member diverges."""
+    serial and on two threads; one member diverges. Both fixed-step tableaux, both forms,
+    two gear trains (each case compiles one block entry: the cases share the scalar
+    entries the other tests compile)."""
     if train == "locomotive":
         cs, columns, states = ensemble(form, 1.05, 21, spread=3.0)
     else:

@@ -1,0 +1,59 @@
+"""Whether LLVM vectorised the block path's lane functions for a gear train.
+
+    python benchmarks/check_vectorised.py [system] [--form reduced|full]
+
+The block path (kernels/core/block.py) is fast only if LLVM turns the loop over the 16
+lanes of `rk_step_lanes_<method>[_tangent]` and `observe_lanes` into vector code; a
+change to the generated equations or to the lane form can silently leave a loop scalar
+(LLVM's remark is then "too many memory checks needed"). This compiles the lane
+functions in a throw-away kernel cache (machine code loaded from numba's cache has no IR
+to inspect) and counts, in each function's optimised IR, the floating-point
+multiplications on vectors against the scalar ones (the scalar ones are the fallback
+loop LLVM keeps beside the vector one). No timing, so the answer does not depend on the
+machine's load. It takes a minute or two of compile time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import tempfile
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("system", nargs="?", default="locomotive", help="preset name or gear-train file")
+    parser.add_argument("--form", default="reduced", choices=("reduced", "full"))
+    args = parser.parse_args()
+    os.environ["GEARDYN_CACHE_DIR"] = tempfile.mkdtemp(prefix="geardyn-vectorised-")
+
+    import numpy as np
+
+    import geardyn
+    import geardyn.integrate as integrate
+    from geardyn.model.states import initial_state
+
+    system = geardyn.load(args.system)
+    cs = system.compile(args.form)
+    M = integrate.LANE_MIN
+    columns = np.repeat(cs.column[:, None], M, axis=1)
+    states = np.repeat(initial_state(system, args.form)[:, None], M, axis=1)
+    for method in integrate.FIXED_METHODS:
+        for tangent in (False, True):
+            integrate.run_fixed(cs, columns, states, 1, 16, method=method, with_tangent=tangent)
+    module = integrate.kernel(cs)
+    names = [name for name in dir(module) if name.startswith("rk_step_lanes_")] + ["observe_lanes"]
+    ok = True
+    for name in sorted(names):
+        for ir in getattr(module, name).inspect_llvm().values():
+            vector = len(re.findall(r"fmul (?:fast )?<\d+ x double>", ir))
+            scalar = len(re.findall(r"fmul (?:fast )?double ", ir))
+            ok &= vector > 0
+            print(f"{name:32s} vector multiplications {vector:5d}   scalar (fallback loop) {scalar:5d}"
+                  f"   {'vectorised' if vector else 'NOT VECTORISED'}")
+    raise SystemExit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
