@@ -4,7 +4,8 @@ A fixed-step ensemble can advance its members in lockstep: time runs in forcing 
 and every member takes n_steps steps a period, so at a given step all sit at the same
 forcing phase and only their step sizes and parameters differ (kernels/core/block.py).
 This module writes, per fixed-step tableau, the scalar step of kernels/stages.py (the
-equations' statements in every stage, without the tangent) inside a loop over the lanes,
+equations' statements in every stage: `stages.step_body`, without a tangent vector or
+with exactly one) inside a loop over the lanes,
 every element `a[k]` of a member's vectors becoming `a[k * LANES + l]`; and `observe`
 the same way. Each lane computes exactly the scalar step's expressions in their order,
 so a member's numbers are the same bit for bit in a block or alone.
@@ -22,7 +23,7 @@ from __future__ import annotations
 
 import re
 
-from geardyn.kernels.stages import _open_dead_zones, _step_source, carries_tangent
+from geardyn.kernels.stages import _open_dead_zones, carries_tangent, step_body
 
 #: members per block: a multiple of the vector width, and the block's working set
 #: (stages, states, parameters) stays in the L1 cache (32 lanes measured 8 % faster per
@@ -44,22 +45,6 @@ def _lane_index(arrays: dict[str, tuple[str, int]], lanes: int):
     return lambda line: pattern.sub(replace, line)
 
 
-def _unwrap(lines: list[str], header: re.Pattern) -> list[str]:
-    """The lines with every block opened by a line matching `header` dedented into its
-    parent (the header removed): `if tangent:` and the loop over tangent vectors, when
-    a lane step always has one."""
-    out, stack = [], []
-    for line in lines:
-        indent = len(line) - len(line.lstrip())
-        while stack and indent <= stack[-1]:
-            stack.pop()
-        if header.match(line.strip()):
-            stack.append(indent)
-            continue
-        out.append(line[4 * len(stack):])
-    return out
-
-
 _PHASES = re.compile(r"^\w+, \w+ = cw\[\d+\], sw\[\d+\]$")
 _COEFFICIENT = re.compile(r"\bcf\[(\d+)\]")
 
@@ -75,9 +60,6 @@ def _hoist(body: list[str]) -> tuple[list[str], list[str]]:
     return ["    " + line for line in before] + [f"    cf_{k} = cf[{k}]" for k in used], inside
 
 
-_TANGENT_BLOCKS = re.compile(r"^(if tangent:|for t in range\(W\.shape\[0\]\):)$")
-
-
 def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list[str]:
     """`rk_step_lanes_<name>[_tangent](S, cw, sw, cw_end, sw_end, P, cf)`: one step of
     every lane; with the tangent, of one tangent vector per lane too (S's W1 from its W).
@@ -88,13 +70,8 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
     the many accesses to S apart and gives up ("too many memory checks needed"), and the
     loop stays scalar."""
     n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
-    scalar = _step_source(name, tableau, equations, with_tangent=tangent)
-    body = [line for line in scalar[2:] if line.strip() != "tangent = W.shape[0] > 0"]
-    parts = [body]
-    if tangent:
-        # the last `if tangent:` block is the tangent's: contacts read back, the loop over vectors
-        split = max(i for i, line in enumerate(body) if line == "    if tangent:")
-        parts = [_unwrap(body[:split], _TANGENT_BLOCKS), _unwrap(body[split:], _TANGENT_BLOCKS)]
+    state, tangent_part = step_body(name, tableau, equations, "one" if tangent else "none")
+    parts = [state, tangent_part] if tangent else [state]
     layout = block_layout(equations, tableau.stages)
     arrays = {segment: ("S", layout[segment]) for segment in SEGMENTS}
     arrays["p"] = ("P", 0)
@@ -102,7 +79,7 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
 
     def vectors(line: str) -> str:
         # the tangent vector lives in S
-        return re.sub(r"\b(W1?)\[t, (\d+)\]", lambda m: f"S[{(layout[m[1]] + int(m[2])) * lanes} + l]", line)
+        return re.sub(r"\b(W1?)\[0, (\d+)\]", lambda m: f"S[{(layout[m[1]] + int(m[2])) * lanes} + l]", line)
 
     suffix = "_tangent" if tangent else ""
     what = ", and one tangent vector per lane" if tangent else ""
@@ -113,7 +90,7 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
         loop = [f"    for l in range({lanes}):", f"        h = S[{layout['h'] * lanes} + l]"]
         loop += ["    " + vectors(index(line)) for line in inside]
         leftover = re.findall(r"\b(?:y|f|y1|f1|p|K|Z|W|W1)\[", "\n".join(loop))
-        if leftover or "for t in" in "\n".join(loop):
+        if leftover:
             raise ValueError(f"{name}: the lane form of the step still indexes {sorted(set(leftover))}")
         lines += before + loop
     return lines

@@ -87,11 +87,32 @@ def carries_tangent(name: str) -> bool:
     return name not in ADAPTIVE_METHODS
 
 
-def _step_source(name: str, tableau: ButcherTableau, equations, with_tangent: bool = True) -> list[str]:
-    """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring).
+def _step_source(name: str, tableau: ButcherTableau, equations) -> list[str]:
+    """`rk_step_<name>`: one step of the tableau on the system's scalars (see the module docstring)."""
+    carries = carries_tangent(name)
+    what = "W1 from W (the tangent vectors), " if carries else ""
+    state, tangent = step_body(name, tableau, equations, "vectors")
+    return [f"def rk_step_{name}{STEP_SIGNATURE}:",
+            f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}'
+            f'{"" if carries else "the stages into K, Z; "}with tangent vectors, the stages\' contacts (generated)."""',
+            *state, *tangent]
 
-    with_tangent=False: the step of the state alone (no contacts stored, no tangent vectors,
-    and W, W1 not read), the body the lane form of kernels/lanes.py is made from."""
+
+def step_body(name: str, tableau: ButcherTableau, equations, tangent: str) -> tuple[list[str], list[str]]:
+    """(the state's statements, the tangent's) of one step of the tableau, indented for a
+    function body.
+
+    tangent: "vectors", whatever W holds (none, one or many vectors: the contacts are
+    stored and the vectors stepped under `if tangent:`, and the tangent's part loops over
+    them); "one", exactly one vector, W[0] (nothing guarded, no loop); "none", the state
+    alone (the tangent's part is empty). The lane form of kernels/lanes.py takes "none"
+    and "one"; the statements are the same in every mode, so they round alike."""
+    if tangent not in ("vectors", "one", "none"):
+        raise ValueError(f"tangent = {tangent!r}: must be 'vectors', 'one' or 'none'")
+    guarded, with_tangent = tangent == "vectors", tangent != "none"
+    # inside `if tangent:` when the step decides at run time, else in the body itself
+    indent = "        " if guarded else "    "
+    guard = ["    if tangent:"] if guarded else []
     n = equations.n_state
     carries = carries_tangent(name)
     if carries and tableau.dense is not None:
@@ -112,14 +133,10 @@ def _step_source(name: str, tableau: ButcherTableau, equations, with_tangent: bo
                 + [f"    K[{i}, {r}] = {derivative_}{r}" for r in range(n)])
 
     stages = tableau.stages
-    what = "W1 from W (the tangent vectors), " if carries else ""
-    lines = [f"def rk_step_{name}{STEP_SIGNATURE}:",
-             f'    """One {tableau.name} step: y1, f1 = f(y1) from y, f = f(y); {what}'
-             f'{"" if carries else "the stages into K, Z; "}with tangent vectors, the stages\' contacts (generated)."""']
-    lines += [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
+    lines = [f"    u{r} = y[{r}]" for r in range(n)] + [f"    k0_{r} = f[{r}]" for r in range(n)]
     # every input is read before the first store, which the compiler must assume may alias it
     lines += [f"    cw{i}, sw{i} = cw[{i}], sw[{i}]" for i in range(1, stages)]
-    if with_tangent:
+    if guarded:
         lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
@@ -127,7 +144,8 @@ def _step_source(name: str, tableau: ButcherTableau, equations, with_tangent: bo
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
         if with_tangent and i in needed:
-            lines += _store_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"), n)
+            lines += guard + _store_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"),
+                                             n, indent)
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
@@ -138,13 +156,14 @@ def _step_source(name: str, tableau: ButcherTableau, equations, with_tangent: bo
     if with_tangent and 0 in needed:
         # stage 0 is the start state, whose right-hand side the step does not evaluate
         body, conditions = equations.engagement_body.render([f"u{r}" for r in range(n)], "cw0", "sw0",
-                                                            indent="    ", suffix="_e0_")
-        lines += ["    if tangent:", "        cw0, sw0 = cw[0], sw[0]"] + body + [
-            f"        Z[0, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+                                                            indent=indent[4:], suffix="_e0_")
+        lines += guard + [f"{indent}cw0, sw0 = cw[0], sw[0]"] + body + [
+            f"{indent}Z[0, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+    tangent_lines = []
     if with_tangent and carries:
-        lines += ["    if tangent:"] + _read_contacts(tableau, equations, "        ", phases=True)
-        lines += _tangent_loop(tableau, equations, "        ", phase="t")
-    return lines
+        tangent_lines = guard + _read_contacts(tableau, equations, indent, phases=True)
+        tangent_lines += _tangent_loop(tableau, equations, indent, phase="t", loop=guarded)
+    return lines, tangent_lines
 
 
 _DEAD_ZONE = re.compile(r"dead_zone\((\w+), (\w+)\)")
@@ -162,14 +181,14 @@ def _contact(i: int, q: int) -> str:
     return f"on{i}_{q}"
 
 
-def _store_contacts(i: int, conditions: list[str], n: int) -> list[str]:
-    """Z[i, n + q] = 1.0 where contact q of stage i is engaged, else 0.0, with a tangent only:
-    from the stage's own locals, the engagement's expressions on the same values.
+def _store_contacts(i: int, conditions: list[str], n: int, indent: str) -> list[str]:
+    """Z[i, n + q] = 1.0 where contact q of stage i is engaged, else 0.0 (with a tangent
+    only): from the stage's own locals, the engagement's expressions on the same values.
 
     Stored, not kept in locals: live to the step's end they cost registers in every step,
     and a branch that only assigns locals is turned by the compiler into compares made on
     every step, tangent or not (measured: 263 against 200 ns a step without a tangent)."""
-    return ["    if tangent:"] + [f"        Z[{i}, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
+    return [f"{indent}Z[{i}, {n + q}] = {contact_value(c)}" for q, c in enumerate(conditions)]
 
 
 def _read_contacts(tableau: ButcherTableau, equations, indent: str, phases: bool = False) -> list[str]:
@@ -184,17 +203,18 @@ def _read_contacts(tableau: ButcherTableau, equations, indent: str, phases: bool
     return lines
 
 
-def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = "") -> list[str]:
+def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = "", loop: bool = True) -> list[str]:
     """W1[t] = W[t] + h sum_i b_i J_i W_i[t] for every tangent vector t, with the contacts
     on<i>_<q> of each stage and the stage phases <phase>cw<i>, <phase>sw<i> in locals.
 
     The statements of each stage's Jacobian that do not read the tangent vector (parameter
     loads, phases, excitation) come before the loop, once per stage: inside it the stores
-    into W1 would make the compiler reload every parameter for each vector."""
+    into W1 would make the compiler reload every parameter for each vector. loop=False:
+    exactly one vector, W[0], and no loop."""
     n, n_contacts = equations.n_state, equations.n_mesh + equations.n_bearing
-    inner = indent + "    "
-    before, lines = [], [f"{indent}for t in range(W.shape[0]):"]
-    lines += [f"{inner}wu{r} = W[t, {r}]" for r in range(n)]
+    inner, t = (indent + "    ", "t") if loop else (indent, "0")
+    before, lines = [], [f"{indent}for t in range(W.shape[0]):"] if loop else []
+    lines += [f"{inner}wu{r} = W[{t}, {r}]" for r in range(n)]
     for i in np.flatnonzero(tableau.tangent_stages()):
         inputs = [f"wu{r}" if i == 0 else f"wz{i}_{r}" for r in range(n)]
         if i > 0:
@@ -210,7 +230,7 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
             else:
                 before.append(f"{indent}{line.strip()}")
         lines += [f"{inner}wk{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
-    lines += [f"{inner}W1[t, {r}] = {_stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
+    lines += [f"{inner}W1[{t}, {r}] = {_stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
     return before + lines
 
 
