@@ -12,7 +12,6 @@ import hashlib
 import math
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -26,6 +25,7 @@ from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.stages import method_index
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
+from geardyn.threads import shared_pool
 from geardyn.model.compiled import CompiledSystem
 
 #: tableau names by their index in Controls.method
@@ -203,8 +203,6 @@ def _outputs(system: CompiledSystem, M: int, P: int, n_series: int, capacity: in
         stats=np.zeros((arguments.N_STATS, M), dtype=np.int64))
 
 
-_pool: ThreadPoolExecutor | None = None
-_pool_lock = threading.Lock()
 
 
 def thread_count() -> int:
@@ -288,16 +286,13 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
     if n_tasks <= 1:
         _task(system, problem, controls, outputs, mesh_sign, 0, M, True)
         return
-    global _pool
-    with _pool_lock:
-        if _pool is None:
-            _pool = ThreadPoolExecutor(max_workers=thread_count(), thread_name_prefix="geardyn-kernel")
+    pool = shared_pool("geardyn-kernel", thread_count())
     bounds = np.linspace(0, M, n_tasks + 1).astype(int)
     blocks = -(-M // LANES)
     if _in_blocks(problem, controls, M // n_tasks) and blocks >= n_tasks:
         # whole blocks per task (each task still chooses its path by its own size)
         bounds = np.minimum(np.linspace(0, blocks, n_tasks + 1).astype(int) * LANES, M)
-    futures = [_pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), False)
+    futures = [pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), False)
                for lo, hi in zip(bounds[:-1], bounds[1:])]
     for future in futures:
         future.result()
