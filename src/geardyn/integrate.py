@@ -25,8 +25,8 @@ from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.stages import method_index
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
-from geardyn.threads import shared_pool
 from geardyn.model.compiled import CompiledSystem
+from geardyn.threads import shared_pool
 
 #: tableau names by their index in Controls.method
 METHOD_NAMES = tuple(METHODS)
