@@ -255,7 +255,9 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
                  evaluations=np.zeros(LANES, dtype=np.int64), side=np.zeros((LANES, n_sw), dtype=np.int64),
                  surface_position=np.zeros((LANES, n_sw), dtype=np.int64),
                  surface_rate=np.zeros((LANES, n_sw), dtype=np.int64), surface_level=np.zeros((LANES, n_sw)),
-                 surface_tol=np.zeros((LANES, n_sw)))
+                 surface_tol=np.zeros((LANES, n_sw)), mesh_side=np.zeros(2 * nm * LANES),
+                 mesh_level=np.zeros(2 * nm * LANES), mesh_tol=np.zeros(2 * nm * LANES),
+                 turning=np.zeros(LANES, dtype=np.bool_), crossed=np.zeros(LANES, dtype=np.bool_))
 
 
 def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:

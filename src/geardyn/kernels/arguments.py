@@ -40,9 +40,12 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
 #: points at the step's start and end), kv_max, kv_min (the period's K_v extremes),
 #: kv_old (K_v one step before the start); per lane: p_rows (its parameter column),
 #: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
-#: side and the surface tables (rows of events.surface_tables)
+#: side and the surface tables (rows of events.surface_tables); the per-step scan's
+#: member-innermost copies of the mesh surfaces' sides, levels and tolerances (2 nm LANES)
+#: and its flags per lane: a K_v turning point, a surface crossed
 Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old tau_mid active evaluations side "
-                            "surface_position surface_rate surface_level surface_tol")
+                            "surface_position surface_rate surface_level surface_tol mesh_side mesh_level mesh_tol "
+                            "turning crossed")
 
 # rows of Outputs.stats
 ACCEPTED, REJECTED, EVENTS, RHS_EVALUATIONS, STATUS = 0, 1, 2, 3, 4

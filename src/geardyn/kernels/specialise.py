@@ -87,7 +87,8 @@ _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
 INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv", "refine_kv", "side_of",
                     "surface", "n_surfaces", "surface_tables", "renormalise_tangent", "start_extremes",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
-                    "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces"})
+                    "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces", "_mirror_surfaces",
+                    "_mirror_sides"})
 
 
 def _decorate(match: re.Match) -> str:

@@ -8,12 +8,13 @@ phases of the shared table; only the step sizes and the parameters differ by lan
 Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
 states (y, f, y1, f1, then the step sizes), OB the observed points at the step's start
 and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of the
-step end before the start. The per-step bookkeeping is a pass over the lanes that
-compares numbers only: K_v into the period's extremes, a K_v turning point in the last
-three step ends (the scalar path's parabola, `refine_peak`), a side change of a mesh
-surface. Only a lane with a turning point or a crossing gets the scalar path's own
-observers (`refine_peak`, `record_crossings`) on contiguous copies of its points; a
-period end gets sections, the extremes and the divergence check per lane.
+step end before the start. The per-step bookkeeping is a scan of all lanes at once that
+compares numbers only, in loops the compiler vectorises (`_scan_lanes`): K_v into the
+period's extremes, a K_v turning point in the last three step ends (the scalar path's
+parabola, `refine_peak`), a side change of a mesh surface. Only a lane with a turning
+point or a crossing gets the scalar path's own observers (`refine_peak`,
+`record_crossings`) on contiguous copies of its points; a period end gets sections, the
+extremes and the divergence check per lane.
 
 Every lane computes the scalar path's expressions in the scalar path's order, extremes
 are maxima and minima of the same numbers, so a member's results are the same bit for
@@ -85,6 +86,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 for e in range(n_surfaces()):  # noqa: F821
                     value, rate = surface(e, ws.obs0, surfaces)  # noqa: F821
                     bs.side[l, e] = side_of(value, rate, surfaces[3][e], 1)  # noqa: F821
+                _mirror_surfaces(bs, l)
                 record_section(out, 0, m, ws.obs0)  # noqa: F821 (observers.py)
                 if ct.series_stride > 0:
                     record_series(out, 0, m, ws.obs0)  # noqa: F821
@@ -99,6 +101,8 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                                      bs.P, pr.cf)
                 observe_lanes(S, cw_end, sw_end, bs.P, pr.cf, OB)  # noqa: F821 (lanes.py)
                 done += 1
+                _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.mesh_side, bs.mesh_level, bs.mesh_tol, bs.turning,
+                            bs.crossed, done >= 2)
                 for l in range(L):
                     if not bs.active[l]:
                         continue
@@ -106,36 +110,20 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                     h = S[S_H + l]  # noqa: F821
                     s = step_index * h
                     tau = k * bs.period[l] + (s + h)     # the scalar path's refine_kv time, from the run's start
-                    turning = False
-                    for j in range(N_MESH):  # noqa: F821
-                        kv = OB[OB_1 + (2 * N_MESH + j) * LANES + l]  # noqa: F821
-                        if kv > KV_MAX[j * LANES + l]:  # noqa: F821
-                            KV_MAX[j * LANES + l] = kv  # noqa: F821
-                        if kv < KV_MIN[j * LANES + l]:  # noqa: F821
-                            KV_MIN[j * LANES + l] = kv  # noqa: F821
-                        if done >= 2:
-                            before, middle = KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
-                            if (middle >= before and middle >= kv) or (middle <= before and middle <= kv):
-                                turning = True
-                    if turning:
+                    if bs.turning[l]:
                         for j in range(N_MESH):  # noqa: F821
                             refine_peak(out, m, j, bs.tau_old[l], bs.tau_mid[l], tau,  # noqa: F821
                                         KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l],  # noqa: F821
                                         OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l])  # noqa: F821
-                    surfaces = _surfaces(bs, l)
-                    crossed = False
-                    for e in range(2 * N_MESH):  # noqa: F821
-                        value = OB[OB_1 + surfaces[0][e] * LANES + l] - surfaces[2][e]  # noqa: F821
-                        rate = OB[OB_1 + surfaces[1][e] * LANES + l]  # noqa: F821
-                        if side_of(value, rate, surfaces[3][e], bs.side[l, e]) != bs.side[l, e]:  # noqa: F821
-                            crossed = True
-                    if crossed:
+                    if bs.crossed[l]:
+                        surfaces = _surfaces(bs, l)
                         lane_row(OB, l, ws.obs0)
                         lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
                         bs.evaluations[l] += record_crossings(  # noqa: F821 (observers.py)
                             out, m, k, pr.tau0[m] + k * bs.period[l] + s, mesh_sign, bs.side[l], 2 * N_MESH,  # noqa: F821
                             ws.obs0, ws.obs1, bs.p_rows[l, 0], s, h, ws.y, ws.f, ws.y1, ws.f1, ws.K, ct.dense,
                             bs.p_rows[l], pr.cf, surfaces, ws.z_tmp, ws.obs_tmp)
+                        _mirror_sides(bs, l)
                     if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
                         lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
                         record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
@@ -199,6 +187,48 @@ def _start_kv(kv_max, kv_min, OB, l):
         kv = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
         kv_max[j * LANES + l] = kv if kv > -math.inf else -math.inf  # noqa: F821
         kv_min[j * LANES + l] = kv if kv < math.inf else math.inf  # noqa: F821
+
+
+def _scan_lanes(OB, kv_max, kv_min, kv_old, side, level, tol, turning, crossed, with_turning):
+    """The step's bookkeeping for every lane at once, in loops over the lanes that the
+    compiler vectorises (compares and selects only): K_v into the period's extremes; which
+    lanes have a K_v turning point in their last three step ends (with_turning: there are
+    three), and which cross a mesh surface (events.side_of, written as selects)."""
+    for l in range(LANES):  # noqa: F821
+        turning[l] = False
+        crossed[l] = False
+    for j in range(N_MESH):  # noqa: F821
+        for l in range(LANES):  # noqa: F821
+            kv = OB[OB_1 + (2 * N_MESH + j) * LANES + l]  # noqa: F821
+            high, low = kv_max[j * LANES + l], kv_min[j * LANES + l]  # noqa: F821
+            kv_max[j * LANES + l] = kv if kv > high else high  # noqa: F821
+            kv_min[j * LANES + l] = kv if kv < low else low  # noqa: F821
+            before, middle = kv_old[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
+            turning[l] |= with_turning & (((middle >= before) & (middle >= kv)) | ((middle <= before) & (middle <= kv)))
+    for e in range(2 * N_MESH):  # noqa: F821
+        j = e // 2
+        for l in range(LANES):  # noqa: F821
+            value = OB[OB_1 + j * LANES + l] - level[e * LANES + l]  # noqa: F821
+            rate = OB[OB_1 + (N_MESH + j) * LANES + l]  # noqa: F821
+            bound, previous = tol[e * LANES + l], side[e * LANES + l]  # noqa: F821
+            new = -1.0 if rate < 0.0 else previous
+            new = 1.0 if rate > 0.0 else new
+            new = -1.0 if value < -bound else new
+            new = 1.0 if value > bound else new
+            crossed[l] |= new != previous
+
+
+def _mirror_surfaces(bs, l):
+    """Lane l's mesh surfaces (levels, tolerances, sides) into the scan's lane-innermost copies."""
+    for e in range(2 * N_MESH):  # noqa: F821
+        bs.mesh_level[e * LANES + l] = bs.surface_level[l, e]  # noqa: F821
+        bs.mesh_tol[e * LANES + l] = bs.surface_tol[l, e]  # noqa: F821
+    _mirror_sides(bs, l)
+
+
+def _mirror_sides(bs, l):
+    for e in range(2 * N_MESH):  # noqa: F821
+        bs.mesh_side[e * LANES + l] = bs.side[l, e]  # noqa: F821
 
 
 def _surfaces(bs, l):
