@@ -92,6 +92,61 @@ def test_plan_groups_deals_rows_out_evenly():
     assert plan_groups([], 2) == []
 
 
+def test_plan_groups_caps_the_group_at_max_group():
+    """A map with a store passes the largest group its memory limit allows; the groups stay
+    a multiple of the workers."""
+    from geardyn.sweeps.parameter_map import fitting_group_size, plan_groups
+
+    assert [len(g) for g in plan_groups(list(range(101)), 2, max_group=16)] == [13] * 5 + [12] * 3
+    assert [len(g) for g in plan_groups(list(range(101)), 2)] == [26, 25, 25, 25]
+    system, opts = geardyn.load("locomotive"), geardyn.SolverOptions()
+    old = os.environ.get("GEARDYN_MEMORY_LIMIT")
+    try:
+        # 3 groups in flight of 1001 points, each point at most sizes.point_bytes: 32 rows need ~2.4 GB
+        os.environ["GEARDYN_MEMORY_LIMIT"] = str(1.5 * 1024 ** 3)
+        assert fitting_group_size(system, opts, 101, 1001, 2) == 16
+        os.environ["GEARDYN_MEMORY_LIMIT"] = str(64 * 1024 ** 3)
+        assert fitting_group_size(system, opts, 101, 1001, 2) == 32
+    finally:
+        if old is None:
+            os.environ.pop("GEARDYN_MEMORY_LIMIT", None)
+        else:
+            os.environ["GEARDYN_MEMORY_LIMIT"] = old
+
+
+def test_row_buffer_keeps_the_sections_without_padding():
+    """PaddedSamples: a point keeps its columns up to its last number; the dense row is the
+    same bits as the points' own arrays (NaN inside a point's samples stays)."""
+    from geardyn.sweeps.results import RowBuffer
+
+    class Point:       # the fields RowBuffer reads of a PointResult
+        def __init__(self, k, filled):
+            self.period = self.impacts_drive = self.impacts_back = self.impact_state = np.ones(3, dtype=int)
+            self.kv_max = self.kv_min = np.full(3, 0.5 + k)
+            self.lyapunov, self.transient_periods, self.record_periods, self.steps_per_period = -0.1, 16, 16, 64
+            self.motion = self.motion_nti = self.motion_kind = ["1-0-0"] * 3
+            self.status = "ok"
+            self.poincare_x = np.full((3, 256), np.nan)
+            self.poincare_x[:, :filled] = np.arange(3 * filled).reshape(3, filled) + 0.25 * k
+            if filled > 2:
+                self.poincare_x[1, 1] = np.nan
+            self.poincare_v = np.full((3, 256), np.nan)     # the padding is numpy's NaN, as the kernels' outputs
+            self.poincare_v[:, :filled] = -self.poincare_x[:, :filled]
+            self.final_state = np.full(22, float(k))
+
+    points = [Point(k, filled) for k, filled in enumerate((16, 0, 256, 3))]
+    row = RowBuffer(len(points), 256)
+    for k, point in enumerate(points):
+        row.put(k, point)
+    for name in ("poincare_x", "poincare_v"):
+        dense = np.asarray(row.arrays[name])
+        expected = np.stack([getattr(p, name) for p in points])
+        assert dense.shape == (4, 3, 256)
+        assert dense.tobytes() == expected.tobytes()
+        assert row.arrays[name].nbytes == 8 * 3 * (16 + 0 + 256 + 3)
+    assert np.array_equal(row.arrays["kv_max"][:, 0], [0.5, 1.5, 2.5, 3.5])
+
+
 def test_executor_streams_results_to_on_done():
     """With on_done, the local executor keeps no result: each is freed once handed over."""
     import gc

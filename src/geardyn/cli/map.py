@@ -193,7 +193,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                 scheduler: str = typer.Option(None, "--scheduler", help="run rows on an existing Dask cluster (address)"),
                 workers: int = typer.Option(None, "--workers", help="start a local Dask cluster of N worker processes"),
                 threads: int = typer.Option(None, "--threads", help="local threads (default: all cores)"),
-                group_size: int = typer.Option(None, "--group-size", help="rows integrated as one ensemble (default: auto, <= 16)"),
+                group_size: int = typer.Option(None, "--group-size", help="rows integrated as one ensemble (default: auto, <= 32, as memory allows)"),
                 transient_min: int = typer.Option(None, "--transient-min", help="forcing periods run before early stop is tried"),
                 transient_max: int = typer.Option(None, "--transient-max", help="transient forcing periods at most"),
                 chunk: int = typer.Option(None, "--chunk", help="forcing periods per transient chunk"),
@@ -215,7 +215,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     from geardyn.errors import GeardynInputError
     from geardyn.io import check_output
     from geardyn.sizes import check_memory, map_bytes
-    from geardyn.sweeps.parameter_map import DIRECTIONS, map_memory, parameter_map
+    from geardyn.sweeps.parameter_map import DIRECTIONS, fitting_group_size, map_memory, parameter_map
     from geardyn.sweeps.parameter_map import export_netcdf
 
     if verify is not None:
@@ -257,7 +257,9 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
                                                                       (y_given, y_range, "y")))
     # the map streams to its store: only the rows in flight are held, unless --mat (written from memory)
     check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx) if mat is not None else
-                 map_memory(s, config, ny * len(DIRECTIONS[direction]), nx, True, workers or threads, group_size),
+                 map_memory(s, config, ny * len(DIRECTIONS[direction]), nx, True, workers or threads,
+                            group_size or fitting_group_size(s, config, ny * len(DIRECTIONS[direction]), nx,
+                                                             workers or threads)),
                  "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
         for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction], plot):

@@ -34,8 +34,13 @@ from geardyn.units import engineering_keywords
 
 #: the paper's map (Fig. 5): omega in [0.1, 3.1] (301 values) x b in [0, 1] (31 values)
 DEFAULT_AXES = {"omega": (0.1, 3.1, 301), "b": (0.0, 1.0, 31)}
-#: the fixed-step kernel integrates members in blocks of 16: larger groups gain nothing
-MAX_GROUP = 16
+#: most rows per group. Larger groups cost less CPU per point, past the kernel's 16
+#: lanes: a point's transient ends when it settles, so a group's kernel calls shrink as
+#: its points settle, and calls of fewer than 8 members leave the lanes. Measured on a
+#: 151 x 101 map on 2 threads: 16 rows a group 51.8 s, 26 rows 40.5 s, 51 rows 39.8 s.
+#: Not larger: a group's rows are written when it ends, and with one group per worker
+#: all rows are written at the end while no core computes
+MAX_GROUP = 32
 
 
 def default_axes() -> dict[str, np.ndarray]:
@@ -224,7 +229,7 @@ def parse_axes(system, axes: dict):
 
 
 # ------------------------------------------------------------------------ scheduling
-def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> list[tuple]:
+def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_group: int = MAX_GROUP) -> list[tuple]:
     """Rows into chain groups (tasks) that keep every worker busy to the end.
 
     A row's cost depends strongly on y (at the paper's map, a row at b = 1 costs five
@@ -233,8 +238,9 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> l
     g + 2G, ...), which gives every group the same mix of y, and the number of groups G is
     a multiple of the workers: each worker gets the same share. Groups stay as large as
     allowed (at most `MAX_GROUP`, or `group_size`): an ensemble's Python bookkeeping is
-    paid once per kernel call, not once per member. Which rows share a group never
-    changes a number.
+    paid once per kernel call, not once per member, and a large group keeps its kernel
+    calls in the vectorised block path longer. Which rows share a group never changes a
+    number.
 
     Parameters
     ----------
@@ -243,8 +249,11 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> l
     n_workers : int
         Tasks that run at once (threads or Dask workers).
     group_size : int, optional
-        Most rows per group (default `MAX_GROUP`); then ``ceil(len(slots) / group_size)``
-        groups, still striped.
+        Most rows per group, as asked for: then ``ceil(len(slots) / group_size)`` groups,
+        still striped.
+    max_group : int, optional
+        Without `group_size`, the most rows per group (default `MAX_GROUP`; a map with a
+        store passes what the memory limit allows, `fitting_group_size`).
 
     Returns
     -------
@@ -264,7 +273,7 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None) -> l
     if group_size:
         n_groups = math.ceil(P / int(group_size))
     else:
-        n_groups = math.ceil(P / MAX_GROUP)
+        n_groups = math.ceil(P / max(1, int(max_group)))
         n_groups = min(P, max(1, int(n_workers)) * math.ceil(n_groups / max(1, int(n_workers))))
     return [tuple(slots[g::n_groups]) for g in range(n_groups)]
 
@@ -301,7 +310,7 @@ def map_memory(system, config, rows: int, columns: int, stored: bool, workers: i
     --------
     >>> import geardyn
     >>> s, opts = geardyn.load("locomotive"), geardyn.SolverOptions()
-    >>> map_memory(s, opts, 101, 1001, False) > 2 * 1024 ** 3 > map_memory(s, opts, 101, 1001, True, 2)
+    >>> map_memory(s, opts, 101, 1001, False) > 2 * 1024 ** 3 > map_memory(s, opts, 101, 1001, True, 2, 16)
     True
     """
     if not stored:
@@ -310,6 +319,26 @@ def map_memory(system, config, rows: int, columns: int, stored: bool, workers: i
 
     in_flight = (int(workers or local_cores()) + 1) * int(group_size or MAX_GROUP)
     return map_store_bytes(system, config, rows, columns, in_flight)
+
+
+def fitting_group_size(system, config, rows: int, columns: int, workers: int | None = None) -> int:
+    """The most rows per group (at most `MAX_GROUP`) whose rows in flight fit the memory
+    limit (`geardyn.sizes.memory_limit`) when the map streams to a store; 1 if none does
+    (the map's memory check then refuses it).
+
+    Examples
+    --------
+    >>> import geardyn
+    >>> fitting_group_size(geardyn.load("locomotive"), geardyn.SolverOptions(), 101, 1001, 2) <= MAX_GROUP
+    True
+    """
+    from geardyn.sizes import memory_limit
+
+    limit = memory_limit()
+    size = MAX_GROUP
+    while size > 1 and map_memory(system, config, rows, columns, True, workers, size) > limit:
+        size //= 2
+    return size
 
 
 # ------------------------------------------------------------------------ progress
@@ -377,8 +406,9 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
         dask.distributed Client or scheduler address; ``executor="dask"`` with
         ``workers=N`` starts a local Dask cluster of N processes.
     group_size : int, optional
-        Rows integrated as one ensemble (default: up to 16, at least one group per
-        worker); it never changes a number.
+        Rows integrated as one ensemble (default: up to `MAX_GROUP`, at least one group
+        per worker, and with a store no more than the memory limit holds in flight,
+        see `fitting_group_size`); it never changes a number.
     progress : callable, optional
         ``progress(points, rows)`` with increments of points integrated and rows
         stored; if it has a method ``start(points, rows, stored_rows)`` that is called
@@ -440,7 +470,9 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
         raise GeardynInputError("group_size", group_size, "must be a positive integer")
     system, x, xs, y, ys = parse_axes(system, axes)
     directions = DIRECTIONS[direction]
-    check_memory(map_memory(system, config, len(ys) * len(directions), len(xs), store is not None, workers, group_size),
+    rows = len(ys) * len(directions)
+    largest = fitting_group_size(system, config, rows, len(xs), workers) if store is not None else MAX_GROUP
+    check_memory(map_memory(system, config, rows, len(xs), store is not None, workers, group_size or largest),
                  "axes", f"{len(xs)} x {len(ys)}")
     layout, pairs = map_layout(system, x, xs, y, ys, directions, direction, config, form)
     # an existing store is checked first, the executor started next, a new store created last:
@@ -469,7 +501,7 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
         n_workers = max(int(getattr(runner, "workers", 1) or 1), 1)
         tasks = []
         for idir, d in enumerate(directions):
-            for chunk in plan_groups([s for s in pending if s[1] == idir], n_workers, group_size):
+            for chunk in plan_groups([s for s in pending if s[1] == idir], n_workers, group_size, largest):
                 group = ChainGroup(system, x, xs if d == "up" else xs[::-1], rows=[{y: float(ys[iy])} for iy, _ in chunk],
                                    config=config, form=form, key=(d, tuple(iy for iy, _ in chunk)))
                 tasks.append(RowTask(group, chunk, d == "down", tuple(pairs), task_id=len(tasks)))

@@ -52,6 +52,41 @@ def final_states(points: np.ndarray) -> np.ndarray:
     return np.array([r.final_state for r in points.ravel()]).reshape(points.shape + (-1,))
 
 
+class PaddedSamples:
+    """The sigma_n points (n, nm, samples) of a row, kept without their NaN padding.
+
+    A point's samples are its last recorded periods, NaN after them; a periodic point
+    records 16 periods of the 256 samples, so as dense arrays the padding is most of a
+    row group's memory. Each point keeps only the columns up to its last one with a
+    number; ``np.asarray`` gives the dense array back when the row is written, the same
+    bits (the padding is numpy's NaN, as in the recorded points).
+    """
+
+    def __init__(self, n: int, nm: int, samples: int):
+        self.shape = (int(n), int(nm), int(samples))
+        self.pieces: list[np.ndarray | None] = [None] * self.shape[0]
+
+    def __setitem__(self, k: int, samples: np.ndarray) -> None:
+        samples = np.asarray(samples, dtype=np.float64)
+        filled = np.flatnonzero(~np.isnan(samples).all(axis=0))
+        self.pieces[k] = samples[:, :filled[-1] + 1].copy() if filled.size else samples[:, :0].copy()
+
+    def __array__(self, dtype=None, copy=None):
+        dense = np.full(self.shape, np.nan)
+        for k, piece in enumerate(self.pieces):
+            if piece is not None:
+                dense[k, :, :piece.shape[1]] = piece
+        return dense if dtype is None else dense.astype(dtype, copy=False)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(piece.nbytes for piece in self.pieces if piece is not None)
+
+
+#: the row variables held as PaddedSamples
+SAMPLED = ("poincare_x", "poincare_v")
+
+
 class RowBuffer:
     """The arrays of one row of points, filled point by point as its chain reaches them.
 
@@ -59,7 +94,9 @@ class RowBuffer:
     :func:`final_states` give for the row's points, the same values, but a point's
     PointResult can be dropped as soon as it is put: a row group keeps one compact block
     of arrays per row, not one Python object per point (parameter maps, whose finished
-    rows stream to a store). Strings stay Python strings (the store checks their width).
+    rows stream to a store), and the sigma_n points without their NaN padding
+    (PaddedSamples: ``np.asarray`` makes them dense). Strings stay Python strings (the
+    store checks their width).
     """
 
     def __init__(self, n: int, samples: int):
@@ -82,6 +119,9 @@ class RowBuffer:
             self.arrays = {}
             for name, v in values.items():
                 a = np.asarray(v)
+                if name in SAMPLED:
+                    self.arrays[name] = PaddedSamples(self.n, a.shape[0], self.samples)
+                    continue
                 dtype = object if a.dtype.kind in "OUS" else (np.int64 if a.dtype.kind in "iub" else np.float64)
                 self.arrays[name] = np.empty((self.n,) + a.shape, dtype=dtype)
         for name, v in values.items():
