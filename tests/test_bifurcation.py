@@ -147,6 +147,16 @@ def test_diverging_points_are_flagged_and_the_sweep_continues(single_pair):
     assert np.abs(np.linalg.eigvals(monodromy)).max() > 1.5
 
 
+def test_the_backlash_variable_follows_a_backlash_sweep(resonance_sweep, single_pair):
+    """backlash per value of a b sweep (each value's compiled mesh gap), one value for an omega sweep."""
+    assert resonance_sweep["backlash"].dims == ("pair",) and float(resonance_sweep["backlash"][0]) == 1.0
+    values = [0.25, 0.5]
+    ds = bifurcation(single_pair.with_params(omega=0.5), "b", values, "up", config=CONFIG)
+    assert ds["backlash"].dims == ("b", "pair")
+    gaps = [single_pair.with_params(b=v).compile("reduced").get("mesh_gap")[0] for v in values]
+    assert ds["backlash"].values[:, 0].tolist() == gaps == values
+
+
 def test_single_direction_and_bad_values(single_pair):
     ds = bifurcation(single_pair, "omega", [0.5, 0.4], "down", config=CONFIG)
     assert ds["direction"].values.tolist() == ["down"]

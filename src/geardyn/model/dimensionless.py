@@ -118,6 +118,12 @@ class DimensionlessSystem:
         return tuple(m.name for m in self.train.meshes)
 
     @property
+    def mesh_gaps(self) -> np.ndarray:
+        """Each mesh's dimensionless backlash b_nj (half the clearance / b_c), in mesh
+        order: the compiled system's ``mesh_gap``, without compiling it."""
+        return np.array([self._values[f"b_n{m.key}"] for m in self.train.meshes])
+
+    @property
     def coordinate_labels(self) -> tuple[str, ...]:
         return tuple({"x": "x", "y": "y", "theta": "u"}[c.kind] + c.gear for c in self.train.coordinates)
 
@@ -484,7 +490,7 @@ class DimensionlessSystem:
         column[layout.omega] = v["omega"]
         psi = np.array([v[f"psi_n{m.key}"] for m in t.meshes])
         blocks = dict(bearing_stiffness=kb, bearing_damping=cb, bearing_gap=gb, mesh_stiffness=khat,
-                      mesh_damping=chat, mesh_gap=[v[f"b_n{m.key}"] for m in t.meshes],
+                      mesh_damping=chat, mesh_gap=self.mesh_gaps,
                       mesh_variation=[v[f"eps_n{m.key}"] for m in t.meshes],
                       te_amplitude=[v[f"e_m{m.key}"] for m in t.meshes],
                       phase_cos=np.cos(psi), phase_sin=np.sin(psi), force=force)

@@ -161,7 +161,7 @@ def assemble(system, parameter, vals, directions, points, options: SolverOptions
     data = stack_points(points, pairs, samples, (schema.DIRECTION, parameter))
     data["final_state"] = ((schema.DIRECTION, parameter, schema.STATE), final_states(points),
                            schema.attrs("final_state"))
-    gaps = np.array([system.with_params(**{parameter: float(v)}).compile(form).get("mesh_gap") for v in vals])
+    gaps = np.array([system.with_params(**{parameter: float(v)}).mesh_gaps for v in vals])
     if np.ptp(gaps, axis=0).max() > 0:   # the sweep changes the backlash
         data["backlash"] = ((parameter, schema.PAIR), gaps, schema.attrs("backlash"))
     else:
