@@ -256,10 +256,10 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     nx, ny = (_axis_size(name, given, which) for name, given, which in ((x_given, x_range, "x"),
                                                                       (y_given, y_range, "y")))
     # the map streams to its store: only the rows in flight are held, unless --mat (written from memory)
-    check_memory(map_bytes(s, config, ny * len(DIRECTIONS[direction]), nx) if mat is not None else
-                 map_memory(s, config, ny * len(DIRECTIONS[direction]), nx, True, workers or threads,
-                            group_size or fitting_group_size(s, config, ny * len(DIRECTIONS[direction]), nx,
-                                                             workers or threads)),
+    rows, running = ny * len(DIRECTIONS[direction]), workers or threads
+    check_memory(map_bytes(s, config, rows, nx) if mat is not None else
+                 map_memory(s, config, rows, nx, True, running,
+                            group_size or fitting_group_size(s, config, rows, nx, running)),
                  "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
         for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction], plot):
