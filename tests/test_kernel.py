@@ -106,8 +106,9 @@ def assert_member_equal(one, full, m):
 @pytest.mark.parametrize("form", ["reduced", "full"])
 @pytest.mark.parametrize("path", ["rk4", "rk38", "dopri5"])
 def test_a_member_does_not_depend_on_the_grouping(form, path):
-    # 7 members: the scalar path throughout (fewer than LANE_MIN); the block path has its own test
-    cs, columns, states = ensemble(form, 1.05, 7)
+    # 5 members: the scalar path throughout (fewer than LANE_MIN_TANGENT); the block path has its own test
+    assert geardyn.integrate.LANE_MIN_TANGENT > 5
+    cs, columns, states = ensemble(form, 1.05, 5)
     if path == "dopri5":
         run = lambda c, s, **kw: run_adaptive(cs, c, s, 3, samples_per_period=16, crossing_capacity=300,
                                               with_tangent=True, **kw)
@@ -124,6 +125,7 @@ def test_a_member_does_not_depend_on_the_grouping(form, path):
 
 def _scalar_only(monkeypatch):
     monkeypatch.setattr(geardyn.integrate, "LANE_MIN", 10**9)
+    monkeypatch.setattr(geardyn.integrate, "LANE_MIN_TANGENT", 10**9)
 
 
 @pytest.mark.parametrize("train, form, method, tangent", [("locomotive", "reduced", "rk4", False),
@@ -148,7 +150,7 @@ def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method
         columns[cs.layout.omega, 19] = 0.05    # 64 steps a period resolve nothing: it diverges
     else:
         states[0, 19] = 5e6                    # past the divergence bound from the start
-    assert geardyn.integrate.LANE_MIN <= 16
+    assert geardyn.integrate.LANE_MIN <= 16 and geardyn.integrate.LANE_MIN_TANGENT <= 16
     run = lambda c, s, **kw: run_fixed(cs, c, s, 5, 64, method=method, series_stride=3, crossing_capacity=200,
                                        with_tangent=tangent, **kw)
     block, threaded = run(columns, states), run(columns, states, parallel=True)

@@ -44,8 +44,13 @@ MIN_TASK = 4
 #: lockstep (kernels/core/block.py: the step in lane form, vectorised across members);
 #: smaller ones (single trajectories, continuation chains, shooting, small ensembles) keep
 #: the scalar member loop, which needs no second compile. Both give the same numbers bit
-#: for bit, so this changes no result, only speed and which entry compiles.
+#: for bit, so this changes no result, only speed and which entry compiles. The
+#: break-even, measured interleaved on the locomotive (benchmarks/README.md): 7 members
+#: without a tangent vector, between 5 and 6 with one (a block's tangent step costs less
+#: per member against the scalar one than its state step does)
 LANE_MIN = 8
+#: the same with one tangent vector per member (Lyapunov windows)
+LANE_MIN_TANGENT = 6
 
 
 def steps_per_period(omega: float, omega_max: float, resolution: float = DEFAULT_RESOLUTION,
@@ -262,8 +267,9 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
 
 def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
     """Whether a task of `members` members takes the block path (kernels/core/block.py)."""
+    smallest = LANE_MIN_TANGENT if problem.tangent.shape[0] == 1 else LANE_MIN
     return (not controls.adaptive and problem.tangent.shape[0] <= 1 and not controls.track_extremes
-            and controls.n_periods > 0 and members >= LANE_MIN)
+            and controls.n_periods > 0 and members >= smallest)
 
 
 def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None:
