@@ -92,7 +92,7 @@ def test_plan_groups_deals_rows_out_evenly():
     assert plan_groups([], 2) == []
 
 
-def test_plan_groups_caps_the_group_at_max_group():
+def test_plan_groups_caps_the_group_at_max_group(monkeypatch):
     """A map with a store passes the largest group its memory limit allows; the groups stay
     a multiple of the workers."""
     from geardyn.sweeps.parameter_map import fitting_group_size, plan_groups
@@ -100,18 +100,11 @@ def test_plan_groups_caps_the_group_at_max_group():
     assert [len(g) for g in plan_groups(list(range(101)), 2, max_group=16)] == [13] * 5 + [12] * 3
     assert [len(g) for g in plan_groups(list(range(101)), 2)] == [26, 25, 25, 25]
     system, opts = geardyn.load("locomotive"), geardyn.SolverOptions()
-    old = os.environ.get("GEARDYN_MEMORY_LIMIT")
-    try:
-        # 3 groups in flight of 1001 points, each point at most sizes.point_bytes: 32 rows need ~2.4 GB
-        os.environ["GEARDYN_MEMORY_LIMIT"] = str(1.5 * 1024 ** 3)
-        assert fitting_group_size(system, opts, 101, 1001, 2) == 16
-        os.environ["GEARDYN_MEMORY_LIMIT"] = str(64 * 1024 ** 3)
-        assert fitting_group_size(system, opts, 101, 1001, 2) == 32
-    finally:
-        if old is None:
-            os.environ.pop("GEARDYN_MEMORY_LIMIT", None)
-        else:
-            os.environ["GEARDYN_MEMORY_LIMIT"] = old
+    # 3 groups in flight of 1001 points, each point at most sizes.point_bytes: 32 rows need ~2.4 GB
+    monkeypatch.setenv("GEARDYN_MEMORY_LIMIT", str(1.5 * 1024 ** 3))
+    assert fitting_group_size(system, opts, 101, 1001, 2) == 16
+    monkeypatch.setenv("GEARDYN_MEMORY_LIMIT", str(64 * 1024 ** 3))
+    assert fitting_group_size(system, opts, 101, 1001, 2) == 32
 
 
 def test_row_buffer_keeps_the_sections_without_padding():

@@ -208,8 +208,6 @@ def _outputs(system: CompiledSystem, M: int, P: int, n_series: int, capacity: in
         stats=np.zeros((arguments.N_STATS, M), dtype=np.int64))
 
 
-
-
 def thread_count() -> int:
     """Threads a parallel run uses: one per core this process may run on."""
     return max(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 1)

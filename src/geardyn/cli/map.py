@@ -215,7 +215,7 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     from geardyn.errors import GeardynInputError
     from geardyn.io import check_output
     from geardyn.sizes import check_memory, map_bytes
-    from geardyn.sweeps.parameter_map import DIRECTIONS, fitting_group_size, map_memory, parameter_map
+    from geardyn.sweeps.parameter_map import DIRECTIONS, map_memory, parameter_map
     from geardyn.sweeps.parameter_map import export_netcdf
 
     if verify is not None:
@@ -256,10 +256,9 @@ def map_command(system: str = typer.Option("locomotive", "--system", help=SYSTEM
     nx, ny = (_axis_size(name, given, which) for name, given, which in ((x_given, x_range, "x"),
                                                                       (y_given, y_range, "y")))
     # the map streams to its store: only the rows in flight are held, unless --mat (written from memory)
-    rows, running = ny * len(DIRECTIONS[direction]), workers or threads
+    rows = ny * len(DIRECTIONS[direction])
     check_memory(map_bytes(s, config, rows, nx) if mat is not None else
-                 map_memory(s, config, rows, nx, True, running,
-                            group_size or fitting_group_size(s, config, rows, nx, running)),
+                 map_memory(s, config, rows, nx, True, workers or threads, group_size),
                  "--x-range/--y-range", f"{nx} x {ny}")
     if plot is not None:
         for path in _plot_paths(s.mesh_labels, DIRECTIONS[direction], plot):

@@ -286,7 +286,8 @@ def map_memory(system, config, rows: int, columns: int, stored: bool, workers: i
     point and direction while it is assembled (the Dataset returned is about 14 KB per
     point for three meshes and 256 samples, 12 KB of it the sigma_n points). With a
     store only the rows in flight are held: one row group running per worker plus one
-    waiting for the writer, each at most `group_size` (default `MAX_GROUP`) rows.
+    waiting for the writer, each at most `group_size` rows (default: what the map
+    itself takes, `fitting_group_size`).
 
     Parameters
     ----------
@@ -317,7 +318,8 @@ def map_memory(system, config, rows: int, columns: int, stored: bool, workers: i
         return map_bytes(system, config, rows, columns)
     from geardyn.sweeps.executors import local_cores
 
-    in_flight = (int(workers or local_cores()) + 1) * int(group_size or MAX_GROUP)
+    group_size = group_size or fitting_group_size(system, config, rows, columns, workers)
+    in_flight = (int(workers or local_cores()) + 1) * int(group_size)
     return map_store_bytes(system, config, rows, columns, in_flight)
 
 
@@ -472,7 +474,7 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
     directions = DIRECTIONS[direction]
     rows = len(ys) * len(directions)
     largest = fitting_group_size(system, config, rows, len(xs), workers) if store is not None else MAX_GROUP
-    check_memory(map_memory(system, config, rows, len(xs), store is not None, workers, group_size or largest),
+    check_memory(map_memory(system, config, rows, len(xs), store is not None, workers, group_size),
                  "axes", f"{len(xs)} x {len(ys)}")
     layout, pairs = map_layout(system, x, xs, y, ys, directions, direction, config, form)
     # an existing store is checked first, the executor started next, a new store created last:
