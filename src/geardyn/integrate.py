@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from geardyn.errors import GeardynInputError
-from geardyn.kernels import arguments
+from geardyn.kernels import arguments, warmup
 from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
 from geardyn.kernels.lanes import LANES, block_size
 from geardyn.kernels.specialise import kernel_module
@@ -278,9 +278,11 @@ def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None
     if _in_blocks(problem, controls, hi - lo):
         bs = _workspace(system, problem, controls, block=True) if cached else _new_block(system, problem, controls)
         entry = f"integrate_blocks_{name}{'_tangent' if problem.tangent.shape[0] else ''}"
-        getattr(module, entry)(problem, controls, outputs, ws, bs, mesh_sign, lo, hi)
+        args = (problem, controls, outputs, ws, bs, mesh_sign, lo, hi)
     else:
-        getattr(module, f"integrate_members_{name}")(problem, controls, outputs, ws, mesh_sign, lo, hi)
+        entry, args = f"integrate_members_{name}", (problem, controls, outputs, ws, mesh_sign, lo, hi)
+    warmup.prepare(module, entry, args)    # on a first compile, the step compiles in a second process
+    getattr(module, entry)(*args)
 
 
 def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, outputs: Outputs,

@@ -17,11 +17,9 @@ device functions and bring its own driver (one thread per member).
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import inspect
 import os
 import re
-import sys
 import tempfile
 import threading
 from pathlib import Path
@@ -33,6 +31,7 @@ from geardyn.kernels.core import block, drive, events, observers, step
 from geardyn.kernels.lanes import block_methods, lane_source
 from geardyn.kernels.stages import stage_sum_source, step_source
 from geardyn.kernels.tableau import METHODS
+from geardyn.kernels.warmup import load_module
 from geardyn.model.codegen import GeneratedEquations
 
 #: the core's modules, in the order they are written into a specialised file
@@ -113,10 +112,6 @@ def kernel_module(equations: GeneratedEquations) -> ModuleType:
             tmp = path.with_suffix(f".tmp{os.getpid()}.{threading.get_ident()}")
             tmp.write_text(text)
             os.replace(tmp, path)
-        name = f"geardyn_kernel_{key}"
-        spec = importlib.util.spec_from_file_location(name, path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
+        module = load_module(path, f"geardyn_kernel_{key}")
         _loaded[key] = module
         return module

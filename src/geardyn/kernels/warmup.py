@@ -1,0 +1,177 @@
+"""The first compile of an entry, split over two processes.
+
+numba compiles an entry's callees one after another in Python (typing and lowering cost
+about a millisecond per generated line), so the first call of a member loop on a new
+gear train takes 20-30 s of one core, and its step is half of that. When the entry is
+not in numba's on-disk cache and a second core is free, `prepare` hands the step to a
+helper process, which compiles it into that cache; meanwhile this process compiles the
+entry's observers; then it waits for the helper, and the entry's own compile loads the
+step from the cache instead of compiling it.
+
+Nothing computed depends on this: the machine code is the same whichever process
+compiled it. If anything goes wrong (no second core, GEARDYN_COMPILE_HELPER=0, the
+helper fails or is slow, a numba whose cache looks different), the entry compiles what is
+missing itself, as it would without this module.
+
+The callee tables below mirror the call sites in core/drive.py and core/block.py: a
+callee whose arguments change there must change here, or it is compiled twice (once
+here, once by the entry). tests/test_kernel.py checks that every callee listed is
+compiled exactly once.
+
+This file runs on its own as the helper (``python warmup.py``, without importing
+geardyn): it imports only the standard library and numba.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import pickle
+import subprocess
+import sys
+import threading
+
+import numba
+from numba.core import types
+
+F8, I8, BOOL = types.float64, types.int64, types.boolean
+#: seconds to wait for the helper before compiling the step here after all
+HELPER_TIMEOUT = 600.0
+_lock = threading.Lock()
+_prepared: set[tuple[str, str]] = set()
+
+
+def load_module(path, name: str):
+    """Import the generated kernel file at `path` as module `name` (what numba's cache is keyed by)."""
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _record_crossings(pr, ct, out, ws, mesh_sign) -> tuple:
+    surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
+    return ("record_crossings", (out, I8, I8, F8, mesh_sign, ws.side, I8, ws.obs0, ws.obs1, F8, F8, F8, ws.y, ws.f,
+                                 ws.y1, ws.f1, ws.K, ct.dense, ws.p, pr.cf, surfaces, ws.z_tmp, ws.obs_tmp), False)
+
+
+def _member_loop(method: str, adaptive: bool, pr, ct, out, ws, mesh_sign) -> list[tuple[str, tuple, bool]]:
+    """(callee, its arguments as core/drive.py passes them, whether the helper compiles it)."""
+    y, f, y1, f1, K, p, cf, dense = ws.y, ws.f, ws.y1, ws.f1, ws.K, ws.p, pr.cf, ct.dense
+    calls = [(f"rk_step_{method}", (y, f, F8, ws.cw, ws.sw, F8, F8, p, cf, K, ws.Z, y1, f1, ws.W, ws.W1), True),
+             ("rhs", (y, f, F8, F8, p, cf), False),
+             ("observe", (y1, F8, F8, p, cf, ws.obs1), False),
+             _record_crossings(pr, ct, out, ws, mesh_sign),
+             ("update_extremes", (out, I8, F8, F8, F8, F8, ws.obs0, ws.obs1, y, f, y1, f1, K, dense, p, cf, ws.z_tmp,
+                                  ws.obs_tmp), False)]
+    if adaptive:
+        surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
+        calls += [(f"tangent_step_{method}", (ws.W, F8, ws.cw, ws.sw, ws.Z, p, cf, ws.W1, ws.engaged, BOOL), True),
+                  ("error_norm", (y, y1, K, F8, ct.b_error, F8, F8), False),
+                  ("dense_state", (F8, F8, y, f, y1, f1, K, dense, ws.z_tmp), False),
+                  ("locate", (I8, I8, F8, F8, F8, F8, F8, y, f, y1, f1, K, dense, p, cf, surfaces, ws.obs0, ws.obs1,
+                              ws.z_tmp, ws.obs_tmp), False)]
+    return calls
+
+
+def _blocks(method: str, pr, ct, out, ws, bs, mesh_sign) -> list[tuple[str, tuple, bool]]:
+    """The same for core/block.py's entry (`method` with its _tangent suffix, if any)."""
+    row = ct.table_cos[0]
+    return [(f"rk_step_lanes_{method}", (bs.S, row, row, F8, F8, bs.P, pr.cf), True),
+            ("observe_lanes", (bs.S, F8, F8, bs.P, pr.cf, bs.OB), False),
+            ("rhs", (ws.y, ws.f, F8, F8, bs.p_rows[0], pr.cf), False),
+            ("observe", (ws.y, F8, F8, bs.p_rows[0], pr.cf, ws.obs0), False),
+            ("_scan_lanes", (bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.mesh_side, bs.mesh_level, bs.mesh_tol,
+                             bs.turning, bs.crossed, BOOL), False),
+            _record_crossings(pr, ct, out, ws, mesh_sign)]
+
+
+def callees(module, entry: str, arguments: tuple) -> list[tuple[str, tuple, bool]]:
+    """The callees worth compiling ahead of `entry` (integrate_members_<m>, integrate_blocks_<m>[_tangent])."""
+    if entry.startswith("integrate_members_"):
+        method = entry.removeprefix("integrate_members_")
+        pr, ct, out, ws, mesh_sign = arguments[:5]
+        return _member_loop(method, getattr(module, f"IS_ADAPTIVE_{method}"), pr, ct, out, ws, mesh_sign)
+    if entry.startswith("integrate_blocks_"):
+        pr, ct, out, ws, bs, mesh_sign = arguments[:6]
+        return _blocks(entry.removeprefix("integrate_blocks_"), pr, ct, out, ws, bs, mesh_sign)
+    return []
+
+
+def signature(arguments: tuple) -> tuple:
+    """numba's argument types of a call with these arguments (types given as such are kept)."""
+    return tuple(a if isinstance(a, types.Type) else numba.typeof(a) for a in arguments)
+
+
+def _in_cache(dispatcher, sig: tuple) -> bool:
+    """Whether numba's on-disk cache holds `dispatcher` compiled for `sig` (numba's own index key)."""
+    cache = dispatcher._cache
+    key = cache._index_key(sig, dispatcher.targetctx.codegen())
+    return key in cache._cache_file._load_index()
+
+
+def _needed(dispatcher, sig: tuple) -> bool:
+    return sig not in dispatcher.overloads and not _in_cache(dispatcher, sig)
+
+
+def helper_enabled() -> bool:
+    """A helper process is used when this process may run on two cores or more (GEARDYN_COMPILE_HELPER=0: never)."""
+    if os.environ.get("GEARDYN_COMPILE_HELPER", "1") == "0":
+        return False
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return cores >= 2
+
+
+def prepare(module, entry: str, arguments: tuple) -> None:
+    """Before `entry` of `module` is first called in this process with `arguments`: if numba
+    must compile it, compile its step in a helper process and its observers here."""
+    key = (module.__name__, entry)
+    if key in _prepared:
+        return
+    with _lock:
+        if key in _prepared:
+            return
+        _prepared.add(key)
+        try:
+            if not _needed(getattr(module, entry), signature(arguments)):
+                return
+            plan = [(name, signature(args), helped) for name, args, helped in callees(module, entry, arguments)]
+            plan = [(name, sig, helped) for name, sig, helped in plan if _needed(getattr(module, name), sig)]
+        except Exception:       # a numba whose internals differ: compile as without this module
+            return
+        helper = None
+        handed = {name: sig for name, sig, helped in plan if helped}
+        if handed and helper_enabled():
+            helper = _start_helper(module, handed)
+        for name, sig, helped in plan:
+            if not (helped and helper is not None):
+                getattr(module, name).compile(sig)
+        if helper is not None:
+            try:
+                helper.wait(timeout=HELPER_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                helper.kill()
+
+
+def _start_helper(module, handed: dict):
+    try:
+        helper = subprocess.Popen([sys.executable, os.path.abspath(__file__)], stdin=subprocess.PIPE,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        helper.stdin.write(pickle.dumps((module.__file__, module.__name__, handed)))
+        helper.stdin.close()
+        return helper
+    except (OSError, pickle.PicklingError):
+        return None
+
+
+def _helper_main() -> None:
+    """The helper: compile the functions it is sent (numba writes them into its cache)."""
+    path, name, handed = pickle.loads(sys.stdin.buffer.read())
+    module = load_module(path, name)
+    for function, sig in handed.items():
+        getattr(module, function).compile(sig)
+
+
+if __name__ == "__main__":
+    _helper_main()

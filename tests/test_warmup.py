@@ -1,0 +1,70 @@
+"""The first compile split over two processes (geardyn/kernels/warmup.py).
+
+A fresh process with an empty kernel cache runs the three kinds of entry on the single
+pair (the member loop with fixed and with adaptive steps, the block path). The tables
+in warmup.py must name every callee with the argument types the entry gives it: then
+numba compiles each callee once (twice would mean the table and the call site differ),
+and the member loop's step comes from the helper through the cache. The numbers must
+be those of this process, whose kernels were compiled without the helper or loaded.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+import geardyn
+from geardyn.analysis.simulate import initial_state
+from geardyn.integrate import run_adaptive, run_fixed
+
+SCRIPT = r"""
+import json, numpy as np, geardyn
+from geardyn.analysis.simulate import initial_state
+from geardyn.integrate import kernel, run_adaptive, run_fixed
+from geardyn.kernels import warmup
+s = geardyn.load("single-pair"); cs = s.compile("reduced")
+seen = {}
+prepare = warmup.prepare
+def watched(module, entry, args):
+    prepare(module, entry, args)
+    seen[entry] = [name for name, _, _ in warmup.callees(module, entry, args)]
+warmup.prepare = watched
+one = (cs.column[:, None], initial_state(s, "reduced")[:, None])
+nine = (np.repeat(one[0], 9, axis=1), np.repeat(one[1], 9, axis=1))
+states = {"fixed": run_fixed(cs, *one, 2, 64).state.tolist(),
+          "blocks": run_fixed(cs, *nine, 2, 64).state.tolist(),
+          "adaptive": run_adaptive(cs, *one, 2).state.tolist()}
+module = kernel(cs)
+compiled = {entry: {name: len(getattr(module, name).signatures) for name in names + [entry]}
+            for entry, names in seen.items()}
+step = module.rk_step_rk4.stats
+print(json.dumps(dict(states=states, compiled=compiled, step_hits=sum(step.cache_hits.values()),
+                      step_misses=sum(step.cache_misses.values()))))
+"""
+
+
+def test_a_first_compile_compiles_every_callee_once_and_changes_no_number(tmp_path):
+    env = dict(os.environ, GEARDYN_CACHE_DIR=str(tmp_path), GEARDYN_COMPILE_HELPER="1")
+    done = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=1200)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert set(result["compiled"]) == {"integrate_members_rk4", "integrate_blocks_rk4", "integrate_members_dopri5"}
+    for entry, counts in result["compiled"].items():
+        assert len(counts) >= 6, entry
+        assert set(counts.values()) == {1}, (entry, counts)
+    if len(os.sched_getaffinity(0)) >= 2:
+        # the helper compiled the step into the cache; this process loaded it
+        assert (result["step_hits"], result["step_misses"]) == (1, 0)
+
+    s = geardyn.load("single-pair")
+    cs = s.compile("reduced")
+    one = (cs.column[:, None], initial_state(s, "reduced")[:, None])
+    nine = (np.repeat(one[0], 9, axis=1), np.repeat(one[1], 9, axis=1))
+    expected = {"fixed": run_fixed(cs, *one, 2, 64).state, "blocks": run_fixed(cs, *nine, 2, 64).state,
+                "adaptive": run_adaptive(cs, *one, 2).state}
+    for path, state in expected.items():
+        np.testing.assert_array_equal(np.array(result["states"][path]), state, err_msg=path)
