@@ -18,7 +18,7 @@ callee whose arguments change there must change here, or it is compiled twice (o
 here, once by the entry). tests/test_kernel.py checks that every callee listed is
 compiled exactly once.
 
-This file runs on its own as the helper (``python warmup.py``, without importing
+This file runs on its own as the helper (``python -P warmup.py``, without importing
 geardyn): it imports only the standard library and numba.
 """
 
@@ -117,8 +117,8 @@ def _needed(dispatcher, sig: tuple) -> bool:
 
 def helper_enabled() -> bool:
     """A helper process is used when this process may run on two cores or more (GEARDYN_COMPILE_HELPER=0: never)."""
-    if os.environ.get("GEARDYN_COMPILE_HELPER", "1") == "0":
-        return False
+    if os.environ.get("GEARDYN_COMPILE_HELPER", "1") == "0" or getattr(sys, "frozen", False):
+        return False            # (a frozen application's executable is not a Python to run the helper with)
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return cores >= 2
 
@@ -140,23 +140,24 @@ def prepare(module, entry: str, arguments: tuple) -> None:
             plan = [(name, sig, helped) for name, sig, helped in plan if _needed(getattr(module, name), sig)]
         except Exception:       # a numba whose internals differ: compile as without this module
             return
-        helper = None
         handed = {name: sig for name, sig, helped in plan if helped}
-        if handed and helper_enabled():
-            helper = _start_helper(module, handed)
-        for name, sig, helped in plan:
-            if not (helped and helper is not None):
-                getattr(module, name).compile(sig)
-        if helper is not None:
-            try:
+        helper = _start_helper(module, handed) if handed and helper_enabled() else None
+        try:
+            for name, sig, helped in plan:
+                if not (helped and helper is not None):
+                    getattr(module, name).compile(sig)
+            if helper is not None:
                 helper.wait(timeout=HELPER_TIMEOUT)
-            except subprocess.TimeoutExpired:
+        except subprocess.TimeoutExpired:   # too slow: the entry compiles the step itself
+            pass
+        finally:                            # (interrupted, or too slow: leave no helper behind)
+            if helper is not None and helper.poll() is None:
                 helper.kill()
 
 
 def _start_helper(module, handed: dict):
     try:
-        helper = subprocess.Popen([sys.executable, os.path.abspath(__file__)], stdin=subprocess.PIPE,
+        helper = subprocess.Popen([sys.executable, "-P", os.path.abspath(__file__)], stdin=subprocess.PIPE,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         helper.stdin.write(pickle.dumps((module.__file__, module.__name__, handed)))
         helper.stdin.close()
