@@ -15,7 +15,7 @@ missing itself, as it would without this module.
 
 The callee tables below mirror the call sites in core/drive.py and core/block.py: a
 callee whose arguments change there must change here, or it is compiled twice (once
-here, once by the entry). tests/test_kernel.py checks that every callee listed is
+here, once by the entry). tests/test_warmup.py checks that every callee listed is
 compiled exactly once.
 
 This file runs on its own as the helper (``python -P warmup.py``, without importing
@@ -51,6 +51,7 @@ def load_module(path, name: str):
 
 
 def _record_crossings(pr, ct, out, ws, mesh_sign) -> tuple:
+    """The crossings observer as both entries call it (core/drive.py, core/block.py)."""
     surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
     return ("record_crossings", (out, I8, I8, F8, mesh_sign, ws.side, I8, ws.obs0, ws.obs1, F8, F8, F8, ws.y, ws.f,
                                  ws.y1, ws.f1, ws.K, ct.dense, ws.p, pr.cf, surfaces, ws.z_tmp, ws.obs_tmp), False)
