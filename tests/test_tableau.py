@@ -68,21 +68,20 @@ def test_the_generic_stepper_keeps_the_order_of_the_tableau(method):
 
 
 @pytest.mark.parametrize("name", sorted(METHODS))
-def test_the_generated_stage_sums_are_the_tableau(name):
-    """kernels/stages.py writes each sum out with the tableau's coefficients as literals:
-    every row equals base + h sum_l a[row, l] K_l (and b for the solution), term for term."""
-    from geardyn.integrate import kernel
-    from geardyn.kernels.stages import method_index
+def test_the_written_out_stage_inputs_are_the_tableau(name):
+    """kernels/stages.py writes each stage input and the solution out with the tableau's
+    coefficients as literals: every row, evaluated as the steps write it, equals
+    base + h sum_l a[row, l] K_l (b for the solution)."""
+    from geardyn.kernels.stages import stage_input
 
-    cs = geardyn.load("single-pair").compile("reduced")
-    module = kernel(cs)
     tableau = METHODS[name]
     rng = np.random.default_rng(3)
-    n = 2 * cs.n_coord
+    n = 6
     base, K, h = rng.normal(size=n), rng.normal(size=(tableau.stages, n)), 0.137
-    rows = [np.zeros(0)] + [tableau.a[i, :i] for i in range(1, tableau.stages)] + [tableau.b]
-    for row, coefficients in enumerate(rows):
-        out = np.full(n, np.nan)
-        module.stage_sum(method_index(METHODS, name), row, base, h, K, out)
-        expected = base + h * (coefficients @ K[:len(coefficients)]) if len(coefficients) else base
+    values = {"h": h, **{f"u{r}": base[r] for r in range(n)},
+              **{f"k{l}_{r}": K[l, r] for l in range(tableau.stages) for r in range(n)}}
+    rows = [tableau.a[i, :i] for i in range(1, tableau.stages)] + [tableau.b]
+    for coefficients in rows:
+        out = np.array([eval(stage_input(coefficients, r), {}, values) for r in range(n)])
+        expected = base + h * (coefficients @ K[:len(coefficients)])
         np.testing.assert_allclose(out, expected, rtol=1e-14, atol=1e-14)

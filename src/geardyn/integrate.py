@@ -22,7 +22,6 @@ from geardyn.kernels import arguments, warmup
 from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
 from geardyn.kernels.lanes import LANES, block_size
 from geardyn.kernels.specialise import kernel_module
-from geardyn.kernels.stages import method_index
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
 from geardyn.model.compiled import CompiledSystem
@@ -167,7 +166,7 @@ def kernel(system: CompiledSystem):
 def _method_arrays(name: str) -> dict:
     tableau = METHODS[name]
     stages = tableau.stages
-    return dict(method=method_index(METHODS, name), b=tableau.b, c=tableau.c,
+    return dict(method=METHOD_NAMES.index(name), b=tableau.b, c=tableau.c,
                 b_error=tableau.b_error if tableau.b_error is not None else np.zeros(stages),
                 dense=tableau.dense if tableau.dense is not None else np.zeros((0, 1)),
                 fsal=tableau.fsal, error_exponent=tableau.error_exponent)

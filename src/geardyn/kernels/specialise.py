@@ -29,7 +29,7 @@ import numba
 
 from geardyn.kernels.core import block, drive, events, observers, step
 from geardyn.kernels.lanes import block_methods, lane_source
-from geardyn.kernels.stages import stage_sum_source, step_source
+from geardyn.kernels.stages import step_source
 from geardyn.kernels.tableau import METHODS
 from geardyn.kernels.warmup import load_module
 from geardyn.model.codegen import GeneratedEquations
@@ -63,7 +63,7 @@ def module_source(equations: GeneratedEquations) -> str:
     """The whole text of one specialised kernel module, with its numba decorators."""
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
              "import math", "import numba", "import numpy as np", "", equations.source,
-             "# ---- the stage sums and steps of every tableau (kernels/stages.py)", stage_sum_source(METHODS),
+             "# ---- the steps of every tableau (kernels/stages.py)",
              step_source(METHODS, equations), "# ---- the same in lane form (kernels/lanes.py)",
              lane_source(METHODS, equations)]
     for module in CORE_MODULES:

@@ -1,20 +1,17 @@
-"""The stage sums and the steps of every registered tableau, written out as code.
+"""The steps of every registered tableau, written out as code.
 
 A Runge-Kutta step forms s + 1 weighted sums of its stage derivatives,
 out = base + h sum_l coefficient_l K_l (one per stage input, one with the weights b).
 Read from the tableau at run time, each sum is a loop over coefficients that are mostly
 zero, with a branch per term, and it costs as much as the equations. Written out with
-the tableau's nonzero coefficients as literals, each sum is one pass over the components
-that the compiler vectorises. The tableau stays the single source: this text is made
-from it, and `stage_sum` is the one function the stepper calls.
-
-The sum runs over the terms in stage order, as the loop it replaces did, so the numbers
-do not depend on which form is used.
+the tableau's nonzero coefficients as literals (`stage_input`), each sum is a few
+operations per component, summed in stage order. The tableau stays the single source:
+the text is made from it.
 
 The step itself is written out the same way, per tableau and per gear train: `rk_step`
-reads the state into scalars, forms each stage input with the stage sum's expression,
-writes the generated right-hand side's statements in place for each stage (no call, no
-array between stages) and stores the solution and its derivative. A fixed step keeps its
+reads the state into scalars, forms each stage input with `stage_input`, writes the
+generated right-hand side's statements in place for each stage (no call, no array
+between stages) and stores the solution and its derivative. A fixed step keeps its
 stages in registers (half the time of the loop over stage arrays on the locomotive) and
 carries the tangent equations itself: with tangent vectors it stores only each stage's
 contacts, and after the state it steps every vector through the same stages. An
@@ -32,48 +29,12 @@ from geardyn.kernels.tableau import ADAPTIVE_METHODS, ButcherTableau
 from geardyn.model.codegen import contact_value
 
 
-def _terms(coefficients, stage=lambda l: f"K[{l}, r]") -> str:
-    parts = []
-    for l, value in enumerate(coefficients):
-        value = float(value)
-        if value == 0.0:
-            continue
-        parts.append(stage(l) if value == 1.0 else f"{value!r} * {stage(l)}")
-    return " + ".join(parts) if parts else "0.0"
-
-
-def _sum_loop(coefficients, indent: str) -> list[str]:
-    return [f"{indent}for r in range(base.shape[0]):",
-            f"{indent}    out[r] = base[r] + h * ({_terms(coefficients)})"]
-
-
-def stage_sum_source(methods: dict[str, ButcherTableau]) -> str:
-    """Source of `stage_sum(method, row, base, h, K, out)` for the tableaux in `methods`.
-
-    method: the tableau's position in `methods`; row 0: the first stage's input (base
-    itself); row 1 .. s - 1: the input of stage row (coefficients a[row, :row]); row s:
-    the solution (coefficients b).
-    """
-    lines = ["def stage_sum(method, row, base, h, K, out):",
-             '    """out = base + h sum_l coefficient[row, l] K[l] of tableau `method` (generated)."""',
-             "    if row == 0:",
-             "        for r in range(base.shape[0]):",
-             "            out[r] = base[r]",
-             "        return"]
-    for index, tableau in enumerate(methods.values()):
-        lines.append(f"    {'if' if index == 0 else 'elif'} method == {index}:  # {tableau.name}")
-        for row in range(1, tableau.stages):
-            lines.append(f"        {'if' if row == 1 else 'elif'} row == {row}:")
-            lines += _sum_loop(tableau.a[row, :row], " " * 12)
-        lines.append("        else:")
-        lines += _sum_loop(tableau.b, " " * 12)
-    return "\n".join(lines) + "\n"
-
-
-def _stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
-    """Component r of a stage input (or the solution) from base <base>r and stage slopes
-    <slope><l>_r: the stage sum's expression exactly, so both forms round alike."""
-    return f"{base}{r} + h * ({_terms(coefficients, lambda l: f'{slope}{l}_{r}')})"
+def stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
+    """Component r of a stage input (or the solution): <base>r + h sum_l coefficient_l
+    <slope><l>_r, the nonzero coefficients as literals, in stage order."""
+    terms = [f"{slope}{l}_{r}" if float(value) == 1.0 else f"{float(value)!r} * {slope}{l}_{r}"
+             for l, value in enumerate(coefficients) if float(value) != 0.0]
+    return f"{base}{r} + h * ({' + '.join(terms) if terms else '0.0'})"
 
 
 #: one signature for the step of every tableau, so that the member loop is one template.
@@ -140,7 +101,7 @@ def step_body(name: str, tableau: ButcherTableau, equations, tangent: str) -> tu
         lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
     for i in range(1, stages):
-        lines += [f"    z{i}_{r} = {_stage_input(tableau.a[i, :i], r)}" for r in range(n)]
+        lines += [f"    z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
         if with_tangent and i in needed:
@@ -149,7 +110,7 @@ def step_body(name: str, tableau: ButcherTableau, equations, tangent: str) -> tu
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
-        lines += [f"    w{r} = {_stage_input(tableau.b, r)}" for r in range(n)]
+        lines += [f"    w{r} = {stage_input(tableau.b, r)}" for r in range(n)]
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
@@ -218,7 +179,7 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
     for i in np.flatnonzero(tableau.tangent_stages()):
         inputs = [f"wu{r}" if i == 0 else f"wz{i}_{r}" for r in range(n)]
         if i > 0:
-            lines += [f"{inner}wz{i}_{r} = {_stage_input(tableau.a[i, :i], r, 'wu', 'wk')}" for r in range(n)]
+            lines += [f"{inner}wz{i}_{r} = {stage_input(tableau.a[i, :i], r, 'wu', 'wk')}" for r in range(n)]
         body, outputs = equations.jvp_body.render(inputs, f"{phase}cw{i}", f"{phase}sw{i}",
                                                   [_contact(i, q) for q in range(n_contacts)], suffix=f"_j{i}_")
         variant = set(inputs)
@@ -230,7 +191,7 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
             else:
                 before.append(f"{indent}{line.strip()}")
         lines += [f"{inner}wk{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
-    lines += [f"{inner}W1[{t}, {r}] = {_stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
+    lines += [f"{inner}W1[{t}, {r}] = {stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
     return before + lines
 
 
@@ -278,8 +239,3 @@ def step_source(methods: dict[str, ButcherTableau], equations) -> str:
         if not carries_tangent(name):
             lines += _tangent_step_source(name, tableau, equations) + [""]
     return "\n".join(lines)
-
-
-def method_index(methods: dict[str, ButcherTableau], name: str) -> int:
-    """The `method` argument of stage_sum for a tableau name."""
-    return list(methods).index(name)

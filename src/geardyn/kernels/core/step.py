@@ -2,8 +2,8 @@
 
 Part of the integration core: specialise.py compiles this text together with the
 generated equations of one gear train (`rhs`, `jvp`, `observe`) and the steps written out
-per tableau (`rk_step`, `tangent_step`, `stage_sum`: kernels/stages.py), so these calls are direct calls
-into straight-line code. Nothing here knows the gear train.
+per tableau (`rk_step`, `tangent_step`: kernels/stages.py), so these calls are direct calls into
+straight-line code. Nothing here knows the gear train.
 """
 
 import math
