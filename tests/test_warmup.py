@@ -68,3 +68,30 @@ def test_a_first_compile_compiles_every_callee_once_and_changes_no_number(tmp_pa
                 "adaptive": run_adaptive(cs, *one, 2).state}
     for path, state in expected.items():
         np.testing.assert_array_equal(np.array(result["states"][path]), state, err_msg=path)
+
+
+TWIN = r"""
+import json, numpy as np, geardyn
+from geardyn.analysis.simulate import initial_state
+from geardyn.integrate import kernel, run_fixed
+s = geardyn.load("single-pair"); cs = s.compile("reduced")
+state = run_fixed(cs, cs.column[:, None], initial_state(s, "reduced")[:, None], 2, 64).state
+stats = kernel(cs).integrate_members_rk4.stats
+print(json.dumps(dict(state=state.tolist(), hits=sum(stats.cache_hits.values()),
+                      misses=sum(stats.cache_misses.values()))))
+"""
+
+
+def test_two_processes_compile_an_entry_once(tmp_path):
+    """Two processes needing the same entry of a new gear train at once: one compiles it,
+    the other waits on the lock file and loads it from the cache; the same numbers."""
+    env = dict(os.environ, GEARDYN_CACHE_DIR=str(tmp_path))
+    twins = [subprocess.Popen([sys.executable, "-c", TWIN], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for _ in range(2)]
+    results = []
+    for twin in twins:
+        out, err = twin.communicate(timeout=1200)
+        assert twin.returncode == 0, err[-2000:]
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    assert sorted((r["hits"], r["misses"]) for r in results) == [(0, 1), (1, 0)]
+    np.testing.assert_array_equal(np.array(results[0]["state"]), np.array(results[1]["state"]))

@@ -18,12 +18,16 @@ callee whose arguments change there must change here, or it is compiled twice (o
 here, once by the entry). tests/test_warmup.py checks that every callee listed is
 compiled exactly once.
 
+Processes that need the same entry at the same time (Dask workers, test workers) take
+turns through a lock file: one compiles, the others then load its machine code.
+
 This file runs on its own as the helper (``python -P warmup.py``, without importing
 geardyn): it imports only the standard library and numba.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import pickle
@@ -126,7 +130,9 @@ def helper_enabled() -> bool:
 
 def prepare(module, entry: str, arguments: tuple) -> None:
     """Before `entry` of `module` is first called in this process with `arguments`: if numba
-    must compile it, compile its step in a helper process and its observers here."""
+    must compile it, compile it here, its step in a helper process and its observers in
+    this one. One process at a time compiles a given entry (a lock file beside the
+    kernel's): the others wait, then load it from the cache."""
     key = (module.__name__, entry)
     if key in _prepared:
         return
@@ -135,25 +141,56 @@ def prepare(module, entry: str, arguments: tuple) -> None:
             return
         _prepared.add(key)
         try:
-            if not _needed(getattr(module, entry), signature(arguments)):
+            entry_signature = signature(arguments)
+            if not _needed(getattr(module, entry), entry_signature):
                 return
-            plan = [(name, signature(args), helped) for name, args, helped in callees(module, entry, arguments)]
-            plan = [(name, sig, helped) for name, sig, helped in plan if _needed(getattr(module, name), sig)]
         except Exception:       # a numba whose internals differ: compile as without this module
             return
-        handed = {name: sig for name, sig, helped in plan if helped}
-        helper = _start_helper(module, handed) if handed and helper_enabled() else None
-        try:
-            for name, sig, helped in plan:
-                if not (helped and helper is not None):
-                    getattr(module, name).compile(sig)
-            if helper is not None:
-                helper.wait(timeout=HELPER_TIMEOUT)
-        except subprocess.TimeoutExpired:   # too slow: the entry compiles the step itself
-            pass
-        finally:                            # (interrupted, or too slow: leave no helper behind)
-            if helper is not None and helper.poll() is None:
-                helper.kill()
+        with _one_process(module, entry):
+            try:
+                if not _needed(getattr(module, entry), entry_signature):
+                    return      # another process compiled it while this one waited
+                plan = [(name, signature(args), helped) for name, args, helped in callees(module, entry, arguments)]
+                plan = [(name, sig, helped) for name, sig, helped in plan if _needed(getattr(module, name), sig)]
+            except Exception:
+                return
+            _compile(module, plan)
+            getattr(module, entry).compile(entry_signature)
+
+
+def _compile(module, plan: list[tuple[str, tuple, bool]]) -> None:
+    """The plan's functions: those marked for the helper in a helper process if it can run, the others here."""
+    handed = {name: sig for name, sig, helped in plan if helped}
+    helper = _start_helper(module, handed) if handed and helper_enabled() else None
+    try:
+        for name, sig, helped in plan:
+            if not (helped and helper is not None):
+                getattr(module, name).compile(sig)
+        if helper is not None:
+            helper.wait(timeout=HELPER_TIMEOUT)
+    except subprocess.TimeoutExpired:   # too slow: the entry compiles the step itself
+        pass
+    finally:                            # (interrupted, or too slow: leave no helper behind)
+        if helper is not None and helper.poll() is None:
+            helper.kill()
+
+
+@contextlib.contextmanager
+def _one_process(module, entry: str):
+    """Hold `<kernel file>.<entry>.lock` (an OS lock, freed if its holder dies); without it
+    after HELPER_TIMEOUT, or where no lock can be made, go on (numba's cache takes both)."""
+    import filelock
+
+    try:
+        lock = filelock.FileLock(f"{os.path.splitext(module.__file__)[0]}.{entry}.lock", timeout=HELPER_TIMEOUT)
+        lock.acquire()
+    except (filelock.Timeout, OSError):
+        yield
+        return
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 def _start_helper(module, handed: dict):
