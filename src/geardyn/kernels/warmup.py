@@ -39,8 +39,8 @@ import numba
 from numba.core import types
 
 F8, I8, BOOL = types.float64, types.int64, types.boolean
-#: seconds to wait for the helper before compiling the step here after all
-HELPER_TIMEOUT = 600.0
+#: seconds to wait for the helper, or for another process compiling the same entry, before going on
+WAIT_SECONDS = 600.0
 _lock = threading.Lock()
 _prepared: set[tuple[str, str]] = set()
 
@@ -167,7 +167,7 @@ def _compile(module, plan: list[tuple[str, tuple, bool]]) -> None:
             if not (helped and helper is not None):
                 getattr(module, name).compile(sig)
         if helper is not None:
-            helper.wait(timeout=HELPER_TIMEOUT)
+            helper.wait(timeout=WAIT_SECONDS)
     except subprocess.TimeoutExpired:   # too slow: the entry compiles the step itself
         pass
     finally:                            # (interrupted, or too slow: leave no helper behind)
@@ -178,11 +178,11 @@ def _compile(module, plan: list[tuple[str, tuple, bool]]) -> None:
 @contextlib.contextmanager
 def _one_process(module, entry: str):
     """Hold `<kernel file>.<entry>.lock` (an OS lock, freed if its holder dies); without it
-    after HELPER_TIMEOUT, or where no lock can be made, go on (numba's cache takes both)."""
+    after WAIT_SECONDS, or where no lock can be made, go on (numba's cache takes both)."""
     import filelock
 
     try:
-        lock = filelock.FileLock(f"{os.path.splitext(module.__file__)[0]}.{entry}.lock", timeout=HELPER_TIMEOUT)
+        lock = filelock.FileLock(f"{os.path.splitext(module.__file__)[0]}.{entry}.lock", timeout=WAIT_SECONDS)
         lock.acquire()
     except (filelock.Timeout, OSError):
         yield
