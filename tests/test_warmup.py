@@ -5,7 +5,8 @@ pair (the member loop with fixed and with adaptive steps, the block path). The t
 in warmup.py must name every callee with the argument types the entry gives it: then
 numba compiles each callee once (twice would mean the table and the call site differ),
 and the member loop's step comes from the helper through the cache. The numbers must
-be those of this process, whose kernels were compiled without the helper or loaded.
+be those of this process (its kernels compiled or loaded as usual). Two processes that
+start together on one empty cache compile an entry once between them (the lock file).
 """
 
 from __future__ import annotations
