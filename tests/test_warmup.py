@@ -30,8 +30,8 @@ from geardyn.kernels import warmup
 s = geardyn.load("single-pair"); cs = s.compile("reduced")
 seen = {}
 prepare = warmup.prepare
-def watched(module, entry, args):
-    prepare(module, entry, args)
+def watched(module, entry, args, cores):
+    prepare(module, entry, args, cores)
     seen[entry] = [name for name, _, _ in warmup.callees(module, entry, args)]
 warmup.prepare = watched
 one = (cs.column[:, None], initial_state(s, "reduced")[:, None])

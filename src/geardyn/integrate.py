@@ -280,7 +280,7 @@ def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None
         args = (problem, controls, outputs, ws, bs, mesh_sign, lo, hi)
     else:
         entry, args = f"integrate_members_{name}", (problem, controls, outputs, ws, mesh_sign, lo, hi)
-    warmup.prepare(module, entry, args)    # on a first compile, the step compiles in a second process
+    warmup.prepare(module, entry, args, thread_count)    # a first compile: the step in a second process
     getattr(module, entry)(*args)
 
 

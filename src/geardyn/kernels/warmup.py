@@ -54,11 +54,15 @@ def load_module(path, name: str):
     return module
 
 
+def _surfaces(ws) -> tuple:
+    return ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol
+
+
 def _record_crossings(pr, ct, out, ws, mesh_sign) -> tuple:
     """The crossings observer as both entries call it (core/drive.py, core/block.py)."""
-    surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
     return ("record_crossings", (out, I8, I8, F8, mesh_sign, ws.side, I8, ws.obs0, ws.obs1, F8, F8, F8, ws.y, ws.f,
-                                 ws.y1, ws.f1, ws.K, ct.dense, ws.p, pr.cf, surfaces, ws.z_tmp, ws.obs_tmp), False)
+                                 ws.y1, ws.f1, ws.K, ct.dense, ws.p, pr.cf, _surfaces(ws), ws.z_tmp, ws.obs_tmp),
+            False)
 
 
 def _member_loop(method: str, adaptive: bool, pr, ct, out, ws, mesh_sign) -> list[tuple[str, tuple, bool]]:
@@ -71,11 +75,10 @@ def _member_loop(method: str, adaptive: bool, pr, ct, out, ws, mesh_sign) -> lis
              ("update_extremes", (out, I8, F8, F8, F8, F8, ws.obs0, ws.obs1, y, f, y1, f1, K, dense, p, cf, ws.z_tmp,
                                   ws.obs_tmp), False)]
     if adaptive:
-        surfaces = (ws.surface_position, ws.surface_rate, ws.surface_level, ws.surface_tol)
         calls += [(f"tangent_step_{method}", (ws.W, F8, ws.cw, ws.sw, ws.Z, p, cf, ws.W1, ws.engaged, BOOL), True),
                   ("error_norm", (y, y1, K, F8, ct.b_error, F8, F8), False),
                   ("dense_state", (F8, F8, y, f, y1, f1, K, dense, ws.z_tmp), False),
-                  ("locate", (I8, I8, F8, F8, F8, F8, F8, y, f, y1, f1, K, dense, p, cf, surfaces, ws.obs0, ws.obs1,
+                  ("locate", (I8, I8, F8, F8, F8, F8, F8, y, f, y1, f1, K, dense, p, cf, _surfaces(ws), ws.obs0, ws.obs1,
                               ws.z_tmp, ws.obs_tmp), False)]
     return calls
 
@@ -120,19 +123,19 @@ def _needed(dispatcher, sig: tuple) -> bool:
     return sig not in dispatcher.overloads and not _in_cache(dispatcher, sig)
 
 
-def helper_enabled() -> bool:
+def helper_enabled(cores: int) -> bool:
     """A helper process is used when this process may run on two cores or more (GEARDYN_COMPILE_HELPER=0: never)."""
     if os.environ.get("GEARDYN_COMPILE_HELPER", "1") == "0" or getattr(sys, "frozen", False):
         return False            # (a frozen application's executable is not a Python to run the helper with)
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     return cores >= 2
 
 
-def prepare(module, entry: str, arguments: tuple) -> None:
+def prepare(module, entry: str, arguments: tuple, cores) -> None:
     """Before `entry` of `module` is first called in this process with `arguments`: if numba
     must compile it, compile it here, its step in a helper process and its observers in
     this one. One process at a time compiles a given entry (a lock file beside the
-    kernel's): the others wait, then load it from the cache."""
+    kernel's): the others wait, then load it from the cache. cores: the caller's count
+    of the cores this process may use (a function, asked only when something compiles)."""
     key = (module.__name__, entry)
     if key in _prepared:
         return
@@ -154,14 +157,14 @@ def prepare(module, entry: str, arguments: tuple) -> None:
                 plan = [(name, sig, helped) for name, sig, helped in plan if _needed(getattr(module, name), sig)]
             except Exception:
                 return
-            _compile(module, plan)
+            _compile(module, plan, helper_enabled(cores()))
             getattr(module, entry).compile(entry_signature)
 
 
-def _compile(module, plan: list[tuple[str, tuple, bool]]) -> None:
+def _compile(module, plan: list[tuple[str, tuple, bool]], with_helper: bool) -> None:
     """The plan's functions: those marked for the helper in a helper process if it can run, the others here."""
     handed = {name: sig for name, sig, helped in plan if helped}
-    helper = _start_helper(module, handed) if handed and helper_enabled() else None
+    helper = _start_helper(module, handed) if handed and with_helper else None
     try:
         for name, sig, helped in plan:
             if not (helped and helper is not None):
