@@ -15,7 +15,8 @@ Measures (ns per trajectory-step = wall time / (members * periods * 64)):
    a hand-written numba loop over all members, SciPy solve_ivp RK45 (a few members).
 2. one trajectory: geardyn run_fixed (M = 1) against a plain numba loop.
 3. 301-point omega sweep, 200 + 64 periods per point, as one plain ensemble.
-4. the second thread: geardyn's 301-member ensemble, parallel=True over serial.
+4. the second thread: geardyn's 301-member ensemble, parallel=True over serial: the ratio
+   of the minima, and the median ratio of alternating serial / parallel pairs.
 Compile / jit time = first call minus the best later call. Times are minima over repeats
 (the machine this was written on is shared).
 """
@@ -347,8 +348,21 @@ def main(argv=None):
         add(work, "diffrax jit+vmap", first, best, seconds,
             spread(f"diffrax sweep, {SWEEP_PERIODS} periods", ref3, out, log))
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    rows.append((f"second thread, {M3} members", "geardyn serial / parallel wall time", f"{serial / parallel:.2f}x",
-                 None, None, f"{cores} cores"))
+    rows.append((f"second thread, {M3} members", "geardyn serial / parallel wall time, the minima",
+                 f"{serial / parallel:.2f}x", None, None, f"{cores} cores"))
+    # the host's speed drifts within seconds: serial and parallel timed in alternation, the
+    # ratio of each pair, so that both sides of a ratio see the same minute
+    pairs = []
+    for _ in range(max(10, 4 * R)):
+        t = time.perf_counter()
+        run_fixed(cs, columns3, states3, SWEEP_PERIODS, N_STEPS)
+        alone = time.perf_counter() - t
+        t = time.perf_counter()
+        run_fixed(cs, columns3, states3, SWEEP_PERIODS, N_STEPS, parallel=True)
+        pairs.append(alone / (time.perf_counter() - t))
+    rows.append((f"second thread, {M3} members", f"median of {len(pairs)} alternating serial / parallel pairs",
+                 f"{np.median(pairs):.2f}x", None, None, f"quartiles {np.percentile(pairs, 25):.2f}-"
+                 f"{np.percentile(pairs, 75):.2f}x"))
 
     render(rows)
     log(f"load average after: {os.getloadavg()}")

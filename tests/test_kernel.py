@@ -123,6 +123,51 @@ def test_a_member_does_not_depend_on_the_grouping(form, path):
         assert_member_equal(run(columns[:, [m]], states[:, [m]]), threaded, m)
 
 
+def test_task_bounds_cut_whole_blocks_and_cover_every_member():
+    from geardyn.integrate import LANES, MIN_TASK, TASKS_PER_THREAD, task_bounds
+    for members in (1, 7, 8, 9, 21, 64, 301, 10_000):
+        for threads, in_blocks in ((1, True), (2, True), (2, False), (3, False)):
+            bounds = task_bounds(members, threads, MIN_TASK, in_blocks)
+            sizes = np.diff(bounds)
+            assert bounds[0] == 0 and bounds[-1] == members and (sizes > 0).all(), (members, threads)
+            assert len(sizes) <= max(1, TASKS_PER_THREAD * threads)
+            if threads == 1:
+                assert len(sizes) == 1
+            elif in_blocks:
+                assert (bounds[1:-1] % LANES == 0).all()
+            elif len(sizes) > 1:
+                assert (sizes[:-1] >= MIN_TASK).all()
+    # 301 members on two threads: more tasks than threads (a core that finishes early takes the next)
+    assert len(task_bounds(301, 2, MIN_TASK, True)) - 1 == TASKS_PER_THREAD * 2
+
+
+@pytest.mark.parametrize("path", ["blocks", "scalar"])
+def test_a_run_cut_into_many_tasks_gives_the_serial_numbers(path, monkeypatch):
+    """40 members on threads, cut into more tasks than threads (whole blocks, or on the
+    scalar path tasks of 4 members), equal the serial run bit for bit on every output."""
+    if path == "scalar":
+        _scalar_only(monkeypatch)
+    cs, columns, states = ensemble("reduced", 1.05, 40, spread=0.7)
+    run = lambda **kw: run_fixed(cs, columns, states, 3, 64, with_tangent=True, series_stride=4,
+                                 crossing_capacity=200, **kw)
+    threaded, serial = run(parallel=True), run()
+    assert sum(len(serial.crossings[m]["tau"]) for m in range(40)) > 3
+    for m in range(40):
+        assert_member_equal(_member(serial, m), threaded, m)
+
+
+def _member(run, m):
+    """Member m of a run as a run of one member (the arrays' last axis cut to [m])."""
+    class One:
+        pass
+    one = One()
+    for name in OUTPUTS:
+        value = getattr(run, name)
+        setattr(one, name, None if value is None else value[..., [m]])
+    one.crossings = [run.crossings[m]]
+    return one
+
+
 def _scalar_only(monkeypatch):
     monkeypatch.setattr(geardyn.integrate, "LANE_MIN", 10**9)
     monkeypatch.setattr(geardyn.integrate, "LANE_MIN_TANGENT", 10**9)

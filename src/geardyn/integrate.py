@@ -39,6 +39,9 @@ STATUS_OK, STATUS_DIVERGED, STATUS_MAX_STEPS, STATUS_STEP_UNDERFLOW = (
 STATUS_NAMES = arguments.STATUS_NAMES
 #: members per thread task at least (smaller tasks cost more in set-up than they gain)
 MIN_TASK = 4
+#: a parallel run is cut into up to this many tasks per thread, taken as threads come free
+#: (about 0.1 ms of set-up a task)
+TASKS_PER_THREAD = 8
 #: a fixed-step task of at least this many members advances in blocks of LANES members in
 #: lockstep (kernels/core/block.py: the step in lane form, vectorised across members);
 #: smaller ones (single trajectories, continuation chains, shooting, small ensembles) keep
@@ -286,23 +289,39 @@ def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None
 
 def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, outputs: Outputs,
                 parallel: bool, min_task: int) -> None:
-    """Members in contiguous ranges, one task per core when parallel (same numbers either way)."""
+    """Members in contiguous ranges; when parallel, more ranges than cores, taken by the
+    cores as they come free (same numbers either way)."""
     mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
     M = problem.state.shape[1]
-    n_tasks = min(thread_count(), max(1, M // max(min_task, 1))) if parallel else 1
-    if n_tasks <= 1:
+    bounds = task_bounds(M, thread_count() if parallel else 1, max(min_task, 1),
+                         _in_blocks(problem, controls, min(M, LANES)))
+    if len(bounds) <= 2:
         _task(system, problem, controls, outputs, mesh_sign, 0, M, True)
         return
     pool = shared_pool("geardyn-kernel", thread_count())
-    bounds = np.linspace(0, M, n_tasks + 1).astype(int)
-    blocks = -(-M // LANES)
-    if _in_blocks(problem, controls, M // n_tasks) and blocks >= n_tasks:
-        # whole blocks per task (each task still chooses its path by its own size)
-        bounds = np.minimum(np.linspace(0, blocks, n_tasks + 1).astype(int) * LANES, M)
-    futures = [pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), False)
+    # the pool's threads keep their workspaces (thread-local), as the calling thread does
+    futures = [pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), True)
                for lo, hi in zip(bounds[:-1], bounds[1:])]
     for future in futures:
         future.result()
+
+
+def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> np.ndarray:
+    """Where the tasks of a run begin and end: [0, ..., members].
+
+    One task per thread would leave a core idle as soon as its members turn out cheaper
+    than the other's (an omega sweep's impacting members cost more than its quiet ones),
+    so a parallel run is cut into up to TASKS_PER_THREAD tasks per thread, each at least
+    min_task members, and the pool's threads take them as they come free. A block-path
+    run is cut at whole blocks, so every task but the last is made of full blocks."""
+    if threads <= 1 or members < 2 * min_task:
+        return np.array([0, members])
+    unit = LANES if in_blocks else min_task
+    units = -(-members // unit)
+    n_tasks = min(units, TASKS_PER_THREAD * threads)
+    if n_tasks <= 1:
+        return np.array([0, members])
+    return np.minimum(np.linspace(0, units, n_tasks + 1).astype(int) * unit, members)
 
 
 def _problem(system, parameters, state, tau0, tangent_vectors) -> Problem:
