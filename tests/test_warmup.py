@@ -4,7 +4,8 @@ A fresh process with an empty kernel cache runs the three kinds of entry on the 
 pair (the member loop with fixed and with adaptive steps, the block path). The tables
 in warmup.py must name every callee with the argument types the entry gives it: then
 numba compiles each callee once (twice would mean the table and the call site differ),
-and the member loop's step comes from the helper through the cache. The numbers must
+and the adaptive member loop's step comes from the helper through the cache (the fixed
+step of a train this small is inlined into its loop, so it has no code of its own). The numbers must
 be those of this process (its kernels compiled or loaded as usual). Two processes that
 start together on one empty cache compile an entry once between them (the lock file).
 """
@@ -42,9 +43,10 @@ states = {"fixed": run_fixed(cs, *one, 2, 64).state.tolist(),
 module = kernel(cs)
 compiled = {entry: {name: len(getattr(module, name).signatures) for name in names + [entry]}
             for entry, names in seen.items()}
-step = module.rk_step_rk4.stats
+step = module.rk_step_dopri5.stats
 print(json.dumps(dict(states=states, compiled=compiled, step_hits=sum(step.cache_hits.values()),
-                      step_misses=sum(step.cache_misses.values()))))
+                      step_misses=sum(step.cache_misses.values()),
+                      fixed_step_signatures=len(module.rk_step_rk4.signatures))))
 """
 
 
@@ -55,11 +57,13 @@ def test_a_first_compile_compiles_every_callee_once_and_changes_no_number(tmp_pa
     result = json.loads(done.stdout.strip().splitlines()[-1])
     assert set(result["compiled"]) == {"integrate_members_rk4", "integrate_blocks_rk4", "integrate_members_dopri5"}
     for entry, counts in result["compiled"].items():
-        assert len(counts) >= 6, entry
+        assert len(counts) >= 5, entry       # the entry and at least four callees
         assert set(counts.values()) == {1}, (entry, counts)
     if len(os.sched_getaffinity(0)) >= 2:
-        # the helper compiled the step into the cache; this process loaded it
+        # the helper compiled the adaptive loop's step into the cache; this process loaded it
         assert (result["step_hits"], result["step_misses"]) == (1, 0)
+    # the single pair's fixed step is inlined into its member loop: never compiled on its own
+    assert result["fixed_step_signatures"] == 0
 
     s = geardyn.load("single-pair")
     cs = s.compile("reduced")

@@ -73,7 +73,24 @@ def module_source(equations: GeneratedEquations) -> str:
             template = inspect.getsource(function)
             text = text.replace(template, "\n\n".join(template.replace("_METHOD", f"_{name}") for name in names()))
         parts.append(f"# ---- {module.__name__}\n{text}")
-    return _DEF.sub(_decorate, "\n".join(parts))
+    inline = INLINE | inlined_steps(equations.n_state)
+    return _DEF.sub(lambda match: _decorate(match, inline), "\n".join(parts))
+
+
+def inlined_steps(n_state: int) -> frozenset:
+    """The fixed steps numba inlines into the member loop for a state of n_state numbers.
+
+    A call of the step passes fifteen arrays (about a hundred words through the stack),
+    which costs about as much as the whole step of the single pair. Measured (single
+    trajectory, interleaved; a fresh process's first call with an empty cache):
+    single pair (2 states) 90 -> 61 ns a step, first call 10.6 -> 14.0 s; three-gear idler
+    (12) 171 -> 142 ns, but 13.3 -> 24.8 s, as its step is no longer compiled beside the
+    loop in a second process (kernels/warmup.py); locomotive (22) 309 -> 335 ns, its larger
+    body crowding the loop's registers. Embedded pairs keep the call: their loop steps in
+    two places."""
+    if n_state > INLINE_STEP_MAX_STATE:
+        return frozenset()
+    return frozenset(f"rk_step_{name}" for name, tableau in METHODS.items() if not tableau.adaptive)
 
 
 _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
@@ -88,14 +105,16 @@ INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
                     "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces", "_mirror_surfaces",
                     "_mirror_sides"})
+#: gear trains with at most this many state numbers get their fixed steps inlined (inlined_steps)
+INLINE_STEP_MAX_STATE = 4
 
 
-def _decorate(match: re.Match) -> str:
+def _decorate(match: re.Match, inlined: frozenset) -> str:
     # no reference counting (_nrt=False): the kernels allocate nothing and only borrow the
     # caller's arrays, and counting every array view costs more than the equations. Calls
     # are left to LLVM's inliner: numba-level inlining of the whole core into the member
     # loop ran 15 % faster but tripled the compile time (45 s against 16 s, cold)
-    inline = ', inline="always"' if match.group(1) in INLINE else ""
+    inline = ', inline="always"' if match.group(1) in inlined else ""
     return f'@numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False{inline})\n{match.group(0)}'
 
 

@@ -96,15 +96,18 @@ def _blocks(method: str, pr, ct, out, ws, bs, mesh_sign) -> list[tuple[str, tupl
 
 
 def callees(module, entry: str, arguments: tuple) -> list[tuple[str, tuple, bool]]:
-    """The callees worth compiling ahead of `entry` (integrate_members_<m>, integrate_blocks_<m>[_tangent])."""
+    """The callees worth compiling ahead of `entry` (integrate_members_<m>, integrate_blocks_<m>[_tangent]);
+    not those numba inlines into it (a small gear train's fixed step: they have no code of their own)."""
     if entry.startswith("integrate_members_"):
         method = entry.removeprefix("integrate_members_")
         pr, ct, out, ws, mesh_sign = arguments[:5]
-        return _member_loop(method, getattr(module, f"IS_ADAPTIVE_{method}"), pr, ct, out, ws, mesh_sign)
-    if entry.startswith("integrate_blocks_"):
+        calls = _member_loop(method, getattr(module, f"IS_ADAPTIVE_{method}"), pr, ct, out, ws, mesh_sign)
+    elif entry.startswith("integrate_blocks_"):
         pr, ct, out, ws, bs, mesh_sign = arguments[:6]
-        return _blocks(entry.removeprefix("integrate_blocks_"), pr, ct, out, ws, bs, mesh_sign)
-    return []
+        calls = _blocks(entry.removeprefix("integrate_blocks_"), pr, ct, out, ws, bs, mesh_sign)
+    else:
+        return []
+    return [call for call in calls if getattr(module, call[0]).targetoptions.get("inline") != "always"]
 
 
 def signature(arguments: tuple) -> tuple:
