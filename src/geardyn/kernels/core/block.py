@@ -103,33 +103,41 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 done += 1
                 _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.mesh_side, bs.mesh_level, bs.mesh_tol, bs.turning,
                             bs.crossed, done >= 2)
-                for l in range(L):
-                    if not bs.active[l]:
-                        continue
-                    m = first + l
+                # the scalar observers only where a lane was flagged (or series are recorded)
+                flagged = False
+                for l in range(LANES):  # noqa: F821
+                    flagged |= bs.turning[l] | bs.crossed[l]
+                if flagged or ct.series_stride > 0:
+                    for l in range(L):
+                        if not bs.active[l]:
+                            continue
+                        m = first + l
+                        h = S[S_H + l]  # noqa: F821
+                        s = step_index * h
+                        tau = k * bs.period[l] + (s + h)     # the scalar path's refine_kv time, from the run's start
+                        if bs.turning[l]:
+                            for j in range(N_MESH):  # noqa: F821
+                                refine_peak(out, m, j, bs.tau_old[l], bs.tau_mid[l], tau,  # noqa: F821
+                                            KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l],  # noqa: F821
+                                            OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l])  # noqa: F821
+                        if bs.crossed[l]:
+                            surfaces = _surfaces(bs, l)
+                            lane_row(OB, l, ws.obs0)
+                            lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                            bs.evaluations[l] += record_crossings(  # noqa: F821 (observers.py)
+                                out, m, k, pr.tau0[m] + k * bs.period[l] + s, mesh_sign, bs.side[l], 2 * N_MESH,  # noqa: F821
+                                ws.obs0, ws.obs1, bs.p_rows[l, 0], s, h, ws.y, ws.f, ws.y1, ws.f1, ws.K, ct.dense,
+                                bs.p_rows[l], pr.cf, surfaces, ws.z_tmp, ws.obs_tmp)
+                            _mirror_sides(bs, l)
+                        if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
+                            lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                            record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
+                # every lane's last two step-end times and evaluations, in one pass over the lanes
+                for l in range(LANES):  # noqa: F821
                     h = S[S_H + l]  # noqa: F821
-                    s = step_index * h
-                    tau = k * bs.period[l] + (s + h)     # the scalar path's refine_kv time, from the run's start
-                    if bs.turning[l]:
-                        for j in range(N_MESH):  # noqa: F821
-                            refine_peak(out, m, j, bs.tau_old[l], bs.tau_mid[l], tau,  # noqa: F821
-                                        KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l],  # noqa: F821
-                                        OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l])  # noqa: F821
-                    if bs.crossed[l]:
-                        surfaces = _surfaces(bs, l)
-                        lane_row(OB, l, ws.obs0)
-                        lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
-                        bs.evaluations[l] += record_crossings(  # noqa: F821 (observers.py)
-                            out, m, k, pr.tau0[m] + k * bs.period[l] + s, mesh_sign, bs.side[l], 2 * N_MESH,  # noqa: F821
-                            ws.obs0, ws.obs1, bs.p_rows[l, 0], s, h, ws.y, ws.f, ws.y1, ws.f1, ws.K, ct.dense,
-                            bs.p_rows[l], pr.cf, surfaces, ws.z_tmp, ws.obs_tmp)
-                        _mirror_sides(bs, l)
-                    if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
-                        lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
-                        record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
                     bs.tau_old[l] = bs.tau_mid[l]
-                    bs.tau_mid[l] = tau
-                    bs.evaluations[l] += evaluations_per_step
+                    bs.tau_mid[l] = k * bs.period[l] + (step_index * h + h)
+                    bs.evaluations[l] += evaluations_per_step if bs.active[l] else 0
                 # the step's end is the next step's start
                 for j in range(N_MESH):  # noqa: F821
                     for l in range(LANES):  # noqa: F821
