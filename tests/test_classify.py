@@ -229,3 +229,43 @@ def test_detect_periods_of_many_sequences_equal_detect_period_one_by_one():
         expected = [detect_period(P[:, m], max_period) for m in range(P.shape[1])]
         assert detect_periods(P, max_period).tolist() == expected
         assert len(set(expected)) >= 4
+
+
+@pytest.mark.parametrize("grouping", ["alone", "ensemble"])
+def test_settling_in_the_kernel_equals_the_chunk_by_chunk_loop(grouping, monkeypatch):
+    """Fixed-step transients settle inside the kernel (each member stops at the first chunk's
+    end where its sigma_n points repeat). Every field of every point equals what the
+    chunk-by-chunk loop in Python gives (settled_periods on the same points), on the
+    locomotive from periodic to chaotic motions, alone (scalar path) and as one ensemble
+    (block path), with a chunk that does not divide the maximum, and with members that
+    diverge (omega = 0.05 at 64 steps a period)."""
+    import geardyn
+    import geardyn.analysis.attractor as attractor
+    from geardyn.analysis.simulate import initial_state
+    from geardyn.options import SolverOptions
+
+    system = geardyn.load("locomotive")
+    cs = system.compile("reduced")
+    omegas = np.array([0.05, 0.3, 0.62, 0.9, 1.2, 1.5, 1.8, 2.1, 2.4, 2.8, 0.05])
+    columns = np.repeat(cs.column[:, None], omegas.size, axis=1)
+    columns[cs.layout.omega] = omegas
+    states = np.repeat(initial_state(system, "reduced")[:, None], omegas.size, axis=1)
+    options = SolverOptions(steps_per_period=64, chunk=12, transient_min=20, transient_max=100, max_period=16,
+                            record_min=8, samples=16)
+    groups = [[m] for m in range(omegas.size)] if grouping == "alone" else [list(range(omegas.size))]
+
+    def points(in_kernel):
+        monkeypatch.setattr(attractor, "SETTLE_IN_KERNEL", in_kernel)
+        return [res for g in groups for res in attractor.settle_points(cs, columns[:, g], states[:, g], 1.0, options)]
+
+    kernel, loop = points(True), points(False)
+    transients = [r.transient_periods for r in kernel]
+    assert kernel[0].status != "ok" and kernel[-1].status != "ok" and kernel[1].status == "ok"
+    assert min(transients[1:-1]) < 100 and max(transients) == 108     # some settled, some ran every chunk
+    for a, b in zip(kernel, loop):
+        for name in a.__dataclass_fields__:
+            x, y = getattr(a, name), getattr(b, name)
+            if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+                assert np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True), name
+            else:
+                assert x == y or (x != x and y != y), (name, x, y)

@@ -55,6 +55,27 @@ LANE_MIN = 8
 LANE_MIN_TANGENT = 6
 
 
+@dataclass(frozen=True)
+class Settle:
+    """Stop a member of a fixed-step run once its sigma_n points repeat: checked at the end
+    of every `chunk`-th period from period `first` on, with the test of
+    analysis.classify.settled_periods (periods up to `max_period`, within `tolerance`, over
+    at least `compared` points, among the last 2 max_period + 2)."""
+
+    chunk: int
+    first: int
+    max_period: int
+    tolerance: float
+    compared: int = 8
+
+    def controls(self) -> dict:
+        if self.chunk < 1:
+            raise GeardynInputError("settle.chunk", self.chunk, "must be >= 1")
+        return dict(settle_chunk=self.chunk, settle_from=self.first, settle_keep=2 * self.max_period + 2,
+                    settle_max_period=self.max_period, settle_tolerance=self.tolerance,
+                    settle_compared=self.compared)
+
+
 def steps_per_period(omega: float, omega_max: float, resolution: float = DEFAULT_RESOLUTION,
                      minimum: int = MIN_STEPS_PER_PERIOD) -> int:
     """Steps per forcing period: resolves the fastest mode, a multiple of 4."""
@@ -85,7 +106,8 @@ class FixedRun:
     kv_min: np.ndarray
     log_growth: np.ndarray       # (P, M) log of tangent growth per period (with_tangent)
     status: np.ndarray           # (M,) STATUS_* code per member
-    stats: dict                  # per-member arrays: accepted, rejected, events, rhs_evaluations, status
+    stats: dict                  # per-member arrays: accepted, rejected, events, rhs_evaluations, status,
+    #                              settled (the period n after which a settling run stopped; 0: none)
     series_tau: np.ndarray | None = None   # (S, M)
     series_x: np.ndarray | None = None     # (S, nm, M)
     series_v: np.ndarray | None = None
@@ -180,11 +202,13 @@ def _controls(tableau: ButcherTableau, **kw) -> Controls:
     values = dict(**_method_arrays(tableau.name), adaptive=False, n_periods=0, n_steps=1, table_cos=np.ones((1, stages)),
                   table_sin=np.zeros((1, stages)), rtol=1e-9, atol=1e-11, h0=0.0, fixed_steps=0,
                   locate_events=False, max_steps=0, series_stride=0, samples_per_period=0, renormalise=False,
-                  track_extremes=False)
+                  track_extremes=False, settle_chunk=0, settle_from=0, settle_keep=0, settle_max_period=0,
+                  settle_tolerance=0.0, settle_compared=0)
     values.update(kw)
-    for name in ("method", "n_periods", "n_steps", "fixed_steps", "max_steps", "series_stride", "samples_per_period"):
+    for name in ("method", "n_periods", "n_steps", "fixed_steps", "max_steps", "series_stride", "samples_per_period",
+                 "settle_chunk", "settle_from", "settle_keep", "settle_max_period", "settle_compared"):
         values[name] = int(values[name])
-    for name in ("rtol", "atol", "h0", "error_exponent"):
+    for name in ("rtol", "atol", "h0", "error_exponent", "settle_tolerance"):
         values[name] = float(values[name])
     for name in ("fsal", "adaptive", "locate_events", "renormalise", "track_extremes"):
         values[name] = bool(values[name])
@@ -348,7 +372,7 @@ def _tangents(n_state: int, M: int, tangent, with_tangent: bool, monodromy: bool
 def _wrap(system, problem, outputs, P, tau_end, tangent, with_tangent, monodromy, extremes,
           series_tau=None, crossing_capacity=0) -> FixedRun:
     stats = outputs.stats
-    names = ("accepted", "rejected", "events", "rhs_evaluations", "status")
+    names = ("accepted", "rejected", "events", "rhs_evaluations", "status", "settled")
     run = FixedRun(problem.state, problem.tangent[0] if with_tangent else tangent, tau_end, outputs.section_x,
                    outputs.section_v, outputs.impacts_drive, outputs.impacts_back, outputs.kv_max[:P],
                    outputs.kv_min[:P], outputs.log_growth[:P], stats[arguments.STATUS].copy(),
@@ -374,7 +398,7 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
               n_steps: int, *, method: str = "rk4", tau0: np.ndarray | None = None,
               tangent: np.ndarray | None = None, with_tangent: bool = False, series_stride: int = 0,
               crossing_capacity: int = 0, block: int = MIN_TASK, parallel: bool = False,
-              extremes: bool = False) -> FixedRun:
+              extremes: bool = False, settle: Settle | None = None) -> FixedRun:
     """Integrate an ensemble over n_periods forcing periods with n_steps fixed steps each.
 
     parameters: (n_rows, M) per-member parameter columns; state: (2 n_coord, M).
@@ -383,7 +407,9 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
     is the log of its growth per period (the largest Lyapunov exponent's samples).
     series_stride > 0: record x, v, K_v every that many steps. crossing_capacity > 0:
     keep that many section crossings per member. extremes: every mesh deformation's and
-    bearing coordinate's extremes over the run, with their times.
+    bearing coordinate's extremes over the run, with their times. settle: stop each member
+    once its sigma_n points repeat (`Settle`); `stats["settled"]` is then the period found
+    (0: none) and `stats["accepted"] // n_steps` the periods run.
     parallel: spread the members over the cores (threads, each at least `block` members);
     otherwise run on the calling thread with the GIL released, for executors that
     parallelise over tasks. Neither changes a number: members are integrated independently.
@@ -402,7 +428,8 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
     stride = int(series_stride)
     n_series = (P * n_steps) // stride + 1 if stride > 0 else 1
     controls = _controls(tableau, n_periods=P, n_steps=n_steps, table_cos=cos_t, table_sin=sin_t,
-                         series_stride=stride, renormalise=with_tangent, track_extremes=extremes)
+                         series_stride=stride, renormalise=with_tangent, track_extremes=extremes,
+                         **(settle.controls() if settle is not None else {}))
     outputs = _outputs(system, M, P, n_series, crossing_capacity, extremes)
     _run_kernel(system, problem, controls, outputs, parallel, block)
     h = 2 * math.pi / (problem.par[0] * n_steps)

@@ -20,10 +20,15 @@ from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_P
                                        settled_periods)
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError
-from geardyn.integrate import run_adaptive, run_fixed, steps_per_period
+from geardyn.integrate import Settle, run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
 from geardyn.schema import Motion, MotionKind, Status
+
+#: fixed-step transients settle inside the kernel (`_settle_in_kernel`); False: chunk by chunk
+#: in Python, the same test on the same points (what the tests compare the kernel with)
+SETTLE_IN_KERNEL = True
+
 
 def member_status(run) -> np.ndarray:
     """Status code (schema.Status) of every member of an integrator run, shape (M,).
@@ -182,6 +187,11 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
             options.value("early_stop")
     transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
     active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
+    if early and active.size and not options.adaptive and SETTLE_IN_KERNEL:
+        # one kernel call: each member stops at the first chunk's end where it has settled
+        _settle_in_kernel(cs, columns, state, n_steps, options, transient_max, chunk, transient_min,
+                          settle_tol, done_transient, detected, failed)
+        active = active[:0]
     # sigma_n points (x and v of all meshes) of the active members, (periods, member, 2 nm): the
     # active members have all run the same chunks, so their histories have one length
     G, blocks = _deformation_matrix(cs), _te_blocks(cs)
@@ -235,6 +245,27 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
                           np.arange(tangent.size), columns, n_steps, options, lyapunov, done_transient, int(R),
                           cs.mesh_sign, nm, samples)
     return results  # type: ignore[return-value]
+
+
+def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: SolverOptions, transient_max, chunk,
+                      transient_min, settle_tol, done_transient, detected, failed) -> None:
+    """The transient of fixed-step members in one kernel call, each stopping at the end of
+    the first chunk of periods (from transient_min on) where its sigma_n points have
+    settled: the same test at the same period ends on the same points as the chunk by
+    chunk loop of `_settle_group` (adaptive runs keep that loop: their step size would
+    start afresh at each chunk), without a call and a test in Python per chunk. Fills
+    state, done_transient, detected, failed in place."""
+    periods = -(-transient_max // chunk) * chunk
+    run = run_fixed(cs, columns, state, periods, n_steps, method=options.method,
+                    settle=Settle(chunk, transient_min, options.max_period, settle_tol))
+    state[:] = run.state
+    status = member_status(run)
+    ok = status == Status.OK
+    ran = run.stats["accepted"] // n_steps
+    # a member that failed has run the chunk it failed in (as chunk by chunk)
+    done_transient[:] = np.where(ok, ran, np.minimum(-(-np.maximum(ran, 1) // chunk) * chunk, periods))
+    detected[:] = np.where(ok, run.stats["settled"], 0)
+    failed[~ok] = status[~ok]
 
 
 def _classify_run(results, run, batch, members, rows, columns, n_steps, options, lyapunov, done_transient, R,

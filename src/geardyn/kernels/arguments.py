@@ -15,10 +15,15 @@ Problem = namedtuple("Problem", "state tangent par cf tau0")
 #: controller: adaptive (bool); fixed steps: n_steps per period and the phase tables
 #: (n_steps, stages); adaptive: rtol, atol, h0, fixed_steps, locate_events, max_steps;
 #: both: n_periods, series_stride (fixed: every k steps), samples_per_period (adaptive),
-#: renormalise (Lyapunov: unit tangent every period), track_extremes
+#: renormalise (Lyapunov: unit tangent every period), track_extremes; settling (a member stops
+#: once its sigma_n points repeat, observers.settled_period): every settle_chunk periods from
+#: settle_from on (0: never), over the last settle_keep points, periods up to settle_max_period,
+#: within settle_tolerance, compared over at least settle_compared points
 Controls = namedtuple("Controls", "method b c b_error dense fsal error_exponent adaptive n_periods "
                                   "n_steps table_cos table_sin rtol atol h0 fixed_steps locate_events max_steps "
-                                  "series_stride samples_per_period renormalise track_extremes")
+                                  "series_stride samples_per_period renormalise track_extremes "
+                                  "settle_chunk settle_from settle_keep settle_max_period settle_tolerance "
+                                  "settle_compared")
 
 #: per period (P + 1 or P, nm, M): sections, impacts, K_v extremes; log_growth (P, M);
 #: series (S, nm, M); crossings (C, M) and count (M,); extremes (nm + nb, M) of every
@@ -48,8 +53,8 @@ Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old t
                             "turning crossed")
 
 # rows of Outputs.stats
-ACCEPTED, REJECTED, EVENTS, RHS_EVALUATIONS, STATUS = 0, 1, 2, 3, 4
-N_STATS = 5
+ACCEPTED, REJECTED, EVENTS, RHS_EVALUATIONS, STATUS, SETTLED = 0, 1, 2, 3, 4, 5
+N_STATS = 6
 # member status codes (geardyn.integrate re-exports them with names)
 OK, DIVERGED, MAX_STEPS, STEP_UNDERFLOW = 0, 1, 2, 3
 STATUS_NAMES = ("ok", "diverged", "max_steps", "step_underflow")

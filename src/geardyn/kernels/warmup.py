@@ -73,7 +73,8 @@ def _member_loop(method: str, adaptive: bool, pr, ct, out, ws, mesh_sign) -> lis
              ("observe", (y1, F8, F8, p, cf, ws.obs1), False),
              _record_crossings(pr, ct, out, ws, mesh_sign),
              ("update_extremes", (out, I8, F8, F8, F8, F8, ws.obs0, ws.obs1, y, f, y1, f1, K, dense, p, cf, ws.z_tmp,
-                                  ws.obs_tmp), False)]
+                                  ws.obs_tmp), False),
+             ("settled_period", (out, I8, I8, ct), False)]
     if adaptive:
         calls += [(f"tangent_step_{method}", (ws.W, F8, ws.cw, ws.sw, ws.Z, p, cf, ws.W1, ws.engaged, BOOL), True),
                   ("error_norm", (y, y1, K, F8, ct.b_error, F8, F8), False),
@@ -92,7 +93,8 @@ def _blocks(method: str, pr, ct, out, ws, bs, mesh_sign) -> list[tuple[str, tupl
             ("observe", (ws.y, F8, F8, bs.p_rows[0], pr.cf, ws.obs0), False),
             ("_scan_lanes", (bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.mesh_side, bs.mesh_level, bs.mesh_tol,
                              bs.turning, bs.crossed, BOOL), False),
-            _record_crossings(pr, ct, out, ws, mesh_sign)]
+            _record_crossings(pr, ct, out, ws, mesh_sign),
+            ("settled_period", (out, I8, I8, ct), False)]
 
 
 def callees(module, entry: str, arguments: tuple) -> list[tuple[str, tuple, bool]]:

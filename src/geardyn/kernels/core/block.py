@@ -173,6 +173,14 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                         _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
                     _finish(pr, out, bs, ws, first, l, k * n_steps, S_DIVERGED)  # noqa: F821
                     n_active -= 1
+                elif ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
+                    n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
+                    if n_settled > 0:
+                        if k < P:
+                            _flush_kv(out, k, m, KV_MAX, KV_MIN, l)      # as for a member that diverges
+                        out.stats[ST_SETTLED, m] = n_settled  # noqa: F821 (drive.py)
+                        _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK)  # noqa: F821
+                        n_active -= 1
         for l in range(L):
             if bs.active[l]:
                 lane_row(S[S_Y:], l, ws.y)  # noqa: F821

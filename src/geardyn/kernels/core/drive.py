@@ -25,7 +25,7 @@ BOUNDARY_STRETCH = 1.05
 MAX_REFINEMENTS = 4
 #: smallest step as a fraction of the period before giving up
 MIN_STEP_FRACTION = 1e-13
-ST_ACCEPTED, ST_REJECTED, ST_EVENTS, ST_RHS, ST_STATUS = 0, 1, 2, 3, 4
+ST_ACCEPTED, ST_REJECTED, ST_EVENTS, ST_RHS, ST_STATUS, ST_SETTLED = 0, 1, 2, 3, 4, 5
 S_OK, S_DIVERGED, S_MAX_STEPS, S_STEP_UNDERFLOW = 0, 1, 2, 3
 LIMIT = 1e6
 
@@ -276,6 +276,11 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                 if not finite_and_bounded(y):
                     status = S_DIVERGED
                     break
+                if ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
+                    n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
+                    if n_settled > 0:
+                        out.stats[ST_SETTLED, m] = n_settled
+                        break
             else:
                 s = s_step_end
                 step_index += 1

@@ -125,6 +125,37 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
     return evaluations
 
 
+def settled_period(out, m, k, ct):
+    """The smallest n <= ct.settle_max_period with which member m's sigma_n points up to
+    period k repeat (0: none), as analysis.classify.settled_periods finds it: among the
+    last ct.settle_keep points, the last point returns after n periods, and the last
+    max(2 n, n + ct.settle_compared) points repeat with period n, every x and v of every
+    mesh within ct.settle_tolerance (a NaN or inf never compares equal)."""
+    K = min(k + 1, ct.settle_keep)
+    longest = min(ct.settle_max_period, K - ct.settle_compared, K // 2)
+    for n in range(1, longest + 1):
+        if not _same_section(out, m, k, k - n, ct.settle_tolerance):
+            continue
+        window = max(2 * n, n + ct.settle_compared)
+        repeats = True
+        for i in range(k + 1 - window, k + 1 - n):
+            if not _same_section(out, m, i + n, i, ct.settle_tolerance):
+                repeats = False
+                break
+        if repeats:
+            return n
+    return 0
+
+
+def _same_section(out, m, a, b, tolerance):
+    """sigma_n points a and b of member m are the same (every mesh's x and v within tolerance)."""
+    for j in range(N_MESH):  # noqa: F821
+        if not (abs(out.section_x[a, j, m] - out.section_x[b, j, m]) <= tolerance
+                and abs(out.section_v[a, j, m] - out.section_v[b, j, m]) <= tolerance):
+            return False
+    return True
+
+
 def _position_rate(q, obs):
     """(position, rate) of observed coordinate q: mesh deformations first, then bearings."""
     if q < N_MESH:  # noqa: F821
