@@ -71,12 +71,13 @@ def detect_periods(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
     out = np.zeros(M, dtype=np.int64)
     pending = np.isfinite(pts).all(axis=(0, 2))
     n_max = min(max_period, K // min_repeats)
-    if n_max >= 1 and K >= 2:
-        # a sequence of period n repeats at its last point too: that one comparison for every n at
-        # once leaves the full test to the few candidates (aperiodic members have almost none)
-        with np.errstate(invalid="ignore"):
-            candidate = np.abs(pts[K - 1 - np.arange(1, n_max + 1)] - pts[K - 1][None]).max(axis=2) <= tolerance
-    for n in range(1, n_max + 1):
+    if n_max < 1 or K < 2:
+        return out
+    # a sequence of period n repeats at its last point too: that one comparison for every n at
+    # once leaves the full test to the few candidates (aperiodic members have almost none)
+    with np.errstate(invalid="ignore"):
+        candidate = np.abs(pts[K - 1 - np.arange(1, n_max + 1)] - pts[K - 1][None]).max(axis=2) <= tolerance
+    for n in np.flatnonzero(candidate.any(axis=1)) + 1:
         if K - n < 1 or not pending.any():
             break
         members = np.flatnonzero(pending & candidate[n - 1])
