@@ -28,6 +28,13 @@ from geardyn.schema import Motion, MotionKind, Status
 #: fixed-step transients settle inside the kernel (`_settle_in_kernel`); False: chunk by chunk
 #: in Python, the same test on the same points (what the tests compare the kernel with)
 SETTLE_IN_KERNEL = True
+#: ... for at most this many members at once. In the kernel a block of 16 members runs until
+#: its slowest member has settled; chunk by chunk, the members still settling are packed
+#: into full blocks again after every chunk, which wins for larger ensembles whose
+#: transients differ (a 10^4-member census of the locomotive in batches of 64: 20.4 s of CPU
+#: chunk by chunk, 26.1 s in the kernel), while a chain or a map's row group of up to 16
+#: members gains (benchmarks/README.md)
+SETTLE_IN_KERNEL_MAX_MEMBERS = 16
 
 
 def member_status(run) -> np.ndarray:
@@ -187,7 +194,7 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
             options.value("early_stop")
     transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
     active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
-    if early and active.size and not options.adaptive and SETTLE_IN_KERNEL:
+    if early and active.size and not options.adaptive and SETTLE_IN_KERNEL and M <= SETTLE_IN_KERNEL_MAX_MEMBERS:
         # one kernel call: each member stops at the first chunk's end where it has settled
         _settle_in_kernel(cs, columns, state, n_steps, options, transient_max, chunk, transient_min,
                           settle_tol, done_transient, detected, failed)
