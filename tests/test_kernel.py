@@ -212,6 +212,33 @@ def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method
         assert np.array_equal(scalar.stats[key], block.stats[key]), key
 
 
+def test_a_settling_run_stops_each_member_alike_on_both_paths(monkeypatch):
+    """run_fixed(settle=...): members whose sigma_n points repeat stop at a chunk's end, the
+    others run on; 21 members on the block path equal each member on the scalar path bit for
+    bit (states, sections, K_v, statistics with the periods found), one member diverging."""
+    from geardyn.integrate import Settle
+
+    cs, columns, states = ensemble("reduced", 1.05, 21, spread=3.0)
+    columns[cs.layout.omega, 19] = 0.05                   # diverges in its first period
+    # a tolerance some members meet after 4 or 6 periods (their last three sigma_n points
+    # within 0.45 of each other), one at the run's end (8), the others never
+    settle = Settle(chunk=2, first=4, max_period=1, tolerance=0.45, compared=2)
+    run = lambda c, s: run_fixed(cs, c, s, 8, 64, crossing_capacity=100, settle=settle)
+    block = run(columns, states)
+    periods = block.stats["accepted"] // 64
+    assert block.status[19] == STATUS_DIVERGED
+    stopped = (block.stats["settled"] > 0) & (periods < 8)
+    assert stopped.any() and (periods[block.status == STATUS_OK] == 8).any()
+    assert set(periods[stopped]) == {4, 6} and ((block.stats["settled"] > 0) & (periods == 8)).any()
+    assert np.isnan(block.section_x[periods[stopped].max() + 1:, :, stopped]).all()   # nothing after the stop
+    _scalar_only(monkeypatch)
+    for m in range(21):
+        one = run(columns[:, [m]], states[:, [m]])
+        assert_member_equal(one, block, m)
+        for key in block.stats:
+            assert np.array_equal(one.stats[key][0], block.stats[key][m]), (key, m)
+
+
 def run_reference_case():
     """The case stored in tests/data: 5 members, 8 periods with a tangent, then 4 more with
     series and crossings, restarted from the first run's state."""
