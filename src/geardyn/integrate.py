@@ -335,9 +335,10 @@ def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> n
 
     One task per thread would leave a core idle as soon as its members turn out cheaper
     than the other's (an omega sweep's impacting members cost more than its quiet ones),
-    so a parallel run is cut into up to TASKS_PER_THREAD tasks per thread, each at least
-    min_task members, and the pool's threads take them as they come free. A block-path
-    run is cut at whole blocks, so every task but the last is made of full blocks."""
+    so a parallel run is cut into up to TASKS_PER_THREAD tasks per thread, and the pool's
+    threads take them as they come free. Every task but the last holds at least min_task
+    members; a block-path run is cut at whole blocks, so every task but the last is made
+    of full blocks (the last holds what remains)."""
     if threads <= 1 or members < 2 * min_task:
         return np.array([0, members])
     unit = LANES if in_blocks else min_task
