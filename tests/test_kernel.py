@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -158,14 +159,8 @@ def test_a_run_cut_into_many_tasks_gives_the_serial_numbers(path, monkeypatch):
 
 def _member(run, m):
     """Member m of a run as a run of one member (the arrays' last axis cut to [m])."""
-    class One:
-        pass
-    one = One()
-    for name in OUTPUTS:
-        value = getattr(run, name)
-        setattr(one, name, None if value is None else value[..., [m]])
-    one.crossings = [run.crossings[m]]
-    return one
+    arrays = {name: None if getattr(run, name) is None else getattr(run, name)[..., [m]] for name in OUTPUTS}
+    return SimpleNamespace(**arrays, crossings=[run.crossings[m]])
 
 
 def _scalar_only(monkeypatch):

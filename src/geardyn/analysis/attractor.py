@@ -181,47 +181,19 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     M = columns.shape[1]
     nm = cs.n_mesh
     state = states.copy()
-    max_period = options.max_period
     done_transient = np.zeros(M, dtype=int)
     detected = np.zeros(M, dtype=int)
     failed = np.zeros(M, dtype=int)           # Status of members whose transient failed
-    keep = 2 * max_period + 2
     fixed_transient = options.transient
     if fixed_transient is not None:
         transient_max, chunk, early = fixed_transient, max(fixed_transient, 1), False
     else:
         transient_max, chunk, early = options.value("transient_max"), options.value("chunk"), \
             options.value("early_stop")
-    transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
-    active = np.arange(M) if transient_max > 0 else np.zeros(0, dtype=int)
-    if early and active.size and not options.adaptive and SETTLE_IN_KERNEL and M <= SETTLE_IN_KERNEL_MAX_MEMBERS:
-        # one kernel call: each member stops at the first chunk's end where it has settled
-        _settle_in_kernel(cs, columns, state, n_steps, options, transient_max, chunk, transient_min,
-                          settle_tol, done_transient, detected, failed)
-        active = active[:0]
-    # sigma_n points (x and v of all meshes) of the active members, (periods, member, 2 nm): the
-    # active members have all run the same chunks, so their histories have one length
-    G, blocks = _deformation_matrix(cs), _te_blocks(cs)
-    history = np.stack([_features(cs, columns[:, m], state[:, m], G, blocks) for m in active])[None] \
-        if active.size else np.zeros((1, 0, 2 * nm))
-    while active.size:
-        periods = chunk     # whole chunks: a transient_max that is not a multiple of chunk is rounded up
-        run = integrate_periods(cs, columns[:, active], state[:, active], periods, n_steps, options)
-        state[:, active] = run.state
-        status = member_status(run)
-        done_transient[active] += periods
-        ok = status == Status.OK
-        failed[active[~ok]] = status[~ok]
-        points = np.concatenate([run.section_x[1:], run.section_v[1:]], axis=1).transpose(0, 2, 1)
-        history = np.concatenate([history[:, ok], points[:, ok]], axis=0)[-keep:]
-        active = active[ok]
-        going = np.ones(active.size, dtype=bool)
-        if early and active.size and done_transient[active[0]] >= transient_min:
-            n = settled_periods(history, max_period, settle_tol)
-            detected[active] = n
-            going = n == 0
-        going &= done_transient[active] < transient_max
-        active, history = active[going], history[:, going]
+    if transient_max > 0 and M > 0:
+        in_kernel = early and not options.adaptive and SETTLE_IN_KERNEL and M <= SETTLE_IN_KERNEL_MAX_MEMBERS
+        settle = _settle_in_kernel if in_kernel else _settle_in_chunks
+        settle(cs, columns, state, n_steps, options, transient_max, chunk, early, done_transient, detected, failed)
     results: list[PointResult | None] = [None] * M
     if options.periods is not None:
         record = np.full(M, int(options.periods))
@@ -254,17 +226,50 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     return results  # type: ignore[return-value]
 
 
+def _settle_in_chunks(cs: CompiledSystem, columns, state, n_steps, options: SolverOptions, transient_max, chunk,
+                      early, done_transient, detected, failed) -> None:
+    """The transient chunk by chunk: after each chunk of periods (from transient_min on, with
+    early), the members whose sigma_n points have settled stop, and the others run the next
+    chunk together. Fills state, done_transient, detected, failed in place."""
+    max_period, keep = options.max_period, 2 * options.max_period + 2
+    transient_min, settle_tol = options.value("transient_min"), options.value("settle_tolerance")
+    active = np.arange(columns.shape[1])
+    # sigma_n points (x and v of all meshes) of the active members, (periods, member, 2 nm): the
+    # active members have all run the same chunks, so their histories have one length
+    G, blocks = _deformation_matrix(cs), _te_blocks(cs)
+    history = np.stack([_features(cs, columns[:, m], state[:, m], G, blocks) for m in active])[None]
+    while active.size:
+        periods = chunk     # whole chunks: a transient_max that is not a multiple of chunk is rounded up
+        run = integrate_periods(cs, columns[:, active], state[:, active], periods, n_steps, options)
+        state[:, active] = run.state
+        status = member_status(run)
+        done_transient[active] += periods
+        ok = status == Status.OK
+        failed[active[~ok]] = status[~ok]
+        points = np.concatenate([run.section_x[1:], run.section_v[1:]], axis=1).transpose(0, 2, 1)
+        history = np.concatenate([history[:, ok], points[:, ok]], axis=0)[-keep:]
+        active = active[ok]
+        going = np.ones(active.size, dtype=bool)
+        if early and active.size and done_transient[active[0]] >= transient_min:
+            n = settled_periods(history, max_period, settle_tol)
+            detected[active] = n
+            going = n == 0
+        going &= done_transient[active] < transient_max
+        active, history = active[going], history[:, going]
+
+
 def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: SolverOptions, transient_max, chunk,
-                      transient_min, settle_tol, done_transient, detected, failed) -> None:
+                      early, done_transient, detected, failed) -> None:
     """The transient of fixed-step members in one kernel call, each stopping at the end of
     the first chunk of periods (from transient_min on) where its sigma_n points have
     settled: the same test at the same period ends on the same points as the chunk by
     chunk loop of `_settle_group` (adaptive runs keep that loop: their step size would
     start afresh at each chunk), without a call and a test in Python per chunk. Fills
-    state, done_transient, detected, failed in place."""
+    state, done_transient, detected, failed in place (early: always, for this one)."""
     periods = -(-transient_max // chunk) * chunk
     run = run_fixed(cs, columns, state, periods, n_steps, method=options.method,
-                    settle=Settle(chunk, transient_min, options.max_period, settle_tol))
+                    settle=Settle(chunk, options.value("transient_min"), options.max_period,
+                                  options.value("settle_tolerance")))
     state[:] = run.state
     status = member_status(run)
     ok = status == Status.OK

@@ -77,8 +77,8 @@ def detect_periods(points: np.ndarray, max_period: int = DEFAULT_MAX_PERIOD,
     # once leaves the full test to the few candidates (aperiodic members have almost none)
     with np.errstate(invalid="ignore"):
         candidate = np.abs(pts[K - 1 - np.arange(1, n_max + 1)] - pts[K - 1][None]).max(axis=2) <= tolerance
-    for n in np.flatnonzero(candidate.any(axis=1)) + 1:
-        if K - n < 1 or not pending.any():
+    for n in np.flatnonzero(candidate.any(axis=1)) + 1:     # n <= K // 2: a window always remains
+        if not pending.any():
             break
         members = np.flatnonzero(pending & candidate[n - 1])
         if members.size == 0:
