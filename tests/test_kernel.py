@@ -25,6 +25,7 @@ import geardyn
 from geardyn.analysis.simulate import initial_state
 from geardyn.integrate import (STATUS_DIVERGED, STATUS_OK, default_tangent, kernel, equations, run_adaptive,
                                run_fixed)
+from geardyn.errors import GeardynInputError
 from oracle import NumpyModel
 
 DATA = Path(__file__).parent / "data" / "fixed_kernel_reference.npz"
@@ -232,6 +233,35 @@ def test_a_settling_run_stops_each_member_alike_on_both_paths(monkeypatch):
         assert_member_equal(one, block, m)
         for key in block.stats:
             assert np.array_equal(one.stats[key][0], block.stats[key][m]), (key, m)
+
+
+@pytest.mark.parametrize("tangent", [False, True])
+def test_a_period_count_per_member_gives_each_member_a_run_of_its_own_count(tangent, monkeypatch):
+    """run_fixed with one period count per member: 18 members of 1 to 9 periods, on the
+    block path, each equal bit for bit to that member alone on the scalar path with its own
+    count (states, sections, impacts, K_v with its refined peaks, tangent growth, crossings,
+    statistics and end time); fields past a member's count keep their initial values."""
+    cs, columns, states = ensemble("reduced", 1.05, 18, spread=3.0)
+    periods = np.array([9, 3, 1, 7, 9, 2, 5, 8, 4, 6, 9, 1, 3, 7, 2, 8, 5, 6])
+    run = lambda c, s, P: run_fixed(cs, c, s, P, 64, with_tangent=tangent, crossing_capacity=100)
+    merged = run(columns, states, periods)
+    assert merged.section_x.shape[0] == 10 and merged.kv_max.shape[0] == 9
+    _scalar_only(monkeypatch)
+    for m in range(18):
+        P = int(periods[m])
+        one = run(columns[:, [m]], states[:, [m]], P)
+        per_period = {"section_x": P + 1, "section_v": P + 1, "impacts_drive": P, "impacts_back": P,
+                      "kv_max": P, "kv_min": P, "log_growth": P}
+        window = SimpleNamespace(crossings=merged.crossings, **{
+            name: getattr(merged, name)[:per_period[name]] if name in per_period else getattr(merged, name)
+            for name in OUTPUTS})
+        assert_member_equal(one, window, m)
+        assert np.isnan(merged.section_x[P + 1:, :, m]).all() and np.isinf(merged.kv_max[P:, :, m]).all()
+        assert one.tau_end[0] == merged.tau_end[m]
+        for key in merged.stats:
+            assert np.array_equal(one.stats[key][0], merged.stats[key][m]), (key, m)
+    with pytest.raises(GeardynInputError, match="n_periods"):
+        run(columns, states, np.maximum(periods - 1, 0))
 
 
 def run_reference_case():

@@ -349,7 +349,7 @@ def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> n
     return np.minimum(np.linspace(0, units, n_tasks + 1).astype(int) * unit, members)
 
 
-def _problem(system, parameters, state, tau0, tangent_vectors) -> Problem:
+def _problem(system, parameters, state, tau0, tangent_vectors, periods) -> Problem:
     par = np.ascontiguousarray(parameters, dtype=float)
     Y = np.array(state, dtype=float, order="C", copy=True)
     if Y.ndim != 2 or Y.shape[0] != 2 * system.n_coord:
@@ -358,7 +358,21 @@ def _problem(system, parameters, state, tau0, tangent_vectors) -> Problem:
     if par.shape != (system.layout.n_rows, M):
         raise GeardynInputError("parameters", par.shape, f"must be ({system.layout.n_rows}, {M})")
     tau0 = np.zeros(M) if tau0 is None else np.ascontiguousarray(np.broadcast_to(tau0, (M,)), dtype=float)
-    return Problem(Y, np.ascontiguousarray(tangent_vectors, dtype=float), par, equations(system).coefficients, tau0)
+    return Problem(Y, np.ascontiguousarray(tangent_vectors, dtype=float), par, equations(system).coefficients, tau0,
+                   np.ascontiguousarray(np.broadcast_to(periods, (M,)), dtype=np.int64))
+
+
+def _member_periods(n_periods, M: int) -> np.ndarray:
+    """Forcing periods per member: one count for all, or one per member (each at least 1)."""
+    if np.ndim(n_periods) == 0:
+        if int(n_periods) < 0:
+            raise GeardynInputError("n_periods", n_periods, "must be >= 0")
+        return np.full(M, int(n_periods), dtype=np.int64)
+    periods = np.asarray(n_periods)
+    if periods.shape != (M,) or not np.issubdtype(periods.dtype, np.integer) or (M and periods.min() < 1):
+        raise GeardynInputError("n_periods", periods.tolist() if periods.size < 8 else periods.shape,
+                                f"must be one count, or {M} integers >= 1 (one per member)")
+    return periods.astype(np.int64)
 
 
 def _tangents(n_state: int, M: int, tangent, with_tangent: bool, monodromy: bool) -> np.ndarray:
@@ -402,6 +416,10 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
               extremes: bool = False, settle: Settle | None = None) -> FixedRun:
     """Integrate an ensemble over n_periods forcing periods with n_steps fixed steps each.
 
+    n_periods: one count for every member, or one per member (M,): the outputs then have the
+    longest member's periods, and member m's fields past its own count keep their initial
+    values (NaN sections, zero impacts, infinite K_v extremes); each member's numbers are
+    those of a run of its own count.
     parameters: (n_rows, M) per-member parameter columns; state: (2 n_coord, M).
     with_tangent: integrate the variational equations for one tangent vector per member
     (`tangent`, default a fixed generic vector), renormalised every period; `log_growth`
@@ -423,8 +441,10 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
     n_state = 2 * system.n_coord
     M = np.shape(state)[1]
     T = _tangents(n_state, M, tangent, with_tangent, False)
-    problem = _problem(system, parameters, state, tau0, T)
-    P = int(n_periods)
+    periods = _member_periods(n_periods, M)
+    problem = _problem(system, parameters, state, tau0, T, periods)
+    # the outputs' periods: the longest member's
+    P = int(n_periods) if np.ndim(n_periods) == 0 else int(periods.max(initial=0))
     cos_t, sin_t = _phase_tables(method, int(n_steps))
     stride = int(series_stride)
     n_series = (P * n_steps) // stride + 1 if stride > 0 else 1
@@ -439,7 +459,7 @@ def run_fixed(system: CompiledSystem, parameters: np.ndarray, state: np.ndarray,
         series_tau = problem.tau0[None, :] + np.arange(n_series)[:, None] * stride * h[None, :]
     plain_tangent = None if with_tangent else np.array(tangent if tangent is not None
                                                        else default_tangent(n_state, M), dtype=float)
-    return _wrap(system, problem, outputs, P, problem.tau0 + P * n_steps * h, plain_tangent, with_tangent, False,
+    return _wrap(system, problem, outputs, P, problem.tau0 + periods * n_steps * h, plain_tangent, with_tangent, False,
                  extremes, series_tau, crossing_capacity)
 
 
@@ -493,7 +513,7 @@ def run_adaptive(system: CompiledSystem, parameters: np.ndarray, state: np.ndarr
     n_state = 2 * system.n_coord
     M = np.shape(state)[1]
     T = _tangents(n_state, M, tangent, with_tangent, monodromy)
-    problem = _problem(system, parameters, state, tau0, T)
+    problem = _problem(system, parameters, state, tau0, T, int(n_periods))
     period = 2 * math.pi / problem.par[0]
     cycles = problem.tau0 / period
     if np.any(np.abs(cycles - np.round(cycles)) > 1e-9 * np.maximum(1.0, np.abs(cycles))):

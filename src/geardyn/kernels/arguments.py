@@ -8,8 +8,9 @@ states, nm meshes, nb bearings, P periods, S series samples, C crossing slots.
 from collections import namedtuple
 
 #: state (n, M) in/out; tangent (n_tan, n, M) in/out (n_tan = 0, 1 or n); par (n_rows, M);
-#: cf: the system's structural coefficients; tau0 (M,): start times (multiples of the period)
-Problem = namedtuple("Problem", "state tangent par cf tau0")
+#: cf: the system's structural coefficients; tau0 (M,): start times (multiples of the period);
+#: periods (M,): the forcing periods each member runs, at most the Controls' n_periods
+Problem = namedtuple("Problem", "state tangent par cf tau0 periods")
 
 #: the method (its index among the tableaux, b, c, b_error, dense, fsal, error_exponent) and the
 #: controller: adaptive (bool); fixed steps: n_steps per period and the phase tables

@@ -44,14 +44,14 @@ def lane_row(flat, l, row):
 
 
 def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
-    """Advance members lo..hi-1 in blocks of LANES by ct.n_periods periods (the GIL is released)."""
+    """Advance members lo..hi-1 in blocks of LANES, member m by pr.periods[m] periods (the GIL is released)."""
     n = N_STATE  # noqa: F821 (generated constants)
     n_obs = N_OBSERVED  # noqa: F821
     n_rows = pr.par.shape[0]
     stages = ct.b.shape[0]
     evaluations_per_step = stages - 1 if ct.fsal else stages
     n_steps = ct.n_steps
-    P = ct.n_periods
+    P = ct.n_periods            # the longest member's periods
     tangent = IS_TANGENT_METHOD  # noqa: F821 (lanes.py; a constant per copy)
     S, OB, KV_MAX, KV_MIN, KV_OLD = bs.S, bs.OB, bs.kv_max, bs.kv_min, bs.kv_old
     for first in range(lo, hi, LANES):  # noqa: F821
@@ -119,7 +119,8 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                             for j in range(N_MESH):  # noqa: F821
                                 refine_peak(out, m, j, bs.tau_old[l], bs.tau_mid[l], tau,  # noqa: F821
                                             KV_OLD[j * LANES + l], OB[(2 * N_MESH + j) * LANES + l],  # noqa: F821
-                                            OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l])  # noqa: F821
+                                            OB[OB_1 + (2 * N_MESH + j) * LANES + l], bs.period[l],  # noqa: F821
+                                            pr.periods[m])
                         if bs.crossed[l]:
                             surfaces = _surfaces(bs, l)
                             lane_row(OB, l, ws.obs0)
@@ -161,6 +162,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 if not bs.active[l]:
                     continue
                 m = first + l
+                last = pr.periods[m]
                 _flush_kv(out, k - 1, m, KV_MAX, KV_MIN, l)
                 # the period's end is the next period's first point
                 _start_kv(KV_MAX, KV_MIN, OB, l)
@@ -168,7 +170,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 record_section(out, k, m, ws.obs0)  # noqa: F821
                 lane_row(S[S_Y:], l, ws.y)  # noqa: F821
                 if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
-                    if k < P:
+                    if k < last:
                         # the scalar path has taken the next period's first point before it stops
                         _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
                     _finish(pr, out, bs, ws, first, l, k * n_steps, S_DIVERGED)  # noqa: F821
@@ -176,15 +178,14 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 elif ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
                     n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
                     if n_settled > 0:
-                        if k < P:
+                        if k < last:
                             _flush_kv(out, k, m, KV_MAX, KV_MIN, l)      # as for a member that diverges
                         out.stats[ST_SETTLED, m] = n_settled  # noqa: F821 (drive.py)
                         _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK)  # noqa: F821
                         n_active -= 1
-        for l in range(L):
-            if bs.active[l]:
-                lane_row(S[S_Y:], l, ws.y)  # noqa: F821
-                _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK if finite_and_bounded(ws.y) else S_DIVERGED)  # noqa: F821
+                if bs.active[l] and k >= last:
+                    _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK)  # noqa: F821
+                    n_active -= 1
 
 
 def _flush_kv(out, k, m, kv_max, kv_min, l):

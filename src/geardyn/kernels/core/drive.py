@@ -63,7 +63,7 @@ def finite_and_bounded(y):
 
 
 def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
-    """Advance members lo..hi-1 one after another by ct.n_periods forcing periods; results
+    """Advance members lo..hi-1 one after another, member m by pr.periods[m] forcing periods; results
     into out, states in place (the GIL is released; callers thread it).
 
     ws: the task's workspace (every scratch array, reused member after member). One function,
@@ -105,7 +105,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         # the constant controller follows the mesh surfaces only (crossings, impacts)
         n_check = n_switch if IS_ADAPTIVE_METHOD else 2 * N_MESH  # noqa: F821
         n_recent = 0
-        P = ct.n_periods
+        P = pr.periods[m]
         adaptive = IS_ADAPTIVE_METHOD  # noqa: F821 (a constant per copy: the other controller is left out)
         n_steps = ct.n_steps
 
@@ -120,7 +120,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             start_extremes(out, m, tau_start, obs0)  # noqa: F821
         if P > 0:
             record_kv(out, 0, m, obs0)  # noqa: F821
-            n_recent = refine_kv(out, m, 0.0, obs0, -1, period, recent_tau, recent_kv, recent_kink, n_recent)  # noqa: F821
+            n_recent = refine_kv(out, m, 0.0, obs0, -1, period, P, recent_tau, recent_kv, recent_kink, n_recent)  # noqa: F821
         if ct.series_stride > 0 or ct.samples_per_period > 0:
             record_series(out, 0, m, obs0)  # noqa: F821
         sample_dt = period / ct.samples_per_period if ct.samples_per_period > 0 else 0.0
@@ -249,8 +249,8 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                                 z_tmp, obs_tmp)
             record_kv(out, k, m, obs1)  # noqa: F821
             kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
-            n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, recent_tau, recent_kv,  # noqa: F821
-                                 recent_kink, n_recent)
+            n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, P, recent_tau,  # noqa: F821
+                                 recent_kv, recent_kink, n_recent)
             for r in range(n):
                 y[r] = y1[r]
                 f[r] = f1[r]

@@ -35,19 +35,20 @@ def record_kv(out, k, m, obs):
                 out.kv_min[k, j, m] = kv
 
 
-def refine_kv(out, m, tau, obs, kink_mesh, period, recent_tau, recent_kv, recent_kink, n_recent):
+def refine_kv(out, m, tau, obs, kink_mesh, period, n_periods, recent_tau, recent_kv, recent_kink, n_recent):
     """Parabola through the last three step ends for a K_v peak between them.
 
     recent_tau (2,), recent_kv (2, nm): the previous two step ends, older first;
     recent_kink (nm,): the newer one landed on that mesh's surface, where K_v has a kink
     and a parabola across it would overshoot; kink_mesh: the same for the new point, or -1.
-    tau counts from the run's start. Returns the number of stored points (at most 2).
+    tau counts from the run's start; n_periods: the member's. Returns the number of stored
+    points (at most 2).
     """
     if n_recent >= 2:
         for j in range(N_MESH):  # noqa: F821
             if not recent_kink[j]:
                 refine_peak(out, m, j, recent_tau[0], recent_tau[1], tau, recent_kv[0, j], recent_kv[1, j],
-                            obs[2 * N_MESH + j], period)  # noqa: F821
+                            obs[2 * N_MESH + j], period, n_periods)  # noqa: F821
     recent_tau[0] = recent_tau[1]
     recent_tau[1] = tau
     for j in range(N_MESH):  # noqa: F821
@@ -57,9 +58,9 @@ def refine_kv(out, m, tau, obs, kink_mesh, period, recent_tau, recent_kv, recent
     return min(n_recent + 1, 2)
 
 
-def refine_peak(out, m, j, t0, t1, t2, y0, y1, y2, period):
+def refine_peak(out, m, j, t0, t1, t2, y0, y1, y2, period, n_periods):
     """Mesh j's K_v at times t0 < t1 < t2 (y0, y1, y2): where y1 is a turning point, the
-    parabola's vertex into the extremes of the period it falls in."""
+    parabola's vertex into the extremes of the period it falls in (of the member's n_periods)."""
     if not ((y1 >= y0 and y1 >= y2) or (y1 <= y0 and y1 <= y2)):
         return
     slope01 = (y1 - y0) / (t1 - t0)
@@ -70,7 +71,7 @@ def refine_peak(out, m, j, t0, t1, t2, y0, y1, y2, period):
     if t_peak < t0 or t_peak > t2:
         return
     peak = y0 + slope01 * (t_peak - t0) + curvature * (t_peak - t0) * (t_peak - t1)
-    k = min(max(int(math.floor(t_peak / period)), 0), out.kv_max.shape[0] - 1)
+    k = min(max(int(math.floor(t_peak / period)), 0), max(n_periods, 1) - 1)
     if peak > out.kv_max[k, j, m]:
         out.kv_max[k, j, m] = peak
     if peak < out.kv_min[k, j, m]:
