@@ -262,10 +262,47 @@ def test_settling_in_the_kernel_equals_the_chunk_by_chunk_loop(grouping, monkeyp
     transients = [r.transient_periods for r in kernel]
     assert kernel[0].status != "ok" and kernel[-1].status != "ok" and kernel[1].status == "ok"
     assert min(transients[1:-1]) < 100 and max(transients) == 108     # some settled, some ran every chunk
-    for a, b in zip(kernel, loop):
+    assert_points_equal(kernel, loop)
+
+
+def assert_points_equal(first, second):
+    """Every field of every PointResult the same (NaN equal to NaN)."""
+    assert len(first) == len(second)
+    for a, b in zip(first, second):
         for name in a.__dataclass_fields__:
             x, y = getattr(a, name), getattr(b, name)
             if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
                 assert np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True), name
             else:
                 assert x == y or (x != x and y != y), (name, x, y)
+
+
+@pytest.mark.parametrize("lyapunov_of", ["all", "irregular"])
+def test_windows_of_every_length_in_one_call_equal_a_call_per_length(lyapunov_of, monkeypatch):
+    """The recorded windows of an ensemble (16 to 32 periods for periodic points, 2
+    max_period otherwise) run as one kernel call with a period count per member. Every
+    field of every point equals one call per window length, on the locomotive from
+    periodic to chaotic motions as one ensemble (the block path), with the tangent for
+    every member or only where a window without it finds no period."""
+    import geardyn
+    import geardyn.analysis.attractor as attractor
+    from geardyn.analysis.simulate import initial_state
+    from geardyn.options import SolverOptions
+
+    system = geardyn.load("locomotive")
+    cs = system.compile("reduced")
+    omegas = np.array([0.3, 0.62, 0.9, 1.2, 1.5, 1.8, 2.1, 2.4, 2.8, 0.45, 1.05, 1.65, 0.05])
+    columns = np.repeat(cs.column[:, None], omegas.size, axis=1)
+    columns[cs.layout.omega] = omegas
+    states = np.repeat(initial_state(system, "reduced")[:, None], omegas.size, axis=1)
+    options = SolverOptions(steps_per_period=64, transient_min=16, transient_max=96, max_period=12, record_min=4,
+                            samples=8)
+
+    def points(one_call):
+        monkeypatch.setattr(attractor, "RECORD_IN_ONE_CALL", one_call)
+        return attractor.settle_points(cs, columns, states, 1.0, options, lyapunov_of=lyapunov_of)
+
+    merged, per_length = points(True), points(False)
+    assert len({r.record_periods for r in merged if r.status == "ok"}) >= 3      # windows of several lengths
+    assert merged[-1].status != "ok"                                              # one member diverges
+    assert_points_equal(merged, per_length)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, asdict
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_P
                                        settled_periods)
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError
-from geardyn.integrate import Settle, run_adaptive, run_fixed, steps_per_period
+from geardyn.integrate import LANE_MIN, LANE_MIN_TANGENT, LANES, Settle, run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
 from geardyn.schema import Motion, MotionKind, Status
@@ -35,6 +36,9 @@ SETTLE_IN_KERNEL = True
 #: chunk by chunk, 26.1 s in the kernel), while a chain or a map's row group of up to 16
 #: members gains (benchmarks/README.md)
 SETTLE_IN_KERNEL_MAX_MEMBERS = 16
+#: fixed-step windows of different lengths are recorded in one kernel call (`_recorded_windows`);
+#: False: one call per length, the same numbers (what the tests compare the one call with)
+RECORD_IN_ONE_CALL = True
 
 
 def member_status(run) -> np.ndarray:
@@ -166,14 +170,16 @@ def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndar
     return results  # type: ignore[return-value]
 
 
-def integrate_periods(cs: CompiledSystem, columns, states, periods: int, n_steps: int, options: SolverOptions,
+def integrate_periods(cs: CompiledSystem, columns, states, periods, n_steps: int, options: SolverOptions,
                       with_tangent: bool = False):
-    """One integrator call over whole forcing periods with the method of `options`."""
+    """One integrator call over whole forcing periods with the method of `options` (fixed
+    steps: one count, or one per member)."""
     if options.adaptive:
         return run_adaptive(cs, columns, states, int(periods), rtol=options.value("rtol"),
                             atol=options.value("atol"), locate_events=options.value("locate_events"),
                             max_steps=options.max_steps, method=options.method)
-    return run_fixed(cs, columns, states, int(periods), n_steps, method=options.method, with_tangent=with_tangent)
+    periods = int(periods) if np.ndim(periods) == 0 else np.asarray(periods, dtype=np.int64)
+    return run_fixed(cs, columns, states, periods, n_steps, method=options.method, with_tangent=with_tangent)
 
 
 def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverOptions, form: str,
@@ -204,26 +210,67 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     for m in np.flatnonzero(failed):
         results[m] = PointResult.failed_point(Status(failed[m]), nm, samples, state[:, m], n_steps,
                                               int(done_transient[m]))
-    ok = failed == 0
-    for R in np.unique(record[ok]):
-        members = np.flatnonzero((record == R) & ok)
-        plain = members[detected[members] > 0] if lyapunov and lazy_tangent else members[:0]
-        tangent = np.setdiff1d(members, plain)
-        if plain.size:                     # periodic while settling: the window without the tangent first
-            run = integrate_periods(cs, columns[:, plain], state[:, plain], int(R), n_steps, options)
-            batch = _RecordedGroup(run, options, cs.mesh_sign)
-            # a mesh without a period (lambda decides its kind) or a failed run: again with the tangent
-            needs = (batch.period == 0).any(axis=0) | (member_status(run) != Status.OK)
-            _classify_run(results, run, batch, plain[~needs], np.flatnonzero(~needs), columns, n_steps, options,
-                          False, done_transient, int(R), cs.mesh_sign, nm, samples)
-            tangent = np.union1d(tangent, plain[needs])
-        if tangent.size:
-            run = integrate_periods(cs, columns[:, tangent], state[:, tangent], int(R), n_steps, options,
-                                    with_tangent=lyapunov)
-            _classify_run(results, run, _RecordedGroup(run, options, cs.mesh_sign), tangent,
-                          np.arange(tangent.size), columns, n_steps, options, lyapunov, done_transient, int(R),
-                          cs.mesh_sign, nm, samples)
+    members = np.flatnonzero(failed == 0)
+    plain = members[detected[members] > 0] if lyapunov and lazy_tangent else members[:0]
+    tangent = np.setdiff1d(members, plain)
+    # periodic while settling: the window without the tangent first; a mesh without a period
+    # there (lambda decides its kind) or a failed run: again with the tangent
+    again = []
+    for R, group, run in _recorded_windows(cs, columns, state, plain, record, n_steps, options, False):
+        batch = _RecordedGroup(run, options, cs.mesh_sign)
+        needs = (batch.period == 0).any(axis=0) | (member_status(run) != Status.OK)
+        _classify_run(results, run, batch, group[~needs], np.flatnonzero(~needs), columns, n_steps, options,
+                      False, done_transient, R, cs.mesh_sign, nm, samples)
+        again.append(group[needs])
+    tangent = np.union1d(tangent, np.concatenate([plain[:0], *again]))
+    for R, group, run in _recorded_windows(cs, columns, state, tangent, record, n_steps, options, lyapunov):
+        _classify_run(results, run, _RecordedGroup(run, options, cs.mesh_sign), group, np.arange(group.size),
+                      columns, n_steps, options, lyapunov, done_transient, R, cs.mesh_sign, nm, samples)
     return results  # type: ignore[return-value]
+
+
+def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_steps, options: SolverOptions,
+                      with_tangent: bool):
+    """(R, the members recording R periods, their run) for every window length R of `members`:
+    one kernel call per R, except that on fixed steps the spare lanes of a length's last
+    block (integrate.LANES members in lockstep, a block running as long as its longest
+    member) take members of shorter windows, which then cost nothing; every member's
+    numbers are those of a call of its own R. A block for the few members of a long window
+    would cost more than their scalar steps, so only lengths with enough members for the
+    block path open blocks (integrate.LANE_MIN)."""
+    if members.size == 0:
+        return
+    for call in _window_calls(members, record, with_tangent, options.adaptive or not RECORD_IN_ONE_CALL):
+        periods = record[call]
+        run = integrate_periods(cs, columns[:, call], state[:, call], periods if periods.min() < periods.max()
+                                else int(periods[0]), n_steps, options, with_tangent=with_tangent)
+        for R in np.unique(periods)[::-1]:
+            rows = np.flatnonzero(periods == R)
+            yield int(R), call[rows], _window(run, rows, int(R)) if periods.min() < periods.max() else run
+
+
+def _window_calls(members, record, with_tangent: bool, one_length_per_call: bool) -> list[np.ndarray]:
+    """The members of each recording call (see `_recorded_windows`), longer windows first."""
+    smallest = LANE_MIN_TANGENT if with_tangent else LANE_MIN
+    calls, spare = [], 0
+    for R in np.unique(record[members])[::-1]:
+        group = members[record[members] == R]
+        if not one_length_per_call and spare:
+            calls[-1] = np.concatenate([calls[-1], group[:spare]])
+            spare, group = spare - min(spare, group.size), group[spare:]
+        if group.size:
+            calls.append(group)
+            spare = -group.size % LANES if group.size >= smallest else 0
+    return calls
+
+
+def _window(run, rows, R: int) -> SimpleNamespace:
+    """Members `rows` of a run with per-member periods, as a run of R periods of their own."""
+    return SimpleNamespace(state=run.state[:, rows], status=run.status[rows],
+                           section_x=run.section_x[:R + 1, :, rows], section_v=run.section_v[:R + 1, :, rows],
+                           impacts_drive=run.impacts_drive[:R, :, rows], impacts_back=run.impacts_back[:R, :, rows],
+                           kv_max=run.kv_max[:R, :, rows], kv_min=run.kv_min[:R, :, rows],
+                           log_growth=run.log_growth[:R, rows])
 
 
 def _settle_in_chunks(cs: CompiledSystem, columns, state, n_steps, options: SolverOptions, transient_max, chunk,
