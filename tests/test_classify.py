@@ -278,12 +278,13 @@ def assert_points_equal(first, second):
 
 
 @pytest.mark.parametrize("lyapunov_of", ["all", "irregular"])
-def test_windows_of_every_length_in_one_call_equal_a_call_per_length(lyapunov_of, monkeypatch):
-    """The recorded windows of an ensemble (16 to 32 periods for periodic points, 2
-    max_period otherwise) run as one kernel call with a period count per member. Every
-    field of every point equals one call per window length, on the locomotive from
-    periodic to chaotic motions as one ensemble (the block path), with the tangent for
-    every member or only where a window without it finds no period."""
+def test_windows_in_the_spare_lanes_of_longer_ones_equal_a_call_per_length(lyapunov_of, monkeypatch):
+    """The recorded windows of an ensemble (4 to 16 periods for periodic points, 2
+    max_period otherwise): members of shorter windows ride in the spare lanes of a longer
+    window's block, on a period count per member. Every field of every point equals one
+    call per window length, on the locomotive from periodic to chaotic motions as one
+    ensemble (the block path), with the tangent for every member or only where a window
+    without it finds no period."""
     import geardyn
     import geardyn.analysis.attractor as attractor
     from geardyn.analysis.simulate import initial_state
@@ -298,8 +299,8 @@ def test_windows_of_every_length_in_one_call_equal_a_call_per_length(lyapunov_of
     options = SolverOptions(steps_per_period=64, transient_min=16, transient_max=96, max_period=12, record_min=4,
                             samples=8)
 
-    def points(one_call):
-        monkeypatch.setattr(attractor, "RECORD_IN_ONE_CALL", one_call)
+    def points(in_spare_lanes):
+        monkeypatch.setattr(attractor, "RECORD_IN_SPARE_LANES", in_spare_lanes)
         return attractor.settle_points(cs, columns, states, 1.0, options, lyapunov_of=lyapunov_of)
 
     merged, per_length = points(True), points(False)

@@ -21,7 +21,8 @@ from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_P
                                        settled_periods)
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError
-from geardyn.integrate import LANE_MIN, LANE_MIN_TANGENT, LANES, Settle, run_adaptive, run_fixed, steps_per_period
+from geardyn import integrate
+from geardyn.integrate import Settle, run_adaptive, run_fixed, steps_per_period
 from geardyn.model.compiled import CompiledSystem
 from geardyn.options import SolverConfig, SolverOptions  # noqa: F401  (SolverConfig: deprecated alias)
 from geardyn.schema import Motion, MotionKind, Status
@@ -36,9 +37,10 @@ SETTLE_IN_KERNEL = True
 #: chunk by chunk, 26.1 s in the kernel), while a chain or a map's row group of up to 16
 #: members gains (benchmarks/README.md)
 SETTLE_IN_KERNEL_MAX_MEMBERS = 16
-#: fixed-step windows of different lengths are recorded in one kernel call (`_recorded_windows`);
-#: False: one call per length, the same numbers (what the tests compare the one call with)
-RECORD_IN_ONE_CALL = True
+#: fixed-step windows of shorter lengths ride in the spare lanes of longer ones' blocks
+#: (`_recorded_windows`); False: one call per length, the same numbers (what the tests
+#: compare with)
+RECORD_IN_SPARE_LANES = True
 
 
 def member_status(run) -> np.ndarray:
@@ -240,7 +242,7 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
     block path open blocks (integrate.LANE_MIN)."""
     if members.size == 0:
         return
-    for call in _window_calls(members, record, with_tangent, options.adaptive or not RECORD_IN_ONE_CALL):
+    for call in _window_calls(members, record, with_tangent, options.adaptive or not RECORD_IN_SPARE_LANES):
         periods = record[call]
         run = integrate_periods(cs, columns[:, call], state[:, call], periods if periods.min() < periods.max()
                                 else int(periods[0]), n_steps, options, with_tangent=with_tangent)
@@ -251,7 +253,7 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
 
 def _window_calls(members, record, with_tangent: bool, one_length_per_call: bool) -> list[np.ndarray]:
     """The members of each recording call (see `_recorded_windows`), longer windows first."""
-    smallest = LANE_MIN_TANGENT if with_tangent else LANE_MIN
+    smallest = integrate.LANE_MIN_TANGENT if with_tangent else integrate.LANE_MIN
     calls, spare = [], 0
     for R in np.unique(record[members])[::-1]:
         group = members[record[members] == R]
@@ -260,7 +262,7 @@ def _window_calls(members, record, with_tangent: bool, one_length_per_call: bool
             spare, group = spare - min(spare, group.size), group[spare:]
         if group.size:
             calls.append(group)
-            spare = -group.size % LANES if group.size >= smallest else 0
+            spare = -group.size % integrate.LANES if group.size >= smallest else 0
     return calls
 
 
