@@ -180,7 +180,6 @@ def integrate_periods(cs: CompiledSystem, columns, states, periods, n_steps: int
         return run_adaptive(cs, columns, states, int(periods), rtol=options.value("rtol"),
                             atol=options.value("atol"), locate_events=options.value("locate_events"),
                             max_steps=options.max_steps, method=options.method)
-    periods = int(periods) if np.ndim(periods) == 0 else np.asarray(periods, dtype=np.int64)
     return run_fixed(cs, columns, states, periods, n_steps, method=options.method, with_tangent=with_tangent)
 
 
@@ -244,11 +243,12 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
         return
     for call in _window_calls(members, record, with_tangent, options.adaptive or not RECORD_IN_SPARE_LANES):
         periods = record[call]
-        run = integrate_periods(cs, columns[:, call], state[:, call], periods if periods.min() < periods.max()
-                                else int(periods[0]), n_steps, options, with_tangent=with_tangent)
+        mixed = periods.min() < periods.max()
+        run = integrate_periods(cs, columns[:, call], state[:, call], periods if mixed else int(periods[0]),
+                                n_steps, options, with_tangent=with_tangent)
         for R in np.unique(periods)[::-1]:
             rows = np.flatnonzero(periods == R)
-            yield int(R), call[rows], _window(run, rows, int(R)) if periods.min() < periods.max() else run
+            yield int(R), call[rows], _window(run, rows, int(R)) if mixed else run
 
 
 def _window_calls(members, record, with_tangent: bool, one_length_per_call: bool) -> list[np.ndarray]:
@@ -312,7 +312,7 @@ def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: Solv
     """The transient of fixed-step members in one kernel call, each stopping at the end of
     the first chunk of periods (from transient_min on) where its sigma_n points have
     settled: the same test at the same period ends on the same points as the chunk by
-    chunk loop of `_settle_group` (adaptive runs keep that loop: their step size would
+    chunk loop `_settle_in_chunks` (adaptive runs keep that loop: their step size would
     start afresh at each chunk), without a call and a test in Python per chunk. Fills
     state, done_transient, detected, failed in place (early: always, for this one)."""
     periods = -(-transient_max // chunk) * chunk

@@ -169,22 +169,19 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 lane_row(OB, l, ws.obs0)
                 record_section(out, k, m, ws.obs0)  # noqa: F821
                 lane_row(S[S_Y:], l, ws.y)  # noqa: F821
+                stop = S_OK if k >= last else -1  # noqa: F821 (drive.py)
                 if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
-                    if k < last:
-                        # the scalar path has taken the next period's first point before it stops
-                        _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
-                    _finish(pr, out, bs, ws, first, l, k * n_steps, S_DIVERGED)  # noqa: F821
-                    n_active -= 1
+                    stop = S_DIVERGED  # noqa: F821
                 elif ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
                     n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
                     if n_settled > 0:
-                        if k < last:
-                            _flush_kv(out, k, m, KV_MAX, KV_MIN, l)      # as for a member that diverges
                         out.stats[ST_SETTLED, m] = n_settled  # noqa: F821 (drive.py)
-                        _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK)  # noqa: F821
-                        n_active -= 1
-                if bs.active[l] and k >= last:
-                    _finish(pr, out, bs, ws, first, l, k * n_steps, S_OK)  # noqa: F821
+                        stop = S_OK  # noqa: F821
+                if stop >= 0:
+                    if k < last:
+                        # stopping before its count, the scalar path has taken the next period's first point
+                        _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
+                    _finish(pr, out, bs, ws, first, l, k * n_steps, stop)
                     n_active -= 1
 
 
