@@ -27,6 +27,9 @@ def main() -> None:
     parser.add_argument("--form", default="reduced", choices=("reduced", "full"))
     args = parser.parse_args()
     os.environ["GEARDYN_CACHE_DIR"] = tempfile.mkdtemp(prefix="geardyn-vectorised-")
+    # compile everything in this process: the first-compile helper (kernels/warmup.py) would
+    # compile the steps in another one, and this one would load them without their IR
+    os.environ["GEARDYN_COMPILE_HELPER"] = "0"
 
     import numpy as np
 
