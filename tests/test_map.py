@@ -75,10 +75,12 @@ def test_group_size_changes_nothing(system, reference, tmp_path, group_size):
 
 
 def test_plan_groups_deals_rows_out_evenly():
-    """Every row once, groups of at most MAX_GROUP, a multiple of the workers, each with the same mix of y."""
-    from geardyn.sweeps.parameter_map import MAX_GROUP, plan_groups
+    """Few groups of whole blocks per worker: every row once, groups of at most MAX_GROUP, a
+    multiple of the workers, each with the same mix of y (striped)."""
+    from geardyn.sweeps.parameter_map import MAX_GROUP, contiguous_group_size, plan_groups
 
-    for rows, workers in ((31, 2), (101, 2), (101, 3), (5, 8), (16, 1), (17, 1)):
+    for rows, workers in ((31, 2), (101, 3), (5, 8), (16, 1), (17, 1), (80, 2)):
+        assert contiguous_group_size(rows, workers) == 0
         groups = plan_groups(list(range(rows)), workers)
         assert sorted(r for g in groups for r in g) == list(range(rows))
         assert max(map(len, groups)) <= MAX_GROUP
@@ -92,13 +94,32 @@ def test_plan_groups_deals_rows_out_evenly():
     assert plan_groups([], 2) == []
 
 
+def test_plan_groups_deals_contiguous_blocks_when_there_are_many():
+    """With at least CONTIGUOUS_GROUPS_PER_WORKER groups of whole blocks (integrate.LANES rows)
+    per worker, groups are runs of neighbouring rows, as large a multiple of LANES as that
+    allows; the last holds what remains. An asked group_size keeps the stripes."""
+    from geardyn.integrate import LANES
+    from geardyn.sweeps.parameter_map import CONTIGUOUS_GROUPS_PER_WORKER, plan_groups
+
+    assert LANES == 16 and CONTIGUOUS_GROUPS_PER_WORKER == 3
+    for rows, workers, size in ((101, 2, 16), (96, 2, 16), (301, 2, 32), (301, 4, 16), (48, 1, 16), (1001, 3, 32)):
+        groups = plan_groups(list(range(rows)), workers)
+        assert [len(g) for g in groups[:-1]] == [size] * (len(groups) - 1), (rows, workers)
+        assert sum(map(len, groups)) == rows and len(groups) >= 3 * workers
+        assert all(g == tuple(range(g[0], g[0] + len(g))) for g in groups)
+    # the memory limit's max_group caps the run; below one block, stripes again
+    assert [len(g) for g in plan_groups(list(range(301)), 2, max_group=20)] == [16] * 18 + [13]
+    assert [len(g) for g in plan_groups(list(range(101)), 2, max_group=8)] == [8] * 3 + [7] * 11
+    assert plan_groups(list(range(101)), 2, group_size=16)[0] == tuple(range(0, 101, 7))
+
+
 def test_plan_groups_caps_the_group_at_max_group(monkeypatch):
-    """A map with a store passes the largest group its memory limit allows; the groups stay
-    a multiple of the workers."""
+    """A map with a store passes the largest group its memory limit allows; striped groups
+    stay a multiple of the workers."""
     from geardyn.sweeps.parameter_map import fitting_group_size, plan_groups
 
-    assert [len(g) for g in plan_groups(list(range(101)), 2, max_group=16)] == [13] * 5 + [12] * 3
-    assert [len(g) for g in plan_groups(list(range(101)), 2)] == [26, 25, 25, 25]
+    assert [len(g) for g in plan_groups(list(range(101)), 3, max_group=16)] == [12] * 2 + [11] * 7
+    assert [len(g) for g in plan_groups(list(range(101)), 3)] == [17] * 5 + [16]
     system, opts = geardyn.load("locomotive"), geardyn.SolverOptions()
     # 3 groups in flight of 1001 points, each point at most sizes.point_bytes: 32 rows need ~2.4 GB
     monkeypatch.setenv("GEARDYN_MEMORY_LIMIT", str(1.5 * 1024 ** 3))

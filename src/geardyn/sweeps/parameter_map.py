@@ -41,6 +41,9 @@ DEFAULT_AXES = {"omega": (0.1, 3.1, 301), "b": (0.0, 1.0, 31)}
 #: Not larger: a group's rows are written when it ends, and with one group per worker
 #: all rows are written at the end while no core computes
 MAX_GROUP = 32
+#: with at least this many groups of whole blocks per worker, a map deals out contiguous
+#: runs of neighbouring rows instead of stripes (`plan_groups`)
+CONTIGUOUS_GROUPS_PER_WORKER = 3
 
 
 def default_axes() -> dict[str, np.ndarray]:
@@ -232,15 +235,26 @@ def parse_axes(system, axes: dict):
 def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_group: int = MAX_GROUP) -> list[tuple]:
     """Rows into chain groups (tasks) that keep every worker busy to the end.
 
-    A row's cost depends strongly on y (at the paper's map, a row at b = 1 costs five
-    times one at b = 0), so groups of neighbouring rows are unequal and the last one runs
-    alone. The rows are therefore dealt out in turn (striped: group g holds rows g, g + G,
-    g + 2G, ...), which gives every group the same mix of y, and the number of groups G is
-    a multiple of the workers: each worker gets the same share. Groups stay as large as
-    allowed (at most `MAX_GROUP`, or `group_size`): an ensemble's Python bookkeeping is
-    paid once per kernel call, not once per member, and a large group keeps its kernel
-    calls in the vectorised block path longer. Which rows share a group never changes a
-    number.
+    Every column of a group is one ensemble, integrated in blocks of `integrate.LANES`
+    members in lockstep: a block runs its transient until its slowest member has settled
+    and records as long as its longest window, so a block of rows that behave alike
+    (neighbours in y) leaves few lanes idle, and one that mixes periodic with chaotic rows
+    computes copies in most of them. A row's cost also depends strongly on y (at the
+    paper's map, a row at b = 1 costs five times one at b = 0), so few groups of
+    neighbouring rows would leave a worker idle at the end. Hence two layouts:
+
+    * **contiguous** runs of neighbouring rows, each a whole number of blocks, when there
+      are at least `CONTIGUOUS_GROUPS_PER_WORKER` such groups per worker: the workers
+      then balance among many tasks, and the blocks hold alike rows (the largest multiple
+      of LANES up to `max_group` that still gives that many groups; the last group holds
+      what remains). On the 1001 x 101 map, 2 threads, this cut the thread CPU by a
+      quarter against stripes (benchmarks/README.md);
+    * otherwise **striped** (group g holds rows g, g + G, g + 2G, ...): every group has
+      the same mix of y, and the number of groups G is a multiple of the workers, so
+      each worker gets the same share; groups as large as allowed (at most `max_group`),
+      as an ensemble's Python bookkeeping is paid once per kernel call.
+
+    Which rows share a group never changes a number.
 
     Parameters
     ----------
@@ -250,7 +264,7 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_
         Tasks that run at once (threads or Dask workers).
     group_size : int, optional
         Most rows per group, as asked for: then ``ceil(len(slots) / group_size)`` groups,
-        still striped.
+        striped.
     max_group : int, optional
         Without `group_size`, the most rows per group (default `MAX_GROUP`; a map with a
         store passes what the memory limit allows, `fitting_group_size`).
@@ -266,16 +280,38 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_
     [(0, 2, 4, 6), (1, 3, 5)]
     >>> plan_groups(list(range(5)), 1, group_size=2)
     [(0, 3), (1, 4), (2,)]
+    >>> [len(g) for g in plan_groups(list(range(101)), 2)], plan_groups(list(range(101)), 2)[1][:3]
+    ([16, 16, 16, 16, 16, 16, 5], (16, 17, 18))
     """
     P = len(slots)
     if P == 0:
         return []
+    workers = max(1, int(n_workers))
     if group_size:
         n_groups = math.ceil(P / int(group_size))
     else:
+        size = contiguous_group_size(P, workers, max_group)
+        if size:
+            return [tuple(slots[i:i + size]) for i in range(0, P, size)]
         n_groups = math.ceil(P / max(1, int(max_group)))
-        n_groups = min(P, max(1, int(n_workers)) * math.ceil(n_groups / max(1, int(n_workers))))
+        n_groups = min(P, workers * math.ceil(n_groups / workers))
     return [tuple(slots[g::n_groups]) for g in range(n_groups)]
+
+
+def contiguous_group_size(rows: int, workers: int, max_group: int = MAX_GROUP) -> int:
+    """Rows per group of `plan_groups`' contiguous layout, or 0 for stripes: the largest
+    multiple of integrate.LANES up to max_group that gives at least
+    CONTIGUOUS_GROUPS_PER_WORKER groups per worker.
+
+    >>> contiguous_group_size(101, 2), contiguous_group_size(31, 2), contiguous_group_size(301, 2)
+    (16, 0, 32)
+    """
+    from geardyn.integrate import LANES
+
+    for size in range(int(max_group) // LANES * LANES, 0, -LANES):
+        if math.ceil(rows / size) >= CONTIGUOUS_GROUPS_PER_WORKER * max(1, int(workers)):
+            return size
+    return 0
 
 
 def map_memory(system, config, rows: int, columns: int, stored: bool, workers: int | None = None,
