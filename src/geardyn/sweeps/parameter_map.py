@@ -26,6 +26,7 @@ from typing import Callable
 import numpy as np
 
 from geardyn.errors import GeardynInputError, require_bool, require_callable, require_int
+from geardyn.integrate import LANES
 from geardyn.model.files import as_system
 from geardyn.schema import DIRECTIONS  # noqa: F401  (re-exported for the CLI)
 from geardyn.sizes import check_memory, map_bytes, map_store_bytes
@@ -248,7 +249,7 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_
       then balance among many tasks, and the blocks hold alike rows (the largest multiple
       of LANES up to `max_group` that still gives that many groups; the last group holds
       what remains). On the 1001 x 101 map, 2 threads, this cut the thread CPU by a
-      quarter against stripes (benchmarks/README.md);
+      sixth against stripes, 238 -> 202 s (benchmarks/README.md);
     * otherwise **striped** (group g holds rows g, g + G, g + 2G, ...): every group has
       the same mix of y, and the number of groups G is a multiple of the workers, so
       each worker gets the same share; groups as large as allowed (at most `max_group`),
@@ -306,8 +307,6 @@ def contiguous_group_size(rows: int, workers: int, max_group: int = MAX_GROUP) -
     >>> contiguous_group_size(101, 2), contiguous_group_size(31, 2), contiguous_group_size(301, 2)
     (16, 0, 32)
     """
-    from geardyn.integrate import LANES
-
     for size in range(int(max_group) // LANES * LANES, 0, -LANES):
         if math.ceil(rows / size) >= CONTIGUOUS_GROUPS_PER_WORKER * max(1, int(workers)):
             return size
