@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from geardyn.report.claims import CLAIMS, NOT, PARTLY, REPRODUCED
 from geardyn.report.models import ModelRow, best_row, paragraph, table_md, what_would_change
 
@@ -47,19 +49,42 @@ def test_what_would_change_reads_the_judge():
 def test_printed_stability_statement_is_computed():
     """The report's sentence on Eq. 11's linear stability comes from eigenvalues: the printed rows
     and the sign-fixed rows agree with the variants' own linearisation (another path: the
-    variant's compile), and the verdict follows the computed signs (two systems, two verdicts)."""
+    variant's compile), and the verdict follows them: in both locomotive presets the sign
+    correction alone leaves a neutral mode, printed as 0, whatever its round-off."""
     import geardyn
     from geardyn.model.variants import linear_stability
     from geardyn.report.models import printed_stability
 
+    for name in ("locomotive", "locomotive-paper"):
+        system = geardyn.load(name)
+        check = printed_stability(system)
+        sign_fixed = linear_stability(system.with_variant("eq11-sign-fixed"))
+        assert check["printed"] == linear_stability(system.with_variant("eq11-as-printed"))["max_real"]
+        assert check["sign_fixed"] == sign_fixed["max_real"]
+        assert check["printed"] > 1e-3 and check["unstable"] and check["couplings_fixed"] < -1e-3
+        # the damping sign corrected leaves a double zero eigenvalue (neutral), not an instability
+        assert abs(check["sign_fixed"]) <= sign_fixed["tolerance"] < 1e-3 and check["sign_only"]
+        assert f"largest real part {check['printed']:+.3g}, unstable" in check["text"]
+        assert "with only the x12 damping sign corrected 0 (a neutral mode" in check["text"]
+        assert "either correction alone removes the instability" in check["text"]
+
+
+@pytest.mark.parametrize("step", [1e-5, 1e-6, 1e-7, 1e-8])
+def test_a_double_zero_eigenvalue_is_neutral_whatever_the_round_off(step, monkeypatch):
+    """The Eq. 11 rows with the damping sign corrected have a double zero eigenvalue. Round-off
+    in the Jacobian moves it to a pair +-d, real or imaginary, of a size and kind that
+    change with the difference step (and with the machine's LAPACK): d = 7.4e-7 real at
+    1e-5, 7.5e-6 imaginary at 1e-8. linear_stability calls it neutral at every step (a
+    tolerance of 1e-9 called the real pairs unstable), while the printed rows' instability
+    stays the same to 1e-6."""
+    import geardyn
+    from geardyn.model import variants
+
     loco = geardyn.load("locomotive")
-    check = printed_stability(loco)
-    assert check["printed"] == linear_stability(loco.with_variant("eq11-as-printed"))["max_real"]
-    assert check["sign_fixed"] == linear_stability(loco.with_variant("eq11-sign-fixed"))["max_real"]
-    assert check["printed"] > 1e-3 and check["unstable"]
-    assert abs(check["sign_fixed"]) < 1e-6 and check["couplings_fixed"] < -1e-3
-    assert f"largest real part {check['printed']:+.3g}, unstable" in check["text"]
-    assert "either correction alone removes the instability" in check["text"]
-    paper_set = printed_stability(geardyn.load("locomotive-paper"))
-    assert paper_set["sign_fixed"] > 1e-6 and not paper_set["sign_only"] and paper_set["couplings_only"]
-    assert "the printed cross couplings make it unstable, not the damping sign" in paper_set["text"]
+    monkeypatch.setattr(variants, "JACOBIAN_STEP", step)
+    fixed = variants.linear_stability(loco.with_variant("eq11-sign-fixed"))
+    near_zero = [e for e in fixed["eigenvalues"] if abs(e) < 1e-3]
+    assert len(near_zero) == 2 and max(abs(e) for e in near_zero) > 1e-9
+    assert fixed["unstable"] == [] and len(fixed["neutral"]) == 2 and not fixed["stable"]
+    printed = variants.linear_stability(loco.with_variant("eq11-as-printed"))
+    assert abs(printed["max_real"] - 0.0320006) < 1e-6 and len(printed["unstable"]) >= 1

@@ -616,7 +616,11 @@ def unforced(cs: CompiledSystem) -> CompiledSystem:
     return cs.with_column(col)
 
 
-def jacobian(cs: CompiledSystem, z: np.ndarray, h: float = 1e-7) -> np.ndarray:
+#: relative step of `jacobian`'s central differences
+JACOBIAN_STEP = 1e-7
+
+
+def jacobian(cs: CompiledSystem, z: np.ndarray, h: float = JACOBIAN_STEP) -> np.ndarray:
     """d(rhs)/dz by central differences (exact for the piecewise-linear field inside a region)."""
     n = len(z)
     J = np.zeros((n, n))
@@ -648,10 +652,15 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
     Returns
     -------
     dict
-        ``max_real`` (largest real part), ``stable`` (all real parts < -1e-9),
-        ``unstable`` (the eigenvalues with real part > 1e-9), ``neutral`` (|real part| <= 1e-9),
-        ``eigenvalues`` (largest real part first), ``state``, ``in_region`` (every mesh and
-        bearing of the state is in contact).
+        ``max_real`` (largest real part), ``stable`` (all real parts < -tolerance),
+        ``unstable`` (the eigenvalues with real part > tolerance), ``neutral`` (|real
+        part| <= tolerance), ``tolerance``, ``eigenvalues`` (largest real part first),
+        ``state``, ``in_region`` (every mesh and bearing of the state is in contact).
+        The tolerance is the square root of the differences' round-off (about eps / h
+        relative) times the norm of ``J``: a double zero eigenvalue, such as the neutral
+        mode of the Eq. 11 rows with the damping sign corrected, moves by that much, to a
+        real pair +-d or a complex one +-i d as the arithmetic of the machine's LAPACK
+        falls (about 1e-5 for the locomotive). Within it a real part counts as zero.
 
     Examples
     --------
@@ -666,7 +675,7 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
     full = system.static_state()
     n_full = A.shape[0]
     z = np.concatenate([(A @ full[:n_full])[:-1], np.zeros(n_full - 1)])   # mean state: no TE shift
-    J = jacobian(unforced(cs), z)
+    J = jacobian(unforced(cs), z, JACOBIAN_STEP)
     eig = np.linalg.eigvals(J)
     eig = eig[np.argsort(-eig.real)]
     n = cs.n_coord
@@ -675,8 +684,8 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
     real_bearings = cs.get("bearing_stiffness") > 0
     inside = bool(np.all(np.abs(x) > cs.get("mesh_gap"))
                   and np.all(np.abs(z[cs.bearing_coord][real_bearings]) > gb[real_bearings]))
-    tol = 1e-9
+    tol = math.sqrt(np.finfo(float).eps / JACOBIAN_STEP) * max(1.0, float(np.linalg.norm(J, 2)))
     return {"max_real": float(eig.real.max()), "stable": bool(eig.real.max() < -tol),
             "unstable": [complex(e) for e in eig if e.real > tol],
-            "neutral": [complex(e) for e in eig if abs(e.real) <= tol], "eigenvalues": eig, "state": z,
-            "in_region": inside}
+            "neutral": [complex(e) for e in eig if abs(e.real) <= tol], "tolerance": tol, "eigenvalues": eig,
+            "state": z, "in_region": inside}

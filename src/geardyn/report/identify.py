@@ -466,7 +466,7 @@ def searchable_variants(base: DimensionlessSystem, variants) -> tuple[list[str],
         names = parse_variant(v)
         label = variant_label(names)
         st = linear_stability(base.with_variant(names))
-        if st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"]):
+        if not st["unstable"]:
             keep.append(label)
         else:
             skipped[label] = (f"meshing state linearly unstable (largest real part {st['max_real']:+.3g}): its runs "

@@ -37,6 +37,7 @@ class ModelRow:
     grazing: float = math.nan
     saddle_node: float = math.nan          # the located saddle-node nearest the paper's
     saddle_nodes: list = field(default_factory=list)   # every located one, in branch order
+    tolerance: float = 0.0                 # linear_stability's: a smaller real part is round-off
 
     def counts(self) -> dict:
         out = {"reproduced": 0, "shifted": 0, "partly": 0, "not": 0}
@@ -51,6 +52,7 @@ class ModelRow:
 
     def as_dict(self) -> dict:
         return {"name": self.name, "description": self.description, "max_real": self.max_real, "stable": self.stable,
+                "tolerance": self.tolerance,
                 "grazing": self.grazing, "saddle_node": self.saddle_node, "saddle_nodes": self.saddle_nodes,
                 "counts": self.counts(),
                 "claims": self.claims}
@@ -93,8 +95,7 @@ def table_rows(system: DimensionlessSystem, variants=TABLE_VARIANTS, extra: dict
     rows = []
     for name, desc, s in models:
         st = linear_stability(s)
-        rows.append(ModelRow(name, desc, s, st["max_real"],
-                             st["stable"] or (st["max_real"] <= 1e-6 and not st["unstable"])))
+        rows.append(ModelRow(name, desc, s, st["max_real"], not st["unstable"], tolerance=st["tolerance"]))
     return rows
 
 
@@ -223,8 +224,17 @@ def nearest(values, target: float) -> float:
     return min(finite, key=lambda v: abs(v - target)) if finite else math.nan
 
 
+def _rate(max_real: float, tolerance: float) -> str:
+    """The largest real part as the report prints it: 0 within linear_stability's tolerance,
+    where its digits are round-off and differ from machine to machine."""
+    if abs(max_real) <= tolerance:
+        return f"0 (a neutral mode, within {tolerance:.1g})"
+    return f"{max_real:+.3g}"
+
+
 def _not_unstable(st: dict) -> bool:
-    return bool(st["stable"] or (st["max_real"] <= 1e-6 and not len(st["unstable"])))
+    """No eigenvalue with a real part past linear_stability's tolerance (neutral ones allowed)."""
+    return not st["unstable"]
 
 
 def printed_stability(system: DimensionlessSystem) -> dict:
@@ -265,14 +275,15 @@ def printed_stability(system: DimensionlessSystem) -> dict:
     out["unstable"] = not _not_unstable(st["printed"])
     out["sign_only"] = _not_unstable(st["sign_fixed"])
     out["couplings_only"] = _not_unstable(st["couplings_fixed"])
+    rate = {k: _rate(v["max_real"], v["tolerance"]) for k, v in st.items()}
     head = (f"Linear check of Eq. 11 as printed at the meshing state (every mesh and bearing in contact, this "
-            f"system's coefficients): largest real part {out['printed']:+.3g}, ")
+            f"system's coefficients): largest real part {rate['printed']}, ")
     if not out["unstable"]:
         text = head + ("not unstable: the reading that the printed damping sign of the x12 row makes the system "
                        "unstable is not confirmed.")
     else:
-        fixes = (f"with only the x12 damping sign corrected {out['sign_fixed']:+.3g}, with only the cross-mesh "
-                 f"couplings corrected {out['couplings_fixed']:+.3g}")
+        fixes = (f"with only the x12 damping sign corrected {rate['sign_fixed']}, with only the cross-mesh "
+                 f"couplings corrected {rate['couplings_fixed']}")
         if out["sign_only"] and not out["couplings_only"]:
             verdict = "the printed damping sign of the x12 row is what makes it unstable (confirmed)"
         elif out["sign_only"] and out["couplings_only"]:
@@ -304,7 +315,8 @@ def table_md(rows: list[ModelRow]) -> list[str]:
            "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.counts()
-        stab = f"stable (max Re {r.max_real:+.3g})" if r.stable else f"**unstable** (max Re {r.max_real:+.3g}), not run"
+        rate = _rate(r.max_real, r.tolerance)
+        stab = f"stable (max Re {rate})" if r.stable else f"**unstable** (max Re {rate}), not run"
         if not r.stable:
             out.append(f"| {r.name} | - | - | - | - | - | - | {stab} |")
             continue
@@ -351,7 +363,7 @@ def paragraph(rows: list[ModelRow], resolution: str) -> str:
     unstable = [r for r in rows if not r.stable]
     if unstable:
         text.append("Not run: " + "; ".join(f"{r.name}, whose meshing state is linearly unstable (largest real part "
-                                            f"{r.max_real:+.3g}), so its runs diverge and it cannot have produced the "
+                                            f"{_rate(r.max_real, r.tolerance)}), so its runs diverge and it cannot have produced the "
                                             "paper's stable low-frequency motions" for r in unstable) + ".")
     ties = [r for r in rows if r.stable and r is not best and r.counts()["reproduced"] == c["reproduced"]]
     if ties:
