@@ -69,22 +69,29 @@ def test_printed_stability_statement_is_computed():
         assert "either correction alone removes the instability" in check["text"]
 
 
-@pytest.mark.parametrize("step", [1e-5, 1e-6, 1e-7, 1e-8])
+@pytest.mark.parametrize("step", [1e-3, 1e-5, 1e-6, 1e-7])
 def test_a_double_zero_eigenvalue_is_neutral_whatever_the_round_off(step, monkeypatch):
     """The Eq. 11 rows with the damping sign corrected have a double zero eigenvalue. Round-off
     in the Jacobian moves it to a pair +-d, real or imaginary, of a size and kind that
-    change with the difference step (and with the machine's LAPACK): d = 7.4e-7 real at
-    1e-5, 7.5e-6 imaginary at 1e-8. linear_stability calls it neutral at every step (a
-    tolerance of 1e-9 called the real pairs unstable), while the printed rows' instability
-    stays the same to 1e-6."""
+    change with the difference step (and with the machine's arithmetic): on one machine
+    d = 5e-15 at 1e-3, 7.4e-7 real at 1e-5, 7.3e-6 real at 1e-7. linear_stability calls it
+    neutral at every step (a tolerance of 1e-9 called the real pairs unstable). The printed
+    rows keep their instabilities, 0.032 and an oscillatory pair at +2.6e-4, at every step
+    down to 1e-6 (at 1e-7 the tolerance, 2.8e-4, would take that pair for round-off: why
+    STABILITY_STEP is 1e-3)."""
     import geardyn
     from geardyn.model import variants
 
     loco = geardyn.load("locomotive")
-    monkeypatch.setattr(variants, "JACOBIAN_STEP", step)
+    monkeypatch.setattr(variants, "STABILITY_STEP", step)
     fixed = variants.linear_stability(loco.with_variant("eq11-sign-fixed"))
     near_zero = [e for e in fixed["eigenvalues"] if abs(e) < 1e-3]
-    assert len(near_zero) == 2 and max(abs(e) for e in near_zero) > 1e-9
+    assert len(near_zero) == 2 and max(abs(e) for e in near_zero) > 1e-16
     assert fixed["unstable"] == [] and len(fixed["neutral"]) == 2 and not fixed["stable"]
     printed = variants.linear_stability(loco.with_variant("eq11-as-printed"))
-    assert abs(printed["max_real"] - 0.0320006) < 1e-6 and len(printed["unstable"]) >= 1
+    assert abs(printed["max_real"] - 0.0320006) < 1e-6
+    rates = sorted(e.real for e in printed["unstable"])
+    if step >= 1e-6:
+        assert len(rates) == 3 and abs(rates[0] - 2.6079e-4) < 1e-8 and rates[0] == rates[1]
+    else:
+        assert rates == [printed["max_real"]] and printed["tolerance"] > 2.6079e-4

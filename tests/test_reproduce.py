@@ -122,7 +122,8 @@ def test_identify_end_to_end(reproduced):
     assert ident["best_variant"] == best["variant"] and ident["best_values"] == best["values"]
     assert set(best["values"]) == {"inertia"} and 0.5 <= best["values"]["inertia"] <= 8.0
     skipped = {frozenset(name.split("+")) for name in ident["skipped"]}                  # computed unstable
-    assert skipped == {frozenset({"eq11-as-printed"}), frozenset({"eq11-sign-fixed", "paper-mass-identity"})}
+    # the sign-fixed rows have a neutral double zero eigenvalue (models.printed_stability), not an instability
+    assert skipped == {frozenset({"eq11-as-printed"})}
     assert all("linearly unstable" in why for why in ident["skipped"].values())
     journal = out / "identify.journal"
     assert ident["journal"] == str(journal) and journal.stat().st_size > 0

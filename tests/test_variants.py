@@ -157,7 +157,11 @@ def test_linear_stability_is_computed_from_the_equations(locomotive):
     J = V.jacobian(V.unforced(full), z)
     eig_full = np.linalg.eigvals(J)
     eig_full = eig_full[np.argsort(np.abs(eig_full))][2:]
-    assert np.abs(np.sort_complex(eig_full) - np.sort_complex(derived["eigenvalues"])).max() < 1e-6
+    # every eigenvalue of one form within 1e-6 of one of the other's (sorting would pair
+    # eigenvalues whose real parts agree to 1e-10 in either order)
+    distance = np.abs(eig_full[:, None] - derived["eigenvalues"][None, :])
+    assert distance.min(axis=0).max() < 1e-6 and distance.min(axis=1).max() < 1e-6
+    assert len(eig_full) == len(derived["eigenvalues"])
     printed = V.linear_stability(locomotive.with_variant("eq11-as-printed"))
     assert printed["in_region"]
     # as printed the meshing state is unstable, and a simulation from it diverges

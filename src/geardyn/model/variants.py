@@ -618,6 +618,10 @@ def unforced(cs: CompiledSystem) -> CompiledSystem:
 
 #: relative step of `jacobian`'s central differences
 JACOBIAN_STEP = 1e-7
+#: ... in `linear_stability`: the field is linear in the contact region, so a larger step
+#: only lowers the round-off (about eps / h of each entry), as long as every perturbed
+#: state stays in the region (checked, else the step is cut by tens, four times at most)
+STABILITY_STEP = 1e-3
 
 
 def jacobian(cs: CompiledSystem, z: np.ndarray, h: float = JACOBIAN_STEP) -> np.ndarray:
@@ -639,7 +643,8 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
     variation and the transmission error removed, it is ``z' = J z + c`` with a constant
     Jacobian ``J``. Its eigenvalues decide the linear stability of the meshing state.
     ``J`` is evaluated (central differences of :func:`compiled_rhs`, exact for a linear
-    field) at the derived model's mean static state, which lies in that region.
+    field up to round-off) at the derived model's mean static state, which lies in that
+    region.
 
     Parameters
     ----------
@@ -656,11 +661,14 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
         ``unstable`` (the eigenvalues with real part > tolerance), ``neutral`` (|real
         part| <= tolerance), ``tolerance``, ``eigenvalues`` (largest real part first),
         ``state``, ``in_region`` (every mesh and bearing of the state is in contact).
-        The tolerance is the square root of the differences' round-off (about eps / h
-        relative) times the norm of ``J``: a double zero eigenvalue, such as the neutral
-        mode of the Eq. 11 rows with the damping sign corrected, moves by that much, to a
-        real pair +-d or a complex one +-i d as the arithmetic of the machine's LAPACK
-        falls (about 1e-5 for the locomotive). Within it a real part counts as zero.
+        The tolerance is the square root of the differences' round-off (eps / h of each
+        entry) times the norm of ``J``: a double zero eigenvalue, such as the neutral mode
+        of the Eq. 11 rows with the damping sign corrected, moves by up to that much, to a
+        real pair +-d or a complex one +-i d as the machine's arithmetic falls. Within it a
+        real part counts as zero. ``J`` is taken with a relative step of
+        `STABILITY_STEP` (cut while a perturbed state leaves the region), which keeps d
+        near 1e-14 and the tolerance near 3e-6 for the locomotive; with the step of 1e-7
+        of `jacobian`, d was 7e-6 and the verdict depended on the machine.
 
     Examples
     --------
@@ -675,17 +683,24 @@ def linear_stability(system, compiled: CompiledSystem | None = None) -> dict:
     full = system.static_state()
     n_full = A.shape[0]
     z = np.concatenate([(A @ full[:n_full])[:-1], np.zeros(n_full - 1)])   # mean state: no TE shift
-    J = jacobian(unforced(cs), z, JACOBIAN_STEP)
+    for step in STABILITY_STEP * 10.0 ** -np.arange(5):     # the largest that keeps the states in the region
+        if all(_in_contact_region(cs, z + sign * dz) for sign in (-1, 1)
+               for dz in np.diag(step * np.maximum(1.0, np.abs(z)))):
+            break
+    J = jacobian(unforced(cs), z, step)
     eig = np.linalg.eigvals(J)
     eig = eig[np.argsort(-eig.real)]
-    n = cs.n_coord
-    x = np.array([np.dot(cs.G_val[j], z[:n][cs.G_idx[j]]) for j in range(cs.n_mesh)])
-    gb = cs.get("bearing_gap")
-    real_bearings = cs.get("bearing_stiffness") > 0
-    inside = bool(np.all(np.abs(x) > cs.get("mesh_gap"))
-                  and np.all(np.abs(z[cs.bearing_coord][real_bearings]) > gb[real_bearings]))
-    tol = math.sqrt(np.finfo(float).eps / JACOBIAN_STEP) * max(1.0, float(np.linalg.norm(J, 2)))
+    tol = math.sqrt(np.finfo(float).eps / step) * max(1.0, float(np.linalg.norm(J, 2)))
     return {"max_real": float(eig.real.max()), "stable": bool(eig.real.max() < -tol),
             "unstable": [complex(e) for e in eig if e.real > tol],
             "neutral": [complex(e) for e in eig if abs(e.real) <= tol], "tolerance": tol, "eigenvalues": eig,
-            "state": z, "in_region": inside}
+            "state": z, "in_region": _in_contact_region(cs, z)}
+
+
+def _in_contact_region(cs: CompiledSystem, z: np.ndarray) -> bool:
+    """Every mesh and every (real) bearing of state z is outside its clearance."""
+    n = cs.n_coord
+    x = np.array([np.dot(cs.G_val[j], z[:n][cs.G_idx[j]]) for j in range(cs.n_mesh)])
+    real_bearings = cs.get("bearing_stiffness") > 0
+    return bool(np.all(np.abs(x) > cs.get("mesh_gap"))
+                and np.all(np.abs(z[cs.bearing_coord][real_bearings]) > cs.get("bearing_gap")[real_bearings]))
