@@ -10,8 +10,9 @@ and a block runs its transient until its slowest member has settled and records 
 as its longest window (kernels/core/block.py, analysis/attractor.py). This reads, for
 every point of a map, the periods it ran (`transient_periods`, `record_periods`) and its
 `steps_per_period`, prices each block at the cost of a member-step measured here on this
-machine (`run_fixed` on the locomotive: a block step without and with the tangent, a
-scalar step without and with it), and prints, for each layout, the CPU time and the
+machine (the serial cases of `geardyn bench --quick`: the locomotive's ensemble, on the
+block path, and one trajectory, on the scalar path, each without and with the tangent),
+and prints, for each layout, the CPU time and the
 wall time on the workers (groups handed out in order, each to the first free worker):
 
 * the layout `plan_groups` chooses, and the other of its two (runs of neighbouring rows,
@@ -30,41 +31,18 @@ paper's map it is about a sixth of the thread CPU (cProfile of one row group).
 from __future__ import annotations
 
 import argparse
-import math
-import time
 
 import numpy as np
 
 
 def step_costs() -> dict[str, float]:
-    """Seconds a member-step of the locomotive: blocks and scalar path, without and with the tangent."""
-    import geardyn
-    from geardyn import integrate
-    from geardyn.analysis.simulate import initial_state
+    """Seconds a member-step of the locomotive (`geardyn bench --quick`'s serial cases): a
+    block of the ensemble and the scalar path of one trajectory, without and with the tangent."""
+    from geardyn.cli.bench import kernel_timings
 
-    system = geardyn.load("locomotive").with_params(omega=1.05)
-    cs = system.compile("reduced")
-    n_steps = integrate.steps_per_period(1.05, system.natural_frequencies().max())
-    y0 = initial_state(system, "reduced")
-    M = 4 * integrate.LANES
-    columns = np.repeat(cs.column[:, None], M, axis=1)
-    columns[cs.layout.omega] = 1.05 * np.linspace(0.9, 1.1, M)
-    states = np.repeat(y0[:, None], M, axis=1)
-    costs = {}
-    for label, members, periods in (("block", M, 10), ("scalar", 1, 60)):
-        for tangent in (False, True):
-            run = lambda: integrate.run_fixed(cs, columns[:, :members], states[:, :members], periods, n_steps,  # noqa: E731
-                                              with_tangent=tangent)
-            run()
-            best = min(_thread_seconds(run) for _ in range(5))
-            costs[label + ("_tangent" if tangent else "")] = best / (members * periods * n_steps)
-    return costs
-
-
-def _thread_seconds(fn) -> float:
-    t = time.thread_time()
-    fn()
-    return time.thread_time() - t
+    rows, _ = kernel_timings(members=64, quick=True)
+    return {("scalar" if row["members"] == 1 else "block") + ("_tangent" if row["tangent"] else ""):
+            row["ns_per_trajectory_step"] * 1e-9 for row in rows if row["mode"] == "serial"}
 
 
 def group_cost(T, R, N, rows, cost, lanes: int, lane_min: int) -> float:
@@ -104,12 +82,6 @@ def wall(costs: list[float], workers: int) -> float:
     return max(load)
 
 
-def dealt_out(rows: np.ndarray, workers: int, max_group: int) -> list[np.ndarray]:
-    """plan_groups' striped layout: G groups, a multiple of the workers, group g rows g, g + G, ..."""
-    n_groups = min(len(rows), workers * math.ceil(math.ceil(len(rows) / max_group) / workers))
-    return [rows[g::n_groups] for g in range(n_groups)]
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--store", help="a map store (default: compute the paper's map in memory)")
@@ -119,8 +91,8 @@ def main() -> None:
 
     import geardyn
     from geardyn import integrate
-    from geardyn.sweeps.parameter_map import (MAX_GROUP, contiguous_group_size, open_map, parameter_map,
-                                              plan_groups)
+    from geardyn.sweeps.parameter_map import (contiguous_group_size, contiguous_groups, open_map, parameter_map,
+                                              plan_groups, striped_groups)
 
     if args.store:
         ds = open_map(args.store)
@@ -136,11 +108,12 @@ def main() -> None:
     rows = np.arange(T.shape[0])
     lanes, lane_min = integrate.LANES, integrate.LANE_MIN
     size = contiguous_group_size(len(rows), args.workers) or lanes
-    layouts = {"plan_groups (today)": [np.array(g) for g in plan_groups(list(rows), args.workers)],
-               f"runs of {size} neighbouring rows": [rows[i:i + size] for i in range(0, len(rows), size)],
-               "rows dealt out in turn": dealt_out(rows, args.workers, MAX_GROUP)}
+    layouts = {"plan_groups (today)": plan_groups(list(rows), args.workers),
+               f"runs of {size} neighbouring rows": contiguous_groups(list(rows), size),
+               "rows dealt out in turn": striped_groups(list(rows), args.workers)}
     print(f"{'layout':34s} {'groups':>6s} | lockstep: {'CPU s':>7s} {'wall s':>7s} | own chains: {'CPU s':>7s} {'wall s':>7s}")
     for name, groups in layouts.items():
+        groups = [np.array(g) for g in groups]
         costs = [group_cost(T, R, N, g, cost, lanes, lane_min) for g in groups]
         chains = [chains_cost(T, R, N, g, cost, lanes) for g in groups]
         print(f"{name:34s} {len(groups):6d} | {'':9s} {sum(costs):7.1f} {wall(costs, args.workers):7.1f} | "

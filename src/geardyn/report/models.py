@@ -232,11 +232,6 @@ def _rate(max_real: float, tolerance: float) -> str:
     return f"{max_real:+.3g}"
 
 
-def _not_unstable(st: dict) -> bool:
-    """No eigenvalue with a real part past linear_stability's tolerance (neutral ones allowed)."""
-    return not st["unstable"]
-
-
 def printed_stability(system: DimensionlessSystem) -> dict:
     """The linear check of Eq. 11's printed rows at the meshing state, and which misprint decides it.
 
@@ -272,9 +267,10 @@ def printed_stability(system: DimensionlessSystem) -> dict:
     cases = {"printed": (), "sign_fixed": ("x12-damping-sign",), "couplings_fixed": ("cross-couplings",)}
     st = {k: linear_stability(base, eq11_compiled(base, c, reduced)) for k, c in cases.items()}
     out = {k: float(v["max_real"]) for k, v in st.items()}
-    out["unstable"] = not _not_unstable(st["printed"])
-    out["sign_only"] = _not_unstable(st["sign_fixed"])
-    out["couplings_only"] = _not_unstable(st["couplings_fixed"])
+    # neutral eigenvalues (within linear_stability's tolerance) are not unstable
+    out["unstable"] = bool(st["printed"]["unstable"])
+    out["sign_only"] = not st["sign_fixed"]["unstable"]
+    out["couplings_only"] = not st["couplings_fixed"]["unstable"]
     rate = {k: _rate(v["max_real"], v["tolerance"]) for k, v in st.items()}
     head = (f"Linear check of Eq. 11 as printed at the meshing state (every mesh and bearing in contact, this "
             f"system's coefficients): largest real part {rate['printed']}, ")

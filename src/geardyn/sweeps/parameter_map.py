@@ -284,18 +284,36 @@ def plan_groups(slots: list, n_workers: int, group_size: int | None = None, max_
     >>> [len(g) for g in plan_groups(list(range(101)), 2)], plan_groups(list(range(101)), 2)[1][:3]
     ([16, 16, 16, 16, 16, 16, 5], (16, 17, 18))
     """
-    P = len(slots)
-    if P == 0:
+    if not slots:
         return []
-    workers = max(1, int(n_workers))
     if group_size:
-        n_groups = math.ceil(P / int(group_size))
-    else:
-        size = contiguous_group_size(P, workers, max_group)
-        if size:
-            return [tuple(slots[i:i + size]) for i in range(0, P, size)]
-        n_groups = math.ceil(P / max(1, int(max_group)))
-        n_groups = min(P, workers * math.ceil(n_groups / workers))
+        return _stripes(slots, math.ceil(len(slots) / int(group_size)))
+    size = contiguous_group_size(len(slots), n_workers, max_group)
+    return contiguous_groups(slots, size) if size else striped_groups(slots, n_workers, max_group)
+
+
+def striped_groups(slots: list, n_workers: int, max_group: int = MAX_GROUP) -> list[tuple]:
+    """`plan_groups`' stripes: as few groups of at most max_group rows as a multiple of the
+    workers allows, group g holding rows g, g + G, g + 2G, ...
+
+    >>> striped_groups(list(range(7)), 2)
+    [(0, 2, 4, 6), (1, 3, 5)]
+    """
+    workers = max(1, int(n_workers))
+    n_groups = math.ceil(len(slots) / max(1, int(max_group)))
+    return _stripes(slots, min(len(slots), workers * math.ceil(n_groups / workers)))
+
+
+def contiguous_groups(slots: list, size: int) -> list[tuple]:
+    """`plan_groups`' runs of `size` neighbouring rows (the last holds what remains).
+
+    >>> contiguous_groups(list(range(5)), 2)
+    [(0, 1), (2, 3), (4,)]
+    """
+    return [tuple(slots[i:i + size]) for i in range(0, len(slots), size)]
+
+
+def _stripes(slots: list, n_groups: int) -> list[tuple]:
     return [tuple(slots[g::n_groups]) for g in range(n_groups)]
 
 
