@@ -7,10 +7,10 @@ lanes of `rk_step_lanes_<method>[_tangent]` and `observe_lanes` into vector code
 change to the generated equations or to the lane form can silently leave a loop scalar
 (LLVM's remark is then "too many memory checks needed"). This compiles the lane
 functions in a throw-away kernel cache (machine code loaded from numba's cache has no IR
-to inspect) and counts, in each function's optimised IR, the floating-point
-multiplications on vectors against the scalar ones (the scalar ones are the fallback
-loop LLVM keeps beside the vector one). No timing, so the answer does not depend on the
-machine's load. It takes a minute or two of compile time.
+to inspect) and counts, in each function's optimised IR, the floating-point products
+(multiplications and fused multiply-adds, kernels/fused.py) on vectors against the
+scalar ones (the scalar ones are the fallback loop LLVM keeps beside the vector one). No timing, so
+the answer does not depend on the machine's load. It takes a minute or two of compile time.
 """
 
 from __future__ import annotations
@@ -50,10 +50,11 @@ def main() -> None:
     ok = True
     for name in sorted(names):
         for ir in getattr(module, name).inspect_llvm().values():
-            vector = len(re.findall(r"fmul (?:fast )?<\d+ x double>", ir))
-            scalar = len(re.findall(r"fmul (?:fast )?double ", ir))
+            # products: multiplications and fused multiply-adds (kernels/fused.py)
+            vector = len(re.findall(r"fmul (?:fast )?<\d+ x double>|@llvm\.fma\.v\d+f64\(", ir))
+            scalar = len(re.findall(r"fmul (?:fast )?double |@llvm\.fma\.f64\(", ir))
             ok &= vector > 0
-            print(f"{name:32s} vector multiplications {vector:5d}   scalar (fallback loop) {scalar:5d}"
+            print(f"{name:32s} vector products {vector:5d}   scalar (fallback loop) {scalar:5d}"
                   f"   {'vectorised' if vector else 'NOT VECTORISED'}")
     raise SystemExit(0 if ok else 1)
 

@@ -27,7 +27,9 @@ from types import ModuleType
 
 import numba
 
+from geardyn.kernels import fused as _fused_module
 from geardyn.kernels.core import block, drive, events, observers, step
+from geardyn.kernels.fused import fused
 from geardyn.kernels.lanes import block_methods, lane_source
 from geardyn.kernels.stages import step_source
 from geardyn.kernels.tableau import METHODS
@@ -40,6 +42,9 @@ CORE_MODULES = (step, events, observers, drive, block)
 #: by the name, so each copy calls its own tableau's step)
 TEMPLATES = {drive: (drive.integrate_members_METHOD, lambda: list(METHODS)),
              block: (block.integrate_blocks_METHOD, lambda: block_methods(METHODS))}
+#: the generated file names this, so a change to `fma` makes new files (numba's cache of a
+#: file does not follow what it imports)
+_FUSED_DIGEST = hashlib.sha256(inspect.getsource(_fused_module).encode()).hexdigest()[:12]
 _lock = threading.Lock()
 _loaded: dict[str, ModuleType] = {}
 
@@ -62,10 +67,11 @@ def cache_dir() -> Path:
 def module_source(equations: GeneratedEquations) -> str:
     """The whole text of one specialised kernel module, with its numba decorators."""
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
-             "import math", "import numba", "import numpy as np", "", equations.source,
-             "# ---- the steps of every tableau (kernels/stages.py)",
-             step_source(METHODS, equations), "# ---- the same in lane form (kernels/lanes.py)",
-             lane_source(METHODS, equations)]
+             "import math", "import numba", "import numpy as np",
+             f"from geardyn.kernels.fused import fma  # kernels/fused.py {_FUSED_DIGEST}", "",
+             fused(equations.source), "# ---- the steps of every tableau (kernels/stages.py)",
+             fused(step_source(METHODS, equations)), "# ---- the same in lane form (kernels/lanes.py)",
+             fused(lane_source(METHODS, equations))]
     for module in CORE_MODULES:
         text = inspect.getsource(module)
         if module in TEMPLATES:
