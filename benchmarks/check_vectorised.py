@@ -9,8 +9,9 @@ change to the generated equations or to the lane form can silently leave a loop 
 functions in a throw-away kernel cache (machine code loaded from numba's cache has no IR
 to inspect) and counts, in each function's optimised IR, the floating-point products
 (multiplications and fused multiply-adds, kernels/fused.py) on vectors against the
-scalar ones (the scalar ones are the fallback loop LLVM keeps beside the vector one). No timing, so
-the answer does not depend on the machine's load. It takes a minute or two of compile time.
+scalar ones (the scalar ones are the fallback loop LLVM keeps beside the vector one).
+No timing, so the answer does not depend on the machine's load. It takes a minute or two
+of compile time.
 """
 
 from __future__ import annotations
