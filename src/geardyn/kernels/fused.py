@@ -49,21 +49,24 @@ class _FuseProducts(ast.NodeTransformer):
         self.generic_visit(node)
         if not isinstance(node.op, (ast.Add, ast.Sub)):
             return node
-
-        def product(operand):
-            return isinstance(operand, ast.BinOp) and isinstance(operand.op, ast.Mult)
-
-        def call(a, b, c):
-            return ast.Call(func=ast.Name(id="fma", ctx=ast.Load()), args=[a, b, c], keywords=[])
-
-        left, right = node.left, node.right
-        if product(left):
-            addend = right if isinstance(node.op, ast.Add) else ast.UnaryOp(op=ast.USub(), operand=right)
-            return call(left.left, left.right, addend)
-        if product(right):
-            factor = right.left if isinstance(node.op, ast.Add) else ast.UnaryOp(op=ast.USub(), operand=right.left)
-            return call(factor, right.right, left)
+        add, left, right = isinstance(node.op, ast.Add), node.left, node.right
+        if _is_product(left):
+            return _fma_call(left.left, left.right, right if add else _negated(right))
+        if _is_product(right):
+            return _fma_call(right.left if add else _negated(right.left), right.right, left)
         return node
+
+
+def _is_product(node: ast.AST) -> bool:
+    return isinstance(node, ast.BinOp) and isinstance(node.op, ast.Mult)
+
+
+def _negated(node: ast.AST) -> ast.AST:
+    return ast.UnaryOp(op=ast.USub(), operand=node)
+
+
+def _fma_call(a: ast.AST, b: ast.AST, c: ast.AST) -> ast.Call:
+    return ast.Call(func=ast.Name(id="fma", ctx=ast.Load()), args=[a, b, c], keywords=[])
 
 
 def fused_line(line: str) -> str:

@@ -27,9 +27,8 @@ from types import ModuleType
 
 import numba
 
-from geardyn.kernels import fused as _fused_module
+from geardyn.kernels import fused as fused_module
 from geardyn.kernels.core import block, drive, events, observers, step
-from geardyn.kernels.fused import fused
 from geardyn.kernels.lanes import block_methods, lane_source
 from geardyn.kernels.stages import step_source
 from geardyn.kernels.tableau import METHODS
@@ -44,7 +43,7 @@ TEMPLATES = {drive: (drive.integrate_members_METHOD, lambda: list(METHODS)),
              block: (block.integrate_blocks_METHOD, lambda: block_methods(METHODS))}
 #: the generated file names this, so a change to `fma` makes new files (numba's cache of a
 #: file does not follow what it imports)
-_FUSED_DIGEST = hashlib.sha256(inspect.getsource(_fused_module).encode()).hexdigest()[:12]
+_FUSED_DIGEST = hashlib.sha256(inspect.getsource(fused_module).encode()).hexdigest()[:12]
 _lock = threading.Lock()
 _loaded: dict[str, ModuleType] = {}
 
@@ -64,14 +63,19 @@ def cache_dir() -> Path:
     return base
 
 
-def module_source(equations: GeneratedEquations) -> str:
-    """The whole text of one specialised kernel module, with its numba decorators."""
+def module_source(equations: GeneratedEquations, fuse: bool = True) -> str:
+    """The whole text of one specialised kernel module, with its numba decorators.
+
+    fuse=False: the generated statements before their products and sums are fused
+    (kernels/fused.py), the text the kernel's key hashes: the fused text is a function of
+    it and of fused.py, whose digest it names, and fusing costs 0.3 s a process."""
+    generated = fused_module.fused if fuse else str
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
              "import math", "import numba", "import numpy as np",
              f"from geardyn.kernels.fused import fma  # kernels/fused.py {_FUSED_DIGEST}", "",
-             fused(equations.source), "# ---- the steps of every tableau (kernels/stages.py)",
-             fused(step_source(METHODS, equations)), "# ---- the same in lane form (kernels/lanes.py)",
-             fused(lane_source(METHODS, equations))]
+             generated(equations.source), "# ---- the steps of every tableau (kernels/stages.py)",
+             generated(step_source(METHODS, equations)), "# ---- the same in lane form (kernels/lanes.py)",
+             generated(lane_source(METHODS, equations))]
     for module in CORE_MODULES:
         text = inspect.getsource(module)
         if module in TEMPLATES:
@@ -126,16 +130,16 @@ def _decorate(match: re.Match, inlined: frozenset) -> str:
 
 def kernel_module(equations: GeneratedEquations) -> ModuleType:
     """The compiled core for these equations (built, or loaded from disk, once per process)."""
-    text = module_source(equations)
-    key = hashlib.sha256(f"{numba.__version__}\n{text}".encode()).hexdigest()[:24]
+    key = hashlib.sha256(f"{numba.__version__}\n{module_source(equations, fuse=False)}".encode()).hexdigest()[:24]
     with _lock:
         if key in _loaded:
             return _loaded[key]
         path = cache_dir() / f"geardyn_kernel_{key}.py"
-        if not path.exists() or path.read_text() != text:
-            # atomic: another process may be writing the same file
+        if not path.exists():
+            # named by the hash of what it is made from, and written whole (atomic: another
+            # process may be writing the same file), so a file that exists is the right one
             tmp = path.with_suffix(f".tmp{os.getpid()}.{threading.get_ident()}")
-            tmp.write_text(text)
+            tmp.write_text(module_source(equations))
             os.replace(tmp, path)
         module = load_module(path, f"geardyn_kernel_{key}")
         _loaded[key] = module
