@@ -62,43 +62,53 @@ def side_of(value, rate, tol, previous):
     return previous
 
 
-def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp,
-                         obs_tmp):
-    """Switching function e on the step's continuous extension; obs_tmp holds that point.
-
-    Without an extension of the tableau's own (fixed-step methods): the cubic Hermite
-    interpolant of the function's values and rates at the step ends (obs0, obs1), as
-    accurate as the step and far cheaper than rebuilding the state.
-    """
-    if dense.shape[0] == 0:
-        g0, r0 = surface(e, obs0, surfaces)
-        g1, r1 = surface(e, obs1, surfaces)
-        return hermite(theta, g0, h * r0, g1, h * r1)  # noqa: F821 (step.py)
+def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp):
+    """(value, slope in theta) of switching function e on the tableau's continuous extension
+    (obs_tmp holds that point; the slope is h times its observed rate)."""
     dense_state(theta, h, y, f, y1, f1, K, dense, z_tmp)  # noqa: F821 (step.py)
     phase = omega * (s0 + theta * h)
     observe(z_tmp, math.cos(phase), math.sin(phase), p, cf, obs_tmp)  # noqa: F821
-    value, _ = surface(e, obs_tmp, surfaces)
-    return value
+    value, rate = surface(e, obs_tmp, surfaces)
+    return value, h * rate
 
 
 def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp,
            obs_tmp):
-    """(theta, evaluations): where function e first leaves `side_from` within the step (Illinois).
+    """(theta, slope, evaluations): where function e first leaves `side_from` within the step,
+    and its slope in theta there.
 
+    On the step's continuous extension: the tableau's own, or, without one (fixed-step
+    methods), the cubic Hermite interpolant of the function's values and rates at the step
+    ends (obs0, obs1), as accurate as the step and evaluated here in registers (a call
+    passing the state's arrays costs more than the cubic).
+    Newton's method inside a bracket that every evaluation narrows; a Newton step that would
+    leave the bracket is replaced by an Illinois (weighted regula falsi) step. From the
+    regula falsi start Newton takes about three evaluations where Illinois took five.
     theta = -1 when no bracket is found (a graze: the function touches the surface and
     turns back inside one step). The step must end off side_from.
     """
     if abs(g_end) <= tol:
-        return 1.0, 0
-    evaluations = 1
+        return 1.0, 0.0, 0
+    cubic = dense.shape[0] == 0
+    g0, r0 = surface(e, obs0, surfaces)
+    g1, r1 = surface(e, obs1, surfaces)
+    d0, d1 = h * r0, h * r1
+    evaluations = 0
     lo = 0.0
-    g_lo = surface_on_extension(e, 0.0, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+    g_lo = g0               # the cubic's value at 0, exactly
+    if not cubic:
+        g_lo, _ = surface_on_extension(e, 0.0, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp)
+        evaluations = 1
     if g_lo * side_from <= tol:
         # the step starts on the surface: move in until the function is clearly on side_from
         lo = -1.0
         theta = 0.5
         for _ in range(40):
-            value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+            if cubic:
+                value = hermite(theta, g0, d0, g1, d1)  # noqa: F821 (step.py)
+            else:
+                value, _ = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces,
+                                                z_tmp, obs_tmp)
             evaluations += 1
             if value * side_from > tol:
                 lo = theta
@@ -106,14 +116,18 @@ def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf
                 break
             theta *= 0.5
         if lo < 0.0:
-            return -1.0, evaluations
+            return -1.0, 0.0, evaluations
     hi = 1.0
     g_hi = g_end
-    theta = hi
+    theta = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+    slope = 0.0
     last = 0
     for _ in range(60):
-        theta = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-        value = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+        if cubic:
+            value, slope = hermite(theta, g0, d0, g1, d1), hermite_slope(theta, g0, d0, g1, d1)  # noqa: F821
+        else:
+            value, slope = surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces,
+                                                z_tmp, obs_tmp)
         evaluations += 1
         if abs(value) <= tol or hi - lo < 1e-15:
             break
@@ -127,4 +141,6 @@ def locate(e, side_from, g_end, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf
             if last == -1:
                 g_hi *= 0.5
             last = -1
-    return theta, evaluations
+        newton = theta - value / slope if slope != 0.0 else lo
+        theta = newton if lo < newton < hi else (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+    return theta, slope, evaluations

@@ -98,16 +98,13 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
             theta = 1.0
             velocity = obs1[N_MESH + j]  # noqa: F821
             if abs(value) > tol:
-                theta, n_eval = locate(e, side[e], value, tol, omega, s0, h, y, f, y1, f1, K, dense, p, cf,  # noqa: F821
-                                       surfaces, obs0, obs1, z_tmp, obs_tmp)
+                theta, slope, n_eval = locate(e, side[e], value, tol, omega, s0, h, y, f, y1, f1, K, dense, p,  # noqa: F821
+                                              cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
                 evaluations += n_eval
                 if theta < 0.0:
                     theta = 1.0
-                elif dense.shape[0] == 0:
-                    velocity = hermite_slope(theta, obs0[j], h * obs0[N_MESH + j], obs1[j],  # noqa: F821
-                                             h * obs1[N_MESH + j]) / h  # noqa: F821
                 else:
-                    velocity = obs_tmp[N_MESH + j]  # noqa: F821
+                    velocity = slope / h
             if p[O_MESH_GAP + j] > 0.0 and new_side == level_sign:  # noqa: F821
                 # an impact is a crossing out of the gap into contact with a flank
                 if level_sign == mesh_sign[j]:
