@@ -323,6 +323,48 @@ def test_crossing_times_converge_at_fourth_order(locomotive):
         assert 12 < coarse / finer < 20                   # 16 for fourth order
 
 
+@pytest.mark.parametrize("members", [1, geardyn.integrate.LANE_MIN])
+def test_crossings_are_roots_of_the_step_cubic_found_in_few_evaluations(locomotive, members):
+    """A kept crossing of a fixed-step run is a root of its step's cubic Hermite
+    interpolant of x - level (the step ends' x and h v from a series of every step; the
+    root from numpy's polynomial roots), found by Newton inside the Illinois bracket in
+    about 3 evaluations (Illinois alone took 5.6). Without a buffer nothing is placed:
+    the evaluations are exactly the steps', and the impact counts and states are the
+    same. One member takes the scalar path, LANE_MIN the block path."""
+    s = locomotive.with_params(omega=1.05)
+    cs = s.compile("reduced")
+    n, P = 64, 30
+    columns = np.repeat(cs.column[:, None], members, axis=1)
+    start = np.repeat(initial_state(s, "reduced")[:, None], members, axis=1)
+    kept = run_fixed(cs, columns, start.copy(), P, n, crossing_capacity=64 * P, series_stride=1)
+    bare = run_fixed(cs, columns, start.copy(), P, n)
+    h = 2 * math.pi / 1.05 / n
+    gap_row = kernel(cs).O_MESH_GAP            # mesh j's backlash is row gap_row + j of the column
+    for m in range(members):
+        c = kept.crossings[m]
+        assert len(c["tau"]) > 100
+        located = kept.stats["rhs_evaluations"][m] - (P * n * 4 + 1)
+        assert 0 < located <= 3.5 * len(c["tau"])
+        assert bare.stats["rhs_evaluations"][m] == P * n * 4 + 1
+        assert np.array_equal(kept.impacts_drive, bare.impacts_drive)
+        assert np.array_equal(kept.impacts_back, bare.impacts_back)
+        assert np.array_equal(kept.state, bare.state)
+        theta_errors = []
+        for tau, j, side in zip(c["tau"], c["mesh"], c["side"]):
+            i = min(int(tau // h), P * n - 1)
+            level = side * cs.column[gap_row + j]
+            x0, x1 = kept.series_x[i, j, m] - level, kept.series_x[i + 1, j, m] - level
+            d0, d1 = h * kept.series_v[i, j, m], h * kept.series_v[i + 1, j, m]
+            # the Hermite cubic in theta, highest power first
+            cubic = [2 * x0 + d0 - 2 * x1 + d1, -3 * x0 - 2 * d0 + 3 * x1 - d1, d0, x0]
+            theta = (tau - i * h) / h
+            roots = [r.real for r in np.roots(cubic) if abs(r.imag) < 1e-9 and -1e-9 <= r.real <= 1 + 1e-9]
+            if theta >= 1.0 - 1e-12 and not roots:
+                continue                      # landed on the surface at the step end
+            theta_errors.append(min(abs(theta - r) for r in roots))
+        assert max(theta_errors) < 1e-9
+
+
 def test_refined_kv_peaks_converge_faster_than_sampled_maxima(locomotive):
     """On a smooth peak (zero clearances) the sampled maximum is off by O(h^2); the
     parabola through the three samples around it follows the integration."""

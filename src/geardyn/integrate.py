@@ -218,7 +218,7 @@ def _controls(tableau: ButcherTableau, **kw) -> Controls:
 def _outputs(system: CompiledSystem, M: int, P: int, n_series: int, capacity: int, extremes: bool) -> Outputs:
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_ext = nm + nb if extremes else 0
-    cap = max(int(capacity), 1)
+    cap = max(int(capacity), 0)      # none: no crossing is placed (the kernels locate only those kept)
     return Outputs(
         section_x=np.full((P + 1, nm, M), np.nan), section_v=np.full((P + 1, nm, M), np.nan),
         impacts_drive=np.zeros((P, nm, M), dtype=np.int32), impacts_back=np.zeros((P, nm, M), dtype=np.int32),

@@ -85,7 +85,8 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
     side: the surfaces' sides at the step start, updated to the step end (all surfaces,
     bearings too, so the event controller sees the same sides). tau_step: the step's start
     time. n_check: the first surfaces to follow (the meshes' 2 nm, or all for the event
-    controller). Returns the right-hand-side evaluations spent locating crossings.
+    controller). Returns the right-hand-side evaluations spent locating crossings (only
+    those the buffer keeps are located).
     """
     evaluations = 0
     for e in range(n_check):
@@ -95,16 +96,6 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
         if new_side != side[e] and e < 2 * N_MESH:  # noqa: F821
             j = e // 2
             level_sign = 1 if e % 2 == 0 else -1
-            theta = 1.0
-            velocity = obs1[N_MESH + j]  # noqa: F821
-            if abs(value) > tol:
-                theta, slope, n_eval = locate(e, side[e], value, tol, omega, s0, h, y, f, y1, f1, K, dense, p,  # noqa: F821
-                                              cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
-                evaluations += n_eval
-                if theta < 0.0:
-                    theta = 1.0
-                else:
-                    velocity = slope / h
             if p[O_MESH_GAP + j] > 0.0 and new_side == level_sign:  # noqa: F821
                 # an impact is a crossing out of the gap into contact with a flank
                 if level_sign == mesh_sign[j]:
@@ -113,6 +104,18 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
                     out.impacts_back[k, j, m] += 1
             c = out.cross_count[m]
             if c < out.cross_tau.shape[0]:
+                # placed only when kept: the impact counts need the side change alone (no
+                # sweep or map keeps crossings, and placing them was a tenth of its steps' time)
+                theta = 1.0
+                velocity = obs1[N_MESH + j]  # noqa: F821
+                if abs(value) > tol:
+                    theta, slope, n_eval = locate(e, side[e], value, tol, omega, s0, h, y, f, y1, f1, K, dense,  # noqa: F821
+                                                  p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+                    evaluations += n_eval
+                    if theta < 0.0:
+                        theta = 1.0
+                    else:
+                        velocity = slope / h
                 out.cross_tau[c, m] = tau_step + theta * h
                 out.cross_mesh[c, m] = j
                 out.cross_side[c, m] = level_sign
