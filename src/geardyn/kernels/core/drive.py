@@ -161,9 +161,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                 step = h
                 s = step_index * h
                 to_boundary = step_index + 1 == n_steps
-                for i in range(stages):
-                    cw[i] = ct.table_cos[step_index, i]
-                    sw[i] = ct.table_sin[step_index, i]
+                cw, sw = ct.table_cos[step_index], ct.table_sin[step_index]   # the table's rows, not copies
                 nxt = 0 if to_boundary else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
             rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1)  # noqa: F821
