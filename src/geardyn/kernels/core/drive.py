@@ -177,8 +177,8 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                         tol = surfaces[3][e]
                         value, rate = surface(e, obs1, surfaces)  # noqa: F821
                         if side_of(value, rate, tol, side[e]) != side[e]:  # noqa: F821
-                            theta, _, n_eval = locate(e, side[e], value, tol, omega, s, step, y, f, y1, f1, K,  # noqa: F821
-                                                   ct.dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
+                            theta, _, n_eval = locate(e, side[e], value, tol, omega, s, step, y, f, y1, f1,  # noqa: F821
+                                                      K, ct.dense, p, cf, surfaces, obs0, obs1, z_tmp, obs_tmp)
                             n_rhs += n_eval
                             if 0.0 <= theta < theta_event:
                                 theta_event = theta
