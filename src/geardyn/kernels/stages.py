@@ -29,12 +29,40 @@ from geardyn.kernels.tableau import ADAPTIVE_METHODS, ButcherTableau
 from geardyn.model.codegen import contact_value
 
 
+def _terms(coefficients, r: int, slope: str) -> list[tuple[int, str]]:
+    """(stage l, coefficient_l <slope><l>_r) for the nonzero coefficients, in stage order."""
+    return [(l, f"{slope}{l}_{r}" if float(value) == 1.0 else f"{float(value)!r} * {slope}{l}_{r}")
+            for l, value in enumerate(coefficients) if float(value) != 0.0]
+
+
 def stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
     """Component r of a stage input (or the solution): <base>r + h sum_l coefficient_l
     <slope><l>_r, the nonzero coefficients as literals, in stage order."""
-    terms = [f"{slope}{l}_{r}" if float(value) == 1.0 else f"{float(value)!r} * {slope}{l}_{r}"
-             for l, value in enumerate(coefficients) if float(value) != 0.0]
+    terms = [term for _, term in _terms(coefficients, r, slope)]
     return f"{base}{r} + h * ({' + '.join(terms) if terms else '0.0'})"
+
+
+def running_sum(coefficients, r: int, base: str = "u", slope: str = "k",
+                name: str = "sb") -> tuple[dict[int, str], str]:
+    """`stage_input` formed as its stages come: ({stage l: the statement to write once
+    <slope><l>_r is made}, the final expression).
+
+    The same operations in the same order (the sum is left-associated, ((t0 + t1) + t2) +
+    ..., and kernels/fused.py rewrites it innermost first), so the same bits. Written where
+    each stage is made, only the partial sum stays live to the step's end instead of every
+    stage's derivative: the solution's sum of RK4 held 4 x 22 numbers in registers."""
+    terms = _terms(coefficients, r, slope)
+    if len(terms) < 2:
+        return {}, stage_input(coefficients, r, base, slope)
+    partial = f"{name}{r}"
+    statements = {terms[1][0]: f"{partial} = {terms[0][1]} + {terms[1][1]}"}
+    statements.update({l: f"{partial} = {partial} + {term}" for l, term in terms[2:]})
+    return statements, f"{base}{r} + h * {partial}"
+
+
+def _partial_sums(sums: list[tuple[dict[int, str], str]], stage: int, indent: str) -> list[str]:
+    """The running sums' statements due once `stage` is made."""
+    return [f"{indent}{statements[stage]}" for statements, _ in sums if stage in statements]
 
 
 #: one signature for the step of every tableau, so that the member loop is one template.
@@ -100,17 +128,21 @@ def step_body(name: str, tableau: ButcherTableau, equations, tangent: str) -> tu
     if guarded:
         lines.append("    tangent = W.shape[0] > 0")
     lines += keep(0, "u", "k0_")
+    # the solution's sum as the stages come (an FSAL pair's solution is its last stage input)
+    solution_sums = [] if tableau.fsal else [running_sum(tableau.b, r) for r in range(n)]
+    lines += _partial_sums(solution_sums, 0, "    ")
     for i in range(1, stages):
         lines += [f"    z{i}_{r} = {stage_input(tableau.a[i, :i], r)}" for r in range(n)]
         lines += derivative([f"z{i}_{r}" for r in range(n)], f"cw{i}", f"sw{i}", f"k{i}_")
         lines += keep(i, f"z{i}_", f"k{i}_")
+        lines += _partial_sums(solution_sums, i, "    ")
         if with_tangent and i in needed:
             lines += guard + _store_contacts(i, equations.rhs_body.rename(equations.engagement_body.outputs, f"_k{i}_"),
                                              n, indent)
     if tableau.fsal:
         solution, slope = f"z{stages - 1}_", f"k{stages - 1}_"
     else:
-        lines += [f"    w{r} = {stage_input(tableau.b, r)}" for r in range(n)]
+        lines += [f"    w{r} = {final}" for r, (_, final) in enumerate(solution_sums)]
         lines += derivative([f"w{r}" for r in range(n)], "cw_end", "sw_end", "g")
         solution, slope = "w", "g"
     lines += [f"    y1[{r}] = {solution}{r}" for r in range(n)] + [f"    f1[{r}] = {slope}{r}" for r in range(n)]
@@ -176,6 +208,7 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
     inner, t = (indent + "    ", "t") if loop else (indent, "0")
     before, lines = [], [f"{indent}for t in range(W.shape[0]):"] if loop else []
     lines += [f"{inner}wu{r} = W[{t}, {r}]" for r in range(n)]
+    sums = [running_sum(tableau.b, r, "wu", "wk", "wsb") for r in range(n)]
     for i in np.flatnonzero(tableau.tangent_stages()):
         inputs = [f"wu{r}" if i == 0 else f"wz{i}_{r}" for r in range(n)]
         if i > 0:
@@ -191,7 +224,8 @@ def _tangent_loop(tableau: ButcherTableau, equations, indent: str, phase: str = 
             else:
                 before.append(f"{indent}{line.strip()}")
         lines += [f"{inner}wk{i}_{r} = {expression}" for r, expression in enumerate(outputs)]
-    lines += [f"{inner}W1[{t}, {r}] = {stage_input(tableau.b, r, 'wu', 'wk')}" for r in range(n)]
+        lines += _partial_sums(sums, i, inner)
+    lines += [f"{inner}W1[{t}, {r}] = {final}" for r, (_, final) in enumerate(sums)]
     return before + lines
 
 
