@@ -3,6 +3,8 @@ each method's order."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,45 @@ def test_the_written_out_stage_inputs_are_the_tableau(name):
         out = np.array([eval(stage_input(coefficients, r), {}, values) for r in range(n)])
         expected = base + h * (coefficients @ K[:len(coefficients)])
         np.testing.assert_allclose(out, expected, rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_the_running_sums_are_the_stage_inputs_bit_for_bit(name):
+    """running_sum forms a row's weighted sum as its stages come; run in stage order, its
+    statements give stage_input's numbers exactly (the same operations, in the same order),
+    plain and with the steps' fused multiply-adds, on data where another order rounds
+    differently (checked: reversing the terms changes some component)."""
+    from geardyn.kernels.fused import fused_line
+    from geardyn.kernels.stages import running_sum, stage_input
+
+    tableau = METHODS[name]
+    rng = np.random.default_rng(4)
+    n = 40
+    base, K, h = rng.normal(size=n), rng.normal(size=(tableau.stages, n)) * 10.0 ** rng.integers(-8, 8, (1, n)), 0.137
+    values = {"h": h, "fma": _fma_exact,
+              **{f"u{r}": base[r] for r in range(n)},
+              **{f"k{l}_{r}": K[l, r] for l in range(tableau.stages) for r in range(n)}}
+    rows = [tableau.b] + [tableau.a[i, :i] for i in range(1, tableau.stages)]
+    reordered = False
+    for coefficients in rows:
+        for fuse in (False, True):
+            line = (lambda text: fused_line("    x = " + text).split("=", 1)[1]) if fuse else (lambda text: text)
+            for r in range(n):
+                statements, final = running_sum(coefficients, r)
+                scope = dict(values)
+                for stage in range(tableau.stages):
+                    if stage in statements:
+                        target, expression = statements[stage].split(" = ", 1)
+                        scope[target] = eval(line(expression), {}, scope)
+                assert eval(line(final), {}, scope) == eval(line(stage_input(coefficients, r)), {}, values)
+            terms = [(l, c) for l, c in enumerate(coefficients) if c != 0.0]
+            if len(terms) > 2 and not fuse:
+                forward = [sum((c * K[l, r] for l, c in terms), 0.0) for r in range(n)]
+                backward = [sum((c * K[l, r] for l, c in reversed(terms)), 0.0) for r in range(n)]
+                reordered |= forward != backward
+    assert reordered or all(np.count_nonzero(row) <= 2 for row in rows)
+
+
+def _fma_exact(a, b, c):
+    """a b + c rounded once, from exact rational arithmetic (what llvm.fma gives)."""
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
