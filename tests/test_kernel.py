@@ -340,15 +340,15 @@ def test_crossings_are_roots_of_the_step_cubic_found_in_few_evaluations(locomoti
     bare = run_fixed(cs, columns, start.copy(), P, n)
     h = 2 * math.pi / 1.05 / n
     gap_row = kernel(cs).O_MESH_GAP            # mesh j's backlash is row gap_row + j of the column
+    assert np.all(bare.stats["rhs_evaluations"] == P * n * 4 + 1)
+    assert np.array_equal(kept.impacts_drive, bare.impacts_drive)
+    assert np.array_equal(kept.impacts_back, bare.impacts_back)
+    assert np.array_equal(kept.state, bare.state)
     for m in range(members):
         c = kept.crossings[m]
         assert len(c["tau"]) > 100
         located = kept.stats["rhs_evaluations"][m] - (P * n * 4 + 1)
         assert 0 < located <= 3.5 * len(c["tau"])
-        assert bare.stats["rhs_evaluations"][m] == P * n * 4 + 1
-        assert np.array_equal(kept.impacts_drive, bare.impacts_drive)
-        assert np.array_equal(kept.impacts_back, bare.impacts_back)
-        assert np.array_equal(kept.state, bare.state)
         theta_errors = []
         for tau, j, side in zip(c["tau"], c["mesh"], c["side"]):
             i = min(int(tau // h), P * n - 1)
