@@ -55,6 +55,23 @@ LANE_MIN = 8
 LANE_MIN_TANGENT = 6
 
 
+#: scratch arrays start on a cache line: numpy aligns small arrays to 16 bytes only, and a
+#: block's lane loops, vectorised 4 doubles wide, took 10 % longer on the locomotive
+#: (rk4 lane step 44-45 against 40-41 ns, with the tangent 92-95 against 82) when their
+#: buffers began 8 or 16 bytes past a 32-byte boundary; which one a thread got was chance
+ALIGNMENT = 64
+
+
+def aligned_zeros(shape, dtype=float) -> np.ndarray:
+    """np.zeros(shape, dtype), its first element on an ALIGNMENT-byte boundary."""
+    dtype = np.dtype(dtype)
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    nbytes = math.prod(shape) * dtype.itemsize
+    raw = np.zeros(nbytes + ALIGNMENT, dtype=np.uint8)
+    start = -raw.ctypes.data % ALIGNMENT
+    return raw[start:start + nbytes].view(dtype).reshape(shape)
+
+
 @dataclass(frozen=True)
 class Settle:
     """Stop a member of a fixed-step run once its sigma_n points repeat: checked at the end
@@ -258,35 +275,37 @@ def _workspace(system: CompiledSystem, problem: Problem, controls: Controls, blo
 
 
 def _new_workspace(system: CompiledSystem, problem: Problem, controls: Controls) -> Workspace:
+    zeros = aligned_zeros
     n, stages = 2 * system.n_coord, len(controls.b)
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_tan, n_obs, n_sw = problem.tangent.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
-    vectors = {name: np.zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp")}
+    vectors = {name: zeros(n) for name in ("y", "f", "y1", "f1", "z_tmp", "f_tmp")}
     # Z[i]: stage i's state (embedded pairs), then its contacts (with a tangent; kernels/stages.py)
-    return Workspace(p=np.zeros(problem.par.shape[0]), K=np.zeros((stages, n)), Z=np.zeros((stages, n + nm + nb)),
-                     cw=np.zeros(stages), sw=np.zeros(stages), W=np.zeros((n_tan, n)), W1=np.zeros((n_tan, n)),
-                     obs0=np.zeros(n_obs), obs1=np.zeros(n_obs), obs_tmp=np.zeros(n_obs),
-                     side=np.zeros(n_sw, dtype=np.int64), surface_position=np.zeros(n_sw, dtype=np.int64),
-                     surface_rate=np.zeros(n_sw, dtype=np.int64), surface_level=np.zeros(n_sw),
-                     surface_tol=np.zeros(n_sw), recent_tau=np.zeros(2), recent_kv=np.zeros((2, nm)),
-                     recent_kink=np.zeros(nm, dtype=np.bool_), engaged=np.zeros(nm + nb), **vectors)
+    return Workspace(p=zeros(problem.par.shape[0]), K=zeros((stages, n)), Z=zeros((stages, n + nm + nb)),
+                     cw=zeros(stages), sw=zeros(stages), W=zeros((n_tan, n)), W1=zeros((n_tan, n)),
+                     obs0=zeros(n_obs), obs1=zeros(n_obs), obs_tmp=zeros(n_obs),
+                     side=zeros(n_sw, dtype=np.int64), surface_position=zeros(n_sw, dtype=np.int64),
+                     surface_rate=zeros(n_sw, dtype=np.int64), surface_level=zeros(n_sw),
+                     surface_tol=zeros(n_sw), recent_tau=zeros(2), recent_kv=zeros((2, nm)),
+                     recent_kink=zeros(nm, dtype=np.bool_), engaged=zeros(nm + nb), **vectors)
 
 
 def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> Block:
     """Scratch of one block of LANES members (kernels/core/block.py)."""
+    zeros = aligned_zeros
     nm, nb = system.n_mesh, len(system.bearing_coord)
     n_rows, n_obs, n_sw = problem.par.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
-    return Block(S=np.zeros(block_size(equations(system), METHODS)), P=np.zeros(n_rows * LANES),
-                 OB=np.zeros(2 * n_obs * LANES),
-                 kv_max=np.zeros(nm * LANES), kv_min=np.zeros(nm * LANES), kv_old=np.zeros(nm * LANES),
-                 p_rows=np.zeros((LANES, n_rows)), period=np.zeros(LANES), tau_old=np.zeros(LANES),
-                 tau_mid=np.zeros(LANES), active=np.zeros(LANES, dtype=np.bool_),
-                 evaluations=np.zeros(LANES, dtype=np.int64), side=np.zeros((LANES, n_sw), dtype=np.int64),
-                 surface_position=np.zeros((LANES, n_sw), dtype=np.int64),
-                 surface_rate=np.zeros((LANES, n_sw), dtype=np.int64), surface_level=np.zeros((LANES, n_sw)),
-                 surface_tol=np.zeros((LANES, n_sw)), mesh_side=np.zeros(2 * nm * LANES),
-                 mesh_level=np.zeros(2 * nm * LANES), mesh_tol=np.zeros(2 * nm * LANES),
-                 turning=np.zeros(LANES, dtype=np.bool_), crossed=np.zeros(LANES, dtype=np.bool_))
+    return Block(S=zeros(block_size(equations(system), METHODS)), P=zeros(n_rows * LANES),
+                 OB=zeros(2 * n_obs * LANES),
+                 kv_max=zeros(nm * LANES), kv_min=zeros(nm * LANES), kv_old=zeros(nm * LANES),
+                 p_rows=zeros((LANES, n_rows)), period=zeros(LANES), tau_old=zeros(LANES),
+                 tau_mid=zeros(LANES), active=zeros(LANES, dtype=np.bool_),
+                 evaluations=zeros(LANES, dtype=np.int64), side=zeros((LANES, n_sw), dtype=np.int64),
+                 surface_position=zeros((LANES, n_sw), dtype=np.int64),
+                 surface_rate=zeros((LANES, n_sw), dtype=np.int64), surface_level=zeros((LANES, n_sw)),
+                 surface_tol=zeros((LANES, n_sw)), mesh_side=zeros(2 * nm * LANES),
+                 mesh_level=zeros(2 * nm * LANES), mesh_tol=zeros(2 * nm * LANES),
+                 turning=zeros(LANES, dtype=np.bool_), crossed=zeros(LANES, dtype=np.bool_))
 
 
 def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
