@@ -126,6 +126,38 @@ def test_the_running_sums_are_the_stage_inputs_bit_for_bit(name):
     assert reordered or all(np.count_nonzero(row) <= 2 for row in rows)
 
 
+def test_a_single_power_of_two_coefficient_moves_onto_h_with_the_same_bits():
+    """RK4's stage inputs u + h (k / 2) are written u + (h / 2) k (one product for every
+    component): with the steps' fused multiply-add both give the same number, on data of
+    every magnitude; a coefficient that is not a power of two (1/3) is left as it was, and
+    moving it would change bits (checked here, so the test can tell)."""
+    from geardyn.kernels.fused import fused_line
+    from geardyn.kernels.stages import stage_input
+
+    rng = np.random.default_rng(5)
+    n = 400
+    base = rng.normal(size=n) * 10.0 ** rng.integers(-6, 6, n)
+    slope = rng.normal(size=n) * 10.0 ** rng.integers(-12, 12, n)
+    h = 0.0981747704246810387
+
+    def run(text, r, value):
+        scope = {"h": h, "fma": _fma_exact, f"u{r}": base[r], f"k0_{r}": slope[r]}
+        return eval(fused_line("    x = " + text).split("=", 1)[1], {}, scope)
+
+    folded_rows = [row for name in METHODS for row in
+                   (METHODS[name].a[i, :i] for i in range(1, METHODS[name].stages)) if "* h) *" in stage_input(row, 0)]
+    assert any(list(row) == [0.5] for row in folded_rows)
+    for value in (0.5, -0.5, 0.25, 2.0):
+        assert "* h) *" in stage_input([value], 0)
+        for r in range(n):
+            assert run(stage_input([value], r), r, value) == run(f"u{r} + h * ({value!r} * k0_{r})", r, value)
+    third = 1.0 / 3.0
+    assert "* h) *" not in stage_input([third], 0)
+    moved = [run(f"u{r} + ({third!r} * h) * k0_{r}", r, third) for r in range(n)]
+    kept = [run(stage_input([third], r), r, third) for r in range(n)]
+    assert moved != kept
+
+
 def _fma_exact(a, b, c):
     """a b + c rounded once, from exact rational arithmetic (what llvm.fma gives)."""
     return float(Fraction(a) * Fraction(b) + Fraction(c))

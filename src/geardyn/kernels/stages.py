@@ -21,6 +21,7 @@ step (the error estimate, dense output, and `tangent_step` once the step is acce
 
 from __future__ import annotations
 
+import math
 import re
 
 import numpy as np
@@ -37,9 +38,22 @@ def _terms(coefficients, r: int, slope: str) -> list[tuple[int, str]]:
 
 def stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
     """Component r of a stage input (or the solution): <base>r + h sum_l coefficient_l
-    <slope><l>_r, the nonzero coefficients as literals, in stage order."""
+    <slope><l>_r, the nonzero coefficients as literals, in stage order.
+
+    A single coefficient c = +-2^e (RK4's 1/2) goes onto h instead: (c h) k is the same
+    number as h (c k), both products being exact scalings, and c h is one product for all
+    the components (the lane step of RK4 without the tangent: 40-42 against 33 ns)."""
+    nonzero = [(l, float(value)) for l, value in enumerate(coefficients) if float(value) != 0.0]
+    if len(nonzero) == 1 and nonzero[0][1] != 1.0 and _power_of_two(nonzero[0][1]):
+        l, value = nonzero[0]
+        return f"{base}{r} + ({value!r} * h) * {slope}{l}_{r}"
     terms = [term for _, term in _terms(coefficients, r, slope)]
     return f"{base}{r} + h * ({' + '.join(terms) if terms else '0.0'})"
+
+
+def _power_of_two(value: float) -> bool:
+    """Whether |value| = 2^e: scaling by it is exact (away from overflow and subnormals)."""
+    return math.isfinite(value) and math.frexp(abs(value))[0] == 0.5
 
 
 def running_sum(coefficients, r: int, base: str = "u", slope: str = "k",
