@@ -11,12 +11,16 @@ the same way. Each lane computes exactly the scalar step's expressions in their 
 so a member's numbers are the same bit for bit in a block or alone.
 
 What lets the compiler vectorise the loop: a literal trip count, a stride it can see,
-and few distinct arrays. The state, its derivative, the step's end and the step sizes
-share one buffer `S` (segments at constant offsets, so the compiler proves by their
-distances that no store reaches a load of another lane): with the four vectors apart,
-the run-time alias checks between every stored and every loaded array exceed LLVM's
-limit and the loop stays scalar (measured: 179 ns a member-step against 88 on the
-locomotive, 4-wide AVX2).
+and few distinct arrays. The state, its derivative and the step sizes share one buffer
+`S` (segments at constant offsets, so the compiler proves by their distances that no
+store reaches a load of another lane): with the vectors apart, the run-time alias checks
+between every stored and every loaded array exceed LLVM's limit and the loop stays
+scalar (measured: 179 ns a member-step against 88 on the locomotive, 4-wide AVX2).
+
+The step works in place: a lane reads its state and derivative into locals first and
+writes the step's end over them last, so y1, f1 (and the tangent's W1) are the segments
+of y, f (W), and the block does not copy the step's end to the next step's start
+(768 numbers a block-step on the locomotive).
 """
 
 from __future__ import annotations
@@ -29,9 +33,11 @@ from geardyn.kernels.stages import _open_dead_zones, carries_tangent, step_body
 #: (stages, states, parameters) stays in the L1 cache (32 lanes measured 8 % faster per
 #: member than 16, but a map's row group of 16 to 31 members would fill few of them)
 LANES = 16
-#: segments of the block state buffer S, in vectors of LANES: y, f = f(y), y1, f1 = f(y1),
-#: then the step sizes (one per lane)
-SEGMENTS = ("y", "f", "y1", "f1")
+#: segments of the block state buffer S, in vectors of LANES: y, f = f(y) (a step writes
+#: its end y1, f1 = f(y1) over them), then the step sizes (one per lane)
+SEGMENTS = ("y", "f")
+#: what the step writes, and where: over what it read
+IN_PLACE = {"y1": "y", "f1": "f", "W1": "W"}
 
 
 def _lane_index(arrays: dict[str, tuple[str, int]], lanes: int):
@@ -62,7 +68,7 @@ def _hoist(body: list[str]) -> tuple[list[str], list[str]]:
 
 def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list[str]:
     """`rk_step_lanes_<name>[_tangent](S, cw, sw, cw_end, sw_end, P, cf)`: one step of
-    every lane; with the tangent, of one tangent vector per lane too (S's W1 from its W).
+    every lane, in place; with the tangent, of one tangent vector per lane too (S's W).
 
     With the tangent, two loops over the lanes: the state's stages, which store each
     stage's contacts (packed, see `_packed_contacts`), then the tangent's, which read them
@@ -74,12 +80,14 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
     parts = [state, tangent_part] if tangent else [state]
     layout = block_layout(equations, tableau.stages)
     arrays = {segment: ("S", layout[segment]) for segment in SEGMENTS}
+    arrays.update({end: ("S", layout[start]) for end, start in IN_PLACE.items() if start in SEGMENTS})
     arrays["p"] = ("P", 0)
     index = _lane_index(arrays, lanes)
 
     def vectors(line: str) -> str:
         # the tangent vector lives in S
-        return re.sub(r"\b(W1?)\[0, (\d+)\]", lambda m: f"S[{(layout[m[1]] + int(m[2])) * lanes} + l]", line)
+        return re.sub(r"\b(W1?)\[0, (\d+)\]",
+                      lambda m: f"S[{(layout[IN_PLACE.get(m[1], m[1])] + int(m[2])) * lanes} + l]", line)
 
     suffix = "_tangent" if tangent else ""
     what = ", and one tangent vector per lane" if tangent else ""
@@ -137,24 +145,23 @@ def _packed_contacts(parts: list[list[str]], n: int, n_contacts: int, offset: in
 
 
 def block_layout(equations, stages: int) -> dict[str, int]:
-    """Offsets (in vectors of LANES) of the segments of the block buffer S: y, f, y1, f1,
-    the step sizes h, the tangent vector W, its step end W1 and the stages' packed contacts Z."""
+    """Offsets (in vectors of LANES) of the segments of the block buffer S: y, f, the step
+    sizes h, the tangent vector W and the stages' packed contacts Z."""
     n = equations.n_state
     layout = {segment: k * n for k, segment in enumerate(SEGMENTS)}
     layout["h"] = len(SEGMENTS) * n
     layout["W"] = layout["h"] + 1
-    layout["W1"] = layout["W"] + n
-    layout["Z"] = layout["W1"] + n
+    layout["Z"] = layout["W"] + n
     layout["size"] = layout["Z"] + stages
     return layout
 
 
 def _lane_observe(equations, lanes: int) -> list[str]:
     """`observe_lanes(S, cw, sw, P, cf, OB)`: the observed points of every lane's step end
-    (S's y1) into OB's second half (its first half holds the step's start)."""
+    (S's y, after the step) into OB's second half (its first half holds the step's start)."""
     n, n_obs = equations.n_state, equations.n_observed
     body, outputs = equations.observe_body.render(
-        [f"S[{(2 * n + k) * lanes} + l]" for k in range(n)], "cw", "sw")
+        [f"S[{(block_layout(equations, 1)['y'] + k) * lanes} + l]" for k in range(n)], "cw", "sw")
     index = _lane_index({"p": ("P", 0)}, lanes)
     before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in equations.observe_order])
     body, stores = body[:-len(outputs)], body[-len(outputs):]
@@ -173,8 +180,7 @@ def lane_source(methods, equations, lanes: int = LANES) -> str:
     stages = max(tableau.stages for tableau in methods.values())
     layout = block_layout(equations, stages)
     lines = [f"LANES = {lanes}",
-             "S_Y, S_F, S_Y1, S_F1, S_H, S_W, S_W1 = " + ", ".join(
-                 str(layout[segment] * lanes) for segment in ("y", "f", "y1", "f1", "h", "W", "W1")),
+             "S_Y, S_F, S_H, S_W = " + ", ".join(str(layout[segment] * lanes) for segment in ("y", "f", "h", "W")),
              f"OB_1 = {equations.n_observed * lanes}", ""]
     for name in block_methods(methods):
         method = name.removesuffix("_tangent")

@@ -6,7 +6,8 @@ call of the lane-form step (kernels/lanes.py) advances the whole block, with the
 phases of the shared table; only the step sizes and the parameters differ by lane.
 
 Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
-states (y, f, y1, f1, then the step sizes), OB the observed points at the step's start
+states (y, f, then the step sizes; the lane step writes its end over them), OB the
+observed points at the step's start
 and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of the
 step end before the start. The per-step bookkeeping is a scan of all lanes at once that
 compares numbers only, in loops the compiler vectorises (`_scan_lanes`): K_v into the
@@ -145,11 +146,6 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                         KV_OLD[j * LANES + l] = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
                 for q in range(n_obs * LANES):  # noqa: F821
                     OB[q] = OB[OB_1 + q]  # noqa: F821
-                for q in range(n * LANES):  # noqa: F821
-                    S[S_Y + q] = S[S_Y1 + q]  # noqa: F821
-                    S[S_F + q] = S[S_F1 + q]  # noqa: F821
-                    if tangent:
-                        S[S_W + q] = S[S_W1 + q]  # noqa: F821
             # ---- the period's end
             for l in range(L):
                 if tangent and ct.renormalise and bs.active[l]:
