@@ -20,7 +20,7 @@ import numpy as np
 from geardyn.errors import GeardynInputError
 from geardyn.kernels import arguments, warmup
 from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
-from geardyn.kernels.lanes import LANES, block_size
+from geardyn.kernels.lanes import LANES, block_size, observed_rows
 from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
@@ -294,9 +294,9 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
     """Scratch of one block of LANES members (kernels/core/block.py)."""
     zeros = aligned_zeros
     nm, nb = system.n_mesh, len(system.bearing_coord)
-    n_rows, n_obs, n_sw = problem.par.shape[0], 3 * nm + 2 * nb, 2 * (nm + nb)
+    n_rows, n_sw = problem.par.shape[0], 2 * (nm + nb)
     return Block(S=zeros(block_size(equations(system), METHODS)), P=zeros(n_rows * LANES),
-                 OB=zeros(2 * n_obs * LANES),
+                 OB=zeros(2 * observed_rows(equations(system)) * LANES),
                  kv_max=zeros(nm * LANES), kv_min=zeros(nm * LANES), kv_old=zeros(nm * LANES),
                  p_rows=zeros((LANES, n_rows)), period=zeros(LANES), tau_old=zeros(LANES),
                  tau_mid=zeros(LANES), active=zeros(LANES, dtype=np.bool_),

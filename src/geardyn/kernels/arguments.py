@@ -41,9 +41,9 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
                                     "recent_kink engaged")
 
 #: one task's scratch for blocks of LANES members in lockstep (core/block.py): flat
-#: member-innermost buffers S (y, f, y1, f1, step sizes, tangent vector and its step end,
-#: the stages' contacts), P (parameters), OB (observed
-#: points at the step's start and end), kv_max, kv_min (the period's K_v extremes),
+#: member-innermost buffers S (y, f, step sizes, tangent vector, the stages' contacts; a
+#: step writes its end over its start), P (parameters), OB (the meshes' observed points
+#: at the step's start and end), kv_max, kv_min (the period's K_v extremes),
 #: kv_old (K_v one step before the start); per lane: p_rows (its parameter column),
 #: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
 #: side and the surface tables (rows of events.surface_tables); the per-step scan's

@@ -157,21 +157,29 @@ def block_layout(equations, stages: int) -> dict[str, int]:
 
 
 def _lane_observe(equations, lanes: int) -> list[str]:
-    """`observe_lanes(S, cw, sw, P, cf, OB)`: the observed points of every lane's step end
-    (S's y, after the step) into OB's second half (its first half holds the step's start)."""
-    n, n_obs = equations.n_state, equations.n_observed
+    """`observe_lanes(S, cw, sw, P, cf, OB)`: the meshes' observed points (x, v, K_v) of
+    every lane's step end (S's y, after the step) into OB's second half (its first half
+    holds the step's start). The bearings' are not stored: no observer of the block reads
+    them (sections, K_v, series and crossings are the meshes')."""
+    n, rows = equations.n_state, observed_rows(equations)
     body, outputs = equations.observe_body.render(
         [f"S[{(block_layout(equations, 1)['y'] + k) * lanes} + l]" for k in range(n)], "cw", "sw")
     index = _lane_index({"p": ("P", 0)}, lanes)
-    before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in equations.observe_order])
-    body, stores = body[:-len(outputs)], body[-len(outputs):]
+    order = [q for q in equations.observe_order if q < rows]
+    before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in order])
+    body, stores = body[:-len(order)], body[-len(order):]
     lines = ["def observe_lanes(S, cw, sw, P, cf, OB):",
-             '    """observe at every lane\'s step end into OB[N_OBSERVED LANES:] (generated; kernels/lanes.py)."""',
+             '    """observe at every lane\'s step end into OB[OB_1:], the meshes\' rows (generated; kernels/lanes.py)."""',
              *before, f"    for l in range({lanes}):"]
     lines += ["    " + _open_dead_zones(index(line)) for line in body]
-    lines += [f"        OB[{(n_obs + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
-              for q, store in zip(equations.observe_order, stores)]
+    lines += [f"        OB[{(rows + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
+              for q, store in zip(order, stores)]
     return lines
+
+
+def observed_rows(equations) -> int:
+    """Rows of each half of the block's OB: x, v and K_v of every mesh (the first rows of `observe`)."""
+    return 3 * equations.n_mesh
 
 
 def lane_source(methods, equations, lanes: int = LANES) -> str:
@@ -181,7 +189,7 @@ def lane_source(methods, equations, lanes: int = LANES) -> str:
     layout = block_layout(equations, stages)
     lines = [f"LANES = {lanes}",
              "S_Y, S_F, S_H, S_W = " + ", ".join(str(layout[segment] * lanes) for segment in ("y", "f", "h", "W")),
-             f"OB_1 = {equations.n_observed * lanes}", ""]
+             f"OB_ROWS = {observed_rows(equations)}", f"OB_1 = {observed_rows(equations) * lanes}", ""]
     for name in block_methods(methods):
         method = name.removesuffix("_tangent")
         lines.append(f"IS_TANGENT_{name} = {name != method}")

@@ -7,9 +7,9 @@ phases of the shared table; only the step sizes and the parameters differ by lan
 
 Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
 states (y, f, then the step sizes; the lane step writes its end over them), OB the
-observed points at the step's start
-and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of the
-step end before the start. The per-step bookkeeping is a scan of all lanes at once that
+meshes' observed points (x, v, K_v: all that the block's observers read) at the step's
+start and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of
+the step end before the start. The per-step bookkeeping is a scan of all lanes at once that
 compares numbers only, in loops the compiler vectorises (`_scan_lanes`): K_v into the
 period's extremes, a K_v turning point in the last three step ends (the scalar path's
 parabola, `refine_peak`), a side change of a mesh surface. Only a lane with a turning
@@ -38,16 +38,15 @@ import math
 import numpy as np
 
 
-def lane_row(flat, l, row):
-    """row[q] = flat[q * LANES + l]: lane l's vector, contiguous."""
-    for q in range(row.shape[0]):
+def lane_row(flat, l, row, count):
+    """row[q] = flat[q * LANES + l] for q < count: lane l's vector, contiguous."""
+    for q in range(count):
         row[q] = flat[q * LANES + l]  # noqa: F821 (lanes.py)
 
 
 def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
     """Advance members lo..hi-1 in blocks of LANES, member m by pr.periods[m] periods (the GIL is released)."""
     n = N_STATE  # noqa: F821 (generated constants)
-    n_obs = N_OBSERVED  # noqa: F821
     n_rows = pr.par.shape[0]
     stages = ct.b.shape[0]
     evaluations_per_step = stages - 1 if ct.fsal else stages
@@ -73,7 +72,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 S[S_F + r * LANES + l] = ws.f[r]  # noqa: F821
                 if tangent:
                     S[S_W + r * LANES + l] = pr.tangent[0, r, m]  # noqa: F821
-            for q in range(n_obs):
+            for q in range(OB_ROWS):  # noqa: F821 (lanes.py)
                 OB[q * LANES + l] = ws.obs0[q]  # noqa: F821
             _start_kv(KV_MAX, KV_MIN, OB, l)
             bs.period[l] = 2.0 * math.pi / p[0]
@@ -124,15 +123,15 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                                             pr.periods[m])
                         if bs.crossed[l]:
                             surfaces = _surfaces(bs, l)
-                            lane_row(OB, l, ws.obs0)
-                            lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                            lane_row(OB, l, ws.obs0, OB_ROWS)  # noqa: F821
+                            lane_row(OB[OB_1:], l, ws.obs1, OB_ROWS)  # noqa: F821
                             bs.evaluations[l] += record_crossings(  # noqa: F821 (observers.py)
                                 out, m, k, pr.tau0[m] + k * bs.period[l] + s, mesh_sign, bs.side[l], 2 * N_MESH,  # noqa: F821
                                 ws.obs0, ws.obs1, bs.p_rows[l, 0], s, h, ws.y, ws.f, ws.y1, ws.f1, ws.K, ct.dense,
                                 bs.p_rows[l], pr.cf, surfaces, ws.z_tmp, ws.obs_tmp)
                             _mirror_sides(bs, l)
                         if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
-                            lane_row(OB[OB_1:], l, ws.obs1)  # noqa: F821
+                            lane_row(OB[OB_1:], l, ws.obs1, OB_ROWS)  # noqa: F821
                             record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
                 # every lane's last two step-end times and evaluations, in one pass over the lanes
                 for l in range(LANES):  # noqa: F821
@@ -144,12 +143,12 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 for j in range(N_MESH):  # noqa: F821
                     for l in range(LANES):  # noqa: F821
                         KV_OLD[j * LANES + l] = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
-                for q in range(n_obs * LANES):  # noqa: F821
+                for q in range(OB_1):  # noqa: F821
                     OB[q] = OB[OB_1 + q]  # noqa: F821
             # ---- the period's end
             for l in range(L):
                 if tangent and ct.renormalise and bs.active[l]:
-                    lane_row(S[S_W:], l, ws.W[0])  # noqa: F821
+                    lane_row(S[S_W:], l, ws.W[0], n)  # noqa: F821
                     renormalise_tangent(out, k, first + l, ws.W)  # noqa: F821 (observers.py)
                     for r in range(n):
                         S[S_W + r * LANES + l] = ws.W[0, r]  # noqa: F821
@@ -162,9 +161,9 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 _flush_kv(out, k - 1, m, KV_MAX, KV_MIN, l)
                 # the period's end is the next period's first point
                 _start_kv(KV_MAX, KV_MIN, OB, l)
-                lane_row(OB, l, ws.obs0)
+                lane_row(OB, l, ws.obs0, OB_ROWS)  # noqa: F821
                 record_section(out, k, m, ws.obs0)  # noqa: F821
-                lane_row(S[S_Y:], l, ws.y)  # noqa: F821
+                lane_row(S[S_Y:], l, ws.y, n)  # noqa: F821
                 stop = S_OK if k >= last else -1  # noqa: F821 (drive.py)
                 if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
                     stop = S_DIVERGED  # noqa: F821
