@@ -135,6 +135,13 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         else:
             h = initial_step(y, f, omega, period, p, cf, z_tmp, f_tmp, ct.error_exponent, ct.rtol, ct.atol)
             n_rhs += 1
+        # the constant controller's step writes its end over its start: after it, only the
+        # observed points are read (crossings are placed on their cubic), unless extremes
+        # look inside the step; an embedded pair keeps its start for the error and retries
+        in_place = not adaptive and not ct.track_extremes
+        y_end, f_end, W_end = y1, f1, W1
+        if in_place:
+            y_end, f_end, W_end = y, f, W
         accepted = 0
         rejected = 0
         events = 0
@@ -164,9 +171,9 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                 cw, sw = ct.table_cos[step_index], ct.table_sin[step_index]   # the table's rows, not copies
                 nxt = 0 if to_boundary else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
-            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1)  # noqa: F821
+            rk_step_METHOD(y, f, step, cw, sw, cw_end, sw_end, p, cf, K, Z, y_end, f_end, W, W_end)  # noqa: F821
             n_rhs += stages - 1 if ct.fsal else stages
-            observe(y1, cw_end, sw_end, p, cf, obs1)  # noqa: F821
+            observe(y_end, cw_end, sw_end, p, cf, obs1)  # noqa: F821
             err = 0.0
             event = -1
             if adaptive:
@@ -249,12 +256,13 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             kink_mesh = event // 2 if 0 <= event < 2 * N_MESH else -1  # noqa: F821
             n_recent = refine_kv(out, m, k * period + s_step_end, obs1, kink_mesh, period, P, recent_tau,  # noqa: F821
                                  recent_kv, recent_kink, n_recent)
-            for r in range(n):
-                y[r] = y1[r]
-                f[r] = f1[r]
-            for t in range(n_tan):
+            if not in_place:
                 for r in range(n):
-                    W[t, r] = W1[t, r]
+                    y[r] = y1[r]
+                    f[r] = f1[r]
+                for t in range(n_tan):
+                    for r in range(n):
+                        W[t, r] = W1[t, r]
             for q in range(obs1.shape[0]):
                 obs0[q] = obs1[q]
             if not adaptive and ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
