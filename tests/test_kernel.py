@@ -143,6 +143,27 @@ def test_task_bounds_cut_whole_blocks_and_cover_every_member():
     assert len(task_bounds(301, 2, MIN_TASK, True)) - 1 == TASKS_PER_THREAD * 2
 
 
+def test_every_scratch_array_starts_on_a_cache_line():
+    """The kernels' workspaces and blocks come from aligned_zeros: zeros of the asked shape
+    and type whose first element (if any) sits on a 64-byte boundary (numpy's small arrays are
+    16-byte aligned, and a lane loop over a buffer 8 or 16 bytes past a 32-byte boundary
+    ran 10 % slower); a run on each path leaves only such arrays in its thread's cache."""
+    from geardyn import integrate
+
+    for shape, dtype in ((7, np.int64), ((3, 5), float), ((0, 24), float), (16, np.bool_)):
+        a = integrate.aligned_zeros(shape, dtype)
+        assert a.size == 0 or a.ctypes.data % integrate.ALIGNMENT == 0     # (an empty one has no first element)
+        assert a.shape == np.zeros(shape).shape and a.dtype == np.dtype(dtype) and not a.any()
+        assert a.flags.c_contiguous and a.flags.writeable
+    cs, columns, states = ensemble("reduced", 1.05, 20)
+    integrate._local.workspaces = {}
+    run_fixed(cs, columns, states.copy(), 1, 64, with_tangent=True)           # blocks
+    run_fixed(cs, columns[:, :1], states[:, :1].copy(), 1, 64)               # the member loop
+    scratch = [a for ws in integrate._local.workspaces.values() for a in ws if isinstance(a, np.ndarray)]
+    assert len(integrate._local.workspaces) == 3 and len(scratch) > 40
+    assert all(a.ctypes.data % integrate.ALIGNMENT == 0 for a in scratch if a.size)
+
+
 @pytest.mark.parametrize("path", ["blocks", "scalar"])
 def test_a_run_cut_into_many_tasks_gives_the_serial_numbers(path, monkeypatch):
     """40 members on threads, cut into more tasks than threads (whole blocks, or on the
