@@ -156,14 +156,14 @@ def block_layout(equations, stages: int) -> dict[str, int]:
     return layout
 
 
-def _lane_observe(equations, lanes: int) -> list[str]:
+def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
     """`observe_lanes(S, cw, sw, P, cf, OB)`: the meshes' observed points (x, v, K_v) of
     every lane's step end (S's y, after the step) into OB's second half (its first half
     holds the step's start). The bearings' are not stored: no observer of the block reads
     them (sections, K_v, series and crossings are the meshes')."""
     n, rows = equations.n_state, observed_rows(equations)
     body, outputs = equations.observe_body.render(
-        [f"S[{(block_layout(equations, 1)['y'] + k) * lanes} + l]" for k in range(n)], "cw", "sw")
+        [f"S[{(layout['y'] + k) * lanes} + l]" for k in range(n)], "cw", "sw")
     index = _lane_index({"p": ("P", 0)}, lanes)
     order = [q for q in equations.observe_order if q < rows]
     before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in order])
@@ -194,7 +194,7 @@ def lane_source(methods, equations, lanes: int = LANES) -> str:
         method = name.removesuffix("_tangent")
         lines.append(f"IS_TANGENT_{name} = {name != method}")
         lines += _lane_step(method, methods[method], equations, lanes, name != method) + [""]
-    lines += _lane_observe(equations, lanes) + [""]
+    lines += _lane_observe(equations, lanes, layout) + [""]
     return "\n".join(lines)
 
 

@@ -30,9 +30,10 @@ from geardyn.kernels.tableau import ADAPTIVE_METHODS, ButcherTableau
 from geardyn.model.codegen import contact_value
 
 
-def _terms(coefficients, r: int, slope: str) -> list[tuple[int, str]]:
-    """(stage l, coefficient_l <slope><l>_r) for the nonzero coefficients, in stage order."""
-    return [(l, f"{slope}{l}_{r}" if float(value) == 1.0 else f"{float(value)!r} * {slope}{l}_{r}")
+def _terms(coefficients, r: int, slope: str) -> list[tuple[int, float, str]]:
+    """(stage l, coefficient_l, the term coefficient_l <slope><l>_r) for the nonzero
+    coefficients, in stage order."""
+    return [(l, float(value), f"{slope}{l}_{r}" if float(value) == 1.0 else f"{float(value)!r} * {slope}{l}_{r}")
             for l, value in enumerate(coefficients) if float(value) != 0.0]
 
 
@@ -43,12 +44,11 @@ def stage_input(coefficients, r: int, base: str = "u", slope: str = "k") -> str:
     A single coefficient c = +-2^e (RK4's 1/2) goes onto h instead: (c h) k is the same
     number as h (c k), both products being exact scalings, and c h is one product for all
     the components (the lane step of RK4 without the tangent: 40-42 against 33 ns)."""
-    nonzero = [(l, float(value)) for l, value in enumerate(coefficients) if float(value) != 0.0]
-    if len(nonzero) == 1 and nonzero[0][1] != 1.0 and _power_of_two(nonzero[0][1]):
-        l, value = nonzero[0]
+    terms = _terms(coefficients, r, slope)
+    if len(terms) == 1 and terms[0][1] != 1.0 and _power_of_two(terms[0][1]):
+        l, value, _ = terms[0]
         return f"{base}{r} + ({value!r} * h) * {slope}{l}_{r}"
-    terms = [term for _, term in _terms(coefficients, r, slope)]
-    return f"{base}{r} + h * ({' + '.join(terms) if terms else '0.0'})"
+    return f"{base}{r} + h * ({' + '.join(term for _, _, term in terms) if terms else '0.0'})"
 
 
 def _power_of_two(value: float) -> bool:
@@ -69,8 +69,8 @@ def running_sum(coefficients, r: int, base: str = "u", slope: str = "k",
     if len(terms) < 2:
         return {}, stage_input(coefficients, r, base, slope)
     partial = f"{name}{r}"
-    statements = {terms[1][0]: f"{partial} = {terms[0][1]} + {terms[1][1]}"}
-    statements.update({l: f"{partial} = {partial} + {term}" for l, term in terms[2:]})
+    statements = {terms[1][0]: f"{partial} = {terms[0][2]} + {terms[1][2]}"}
+    statements.update({l: f"{partial} = {partial} + {term}" for l, _, term in terms[2:]})
     return statements, f"{base}{r} + h * {partial}"
 
 
