@@ -3,7 +3,8 @@
     python benchmarks/check_vectorised.py [system] [--form reduced|full]
 
 The block path (kernels/core/block.py) is fast only if LLVM turns the loop over the 16
-lanes of `rk_step_lanes_<method>[_tangent]` and `observe_lanes` into vector code; a
+lanes of `rk_step_lanes_<method>[_tangent]`, `observe_lanes` and the block's scan
+`_scan_lanes` into vector code; a
 change to the generated equations or to the lane form can silently leave a loop scalar
 (LLVM's remark is then "too many memory checks needed"). This compiles the lane
 functions in a throw-away kernel cache (machine code loaded from numba's cache has no IR
@@ -52,12 +53,21 @@ def main() -> None:
     for name in sorted(names):
         for ir in getattr(module, name).inspect_llvm().values():
             # products: multiplications and fused multiply-adds (kernels/fused.py)
-            vector = len(re.findall(r"fmul (?:fast )?<\d+ x double>|@llvm\.fma\.v\d+f64\(", ir))
-            scalar = len(re.findall(r"fmul (?:fast )?double |@llvm\.fma\.f64\(", ir))
-            ok &= vector > 0
-            print(f"{name:32s} vector products {vector:5d}   scalar (fallback loop) {scalar:5d}"
-                  f"   {'vectorised' if vector else 'NOT VECTORISED'}")
+            ok &= _report(name, "products", ir, r"fmul (?:fast )?<\d+ x double>|@llvm\.fma\.v\d+f64\(",
+                          r"fmul (?:fast )?double |@llvm\.fma\.f64\(")
+    # the block's scan (core/block.py) has no products: its selects, and the counts it adds
+    # up without a crossing buffer (a run-time flag, so both of its surface loops are in it)
+    for ir in module._scan_lanes.inspect_llvm().values():
+        ok &= _report("_scan_lanes", "selects", ir, r"select <\d+ x i1>", r"select i1 ")
+        ok &= _report("_scan_lanes", "additions", ir, r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")
     raise SystemExit(0 if ok else 1)
+
+
+def _report(name: str, what: str, ir: str, vector_pattern: str, scalar_pattern: str) -> bool:
+    vector, scalar = len(re.findall(vector_pattern, ir)), len(re.findall(scalar_pattern, ir))
+    print(f"{name:32s} vector {what:9s} {vector:5d}   scalar (fallback loop) {scalar:5d}"
+          f"   {'vectorised' if vector else 'NOT VECTORISED'}")
+    return vector > 0
 
 
 if __name__ == "__main__":

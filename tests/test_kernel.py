@@ -101,7 +101,8 @@ def assert_member_equal(one, full, m):
         assert np.array_equal(a[..., 0], b[..., m], equal_nan=True), name
         if a.dtype.kind == "f":
             assert np.array_equal(np.signbit(a[..., 0]), np.signbit(b[..., m])), name
-    for key, value in one.crossings[0].items():
+    assert (0 in one.crossings) == (m in full.crossings)
+    for key, value in one.crossings.get(0, {}).items():
         assert np.array_equal(value, full.crossings[m][key]), key
 
 
@@ -182,7 +183,7 @@ def test_a_run_cut_into_many_tasks_gives_the_serial_numbers(path, monkeypatch):
 def _member(run, m):
     """Member m of a run as a run of one member (the arrays' last axis cut to [m])."""
     arrays = {name: None if getattr(run, name) is None else getattr(run, name)[..., [m]] for name in OUTPUTS}
-    return SimpleNamespace(**arrays, crossings=[run.crossings[m]])
+    return SimpleNamespace(**arrays, crossings={0: run.crossings[m]} if m in run.crossings else {})
 
 
 def _scalar_only(monkeypatch):
@@ -194,39 +195,65 @@ def _scalar_only(monkeypatch):
                                                           ("locomotive", "reduced", "rk38", True),
                                                           ("three-gear-idler", "full", "rk4", True)])
 def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method, tangent, monkeypatch):
-    """21 members (a block of 16 and a partial one of 5) in lane form against each member
+    """24 members (a block of 16 and a partial one of 8) in lane form against each member
     on the scalar path: states, sections, impacts, K_v extremes (refined peaks included),
     series, crossings, statistics, and with the tangent its vector and Lyapunov samples,
-    serial and on two threads; one member diverges. Both fixed-step tableaux, both forms,
-    two gear trains (each case compiles one block entry: the cases share the scalar
-    entries the other tests compile)."""
+    serial and on two threads; one member diverges. With a crossing buffer the block
+    hands a crossing lane to `record_crossings`; without one its scan counts the impacts
+    of both flanks itself. Both fixed-step tableaux, both forms, two gear trains (each
+    case compiles one block entry: the cases share the scalar entries the other tests
+    compile)."""
+    M = 24
     if train == "locomotive":
-        cs, columns, states = ensemble(form, 1.05, 21, spread=3.0)
+        cs, columns, states = ensemble(form, 1.05, M, spread=2.6)
     else:
         base = geardyn.load(SYSTEMS[train])
         cs = base.compile(form)
-        columns = np.repeat(cs.column[:, None], 21, axis=1)
-        columns[cs.layout.omega] = np.linspace(0.6, 1.6, 21)
-        states = np.repeat(initial_state(base, form)[:, None], 21, axis=1)
+        columns = np.repeat(cs.column[:, None], M, axis=1)
+        columns[cs.layout.omega] = np.linspace(0.6, 1.6, M)
+        states = np.repeat(initial_state(base, form)[:, None], M, axis=1)
     if train == "locomotive":
         columns[cs.layout.omega, 19] = 0.05    # 64 steps a period resolve nothing: it diverges
     else:
         states[0, 19] = 5e6                    # past the divergence bound from the start
-    assert geardyn.integrate.LANE_MIN <= 16 and geardyn.integrate.LANE_MIN_TANGENT <= 16
-    run = lambda c, s, **kw: run_fixed(cs, c, s, 5, 64, method=method, series_stride=3, crossing_capacity=200,
-                                       with_tangent=tangent, **kw)
-    block, threaded = run(columns, states), run(columns, states, parallel=True)
+    assert geardyn.integrate.LANE_MIN <= M - 16 and geardyn.integrate.LANE_MIN_TANGENT <= M - 16
+    run = lambda c, s, capacity=200, **kw: run_fixed(cs, c, s, 5, 64, method=method, series_stride=3,
+                                                     crossing_capacity=capacity, with_tangent=tangent, **kw)
+    block, threaded, counted = run(columns, states), run(columns, states, parallel=True), run(columns, states, 0)
     assert block.status[19] == STATUS_DIVERGED and (np.delete(block.status, 19) == STATUS_OK).all()
-    assert sum(len(block.crossings[m]["tau"]) for m in range(21)) > 3
+    assert sum(len(block.crossings[m]["tau"]) for m in range(M)) > 3
+    assert block.impacts_drive.sum() > 0 and block.impacts_back.sum() > 0
     assert np.isfinite(block.kv_max[:, :, :19]).all() and (block.kv_max[:, :, :19] > 0).any()
     assert (np.abs(block.log_growth[:, :19]) > 0).all() == tangent
     _scalar_only(monkeypatch)
     scalar = run(columns, states)
-    for m in range(21):
+    for m in range(M):
         assert_member_equal(run(columns[:, [m]], states[:, [m]]), block, m)
         assert_member_equal(run(columns[:, [m]], states[:, [m]]), threaded, m)
+        assert_member_equal(run(columns[:, [m]], states[:, [m]], 0), counted, m)
     for key in scalar.stats:
         assert np.array_equal(scalar.stats[key], block.stats[key]), key
+
+
+def test_a_short_remainder_of_a_block_run_takes_the_member_loop(monkeypatch):
+    """A block-path task of 16 q + r members runs a last r < LANE_MIN on the member loop
+    (a partial block computes all 16 lanes): every member is computed, as on the scalar path."""
+    from geardyn.integrate import LANE_MIN, LANES, block_split
+
+    assert [block_split(n, LANE_MIN) for n in (8, 16, 17, 16 + LANE_MIN - 1, 16 + LANE_MIN, 40)] == \
+        [8, 16, 16, 16, 16 + LANE_MIN, 32 + (8 if 8 >= LANE_MIN else 0)]
+    cs, columns, states = ensemble("reduced", 1.05, LANES + 3, spread=2.6)
+    calls = []
+    kernel_module = kernel(cs)
+    for name in ("integrate_blocks_rk4", "integrate_members_rk4"):
+        entry = getattr(kernel_module, name)
+        monkeypatch.setattr(kernel_module, name, lambda *a, _e=entry, _n=name: (calls.append((_n, a[-2], a[-1])), _e(*a)))
+    mixed = run_fixed(cs, columns, states, 3, 64)
+    assert calls == [("integrate_blocks_rk4", 0, LANES), ("integrate_members_rk4", LANES, LANES + 3)]
+    monkeypatch.undo()
+    _scalar_only(monkeypatch)
+    for m in range(LANES + 3):
+        assert_member_equal(run_fixed(cs, columns[:, [m]], states[:, [m]], 3, 64), mixed, m)
 
 
 def test_a_settling_run_stops_each_member_alike_on_both_paths(monkeypatch):

@@ -20,7 +20,7 @@ import numpy as np
 from geardyn.errors import GeardynInputError
 from geardyn.kernels import arguments, warmup
 from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
-from geardyn.kernels.lanes import LANES, block_size, observed_rows
+from geardyn.kernels.lanes import LANES, block_size, observed_rows, scan_layout
 from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
@@ -294,38 +294,54 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
     """Scratch of one block of LANES members (kernels/core/block.py)."""
     zeros = aligned_zeros
     nm, nb = system.n_mesh, len(system.bearing_coord)
-    n_rows, n_sw = problem.par.shape[0], 2 * (nm + nb)
-    return Block(S=zeros(block_size(equations(system), METHODS)), P=zeros(n_rows * LANES),
-                 OB=zeros(2 * observed_rows(equations(system)) * LANES),
+    n_rows, n_sw, eq = problem.par.shape[0], 2 * (nm + nb), equations(system)
+    return Block(S=zeros(block_size(eq, METHODS)), P=zeros(n_rows * LANES), OB=zeros(2 * observed_rows(eq) * LANES),
                  kv_max=zeros(nm * LANES), kv_min=zeros(nm * LANES), kv_old=zeros(nm * LANES),
                  p_rows=zeros((LANES, n_rows)), period=zeros(LANES), tau_old=zeros(LANES),
                  tau_mid=zeros(LANES), active=zeros(LANES, dtype=np.bool_),
                  evaluations=zeros(LANES, dtype=np.int64), side=zeros((LANES, n_sw), dtype=np.int64),
                  surface_position=zeros((LANES, n_sw), dtype=np.int64),
                  surface_rate=zeros((LANES, n_sw), dtype=np.int64), surface_level=zeros((LANES, n_sw)),
-                 surface_tol=zeros((LANES, n_sw)), mesh_side=zeros(2 * nm * LANES),
-                 mesh_level=zeros(2 * nm * LANES), mesh_tol=zeros(2 * nm * LANES),
+                 surface_tol=zeros((LANES, n_sw)), SC=zeros(scan_layout(eq)["size"]),
                  turning=zeros(LANES, dtype=np.bool_), crossed=zeros(LANES, dtype=np.bool_))
+
+
+def _lane_min(problem: Problem) -> int:
+    return LANE_MIN_TANGENT if problem.tangent.shape[0] == 1 else LANE_MIN
 
 
 def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
     """Whether a task of `members` members takes the block path (kernels/core/block.py)."""
-    smallest = LANE_MIN_TANGENT if problem.tangent.shape[0] == 1 else LANE_MIN
     return (not controls.adaptive and problem.tangent.shape[0] <= 1 and not controls.track_extremes
-            and controls.n_periods > 0 and members >= smallest)
+            and controls.n_periods > 0 and members >= _lane_min(problem))
+
+
+def block_split(members: int, smallest: int) -> int:
+    """How many of a block-path task's members go in blocks: all but a last partial block
+    of fewer than `smallest` (LANE_MIN) members, which the member loop takes instead. A
+    partial block computes all LANES lanes, so 17 members would cost two blocks; as 16 in
+    a block and 1 alone they cost about 1.2 blocks."""
+    remainder = members % LANES
+    return members - remainder if 0 < remainder < smallest else members
 
 
 def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None:
     """Members lo..hi-1 on the calling thread: the block entry or the member loop of the
-    tableau (kernels/core/block.py, drive.py; each compiles on its first call)."""
+    tableau (kernels/core/block.py, drive.py; each compiles on its first call), or both:
+    blocks for whole blocks, the member loop for a short remainder (`block_split`)."""
     module, name = kernel(system), METHOD_NAMES[controls.method]
     ws = _workspace(system, problem, controls) if cached else _new_workspace(system, problem, controls)
+    split = lo
     if _in_blocks(problem, controls, hi - lo):
+        split = lo + block_split(hi - lo, _lane_min(problem))
         bs = _workspace(system, problem, controls, block=True) if cached else _new_block(system, problem, controls)
         entry = f"integrate_blocks_{name}{'_tangent' if problem.tangent.shape[0] else ''}"
-        args = (problem, controls, outputs, ws, bs, mesh_sign, lo, hi)
-    else:
-        entry, args = f"integrate_members_{name}", (problem, controls, outputs, ws, mesh_sign, lo, hi)
+        _call(module, entry, (problem, controls, outputs, ws, bs, mesh_sign, lo, split))
+    if split < hi:
+        _call(module, f"integrate_members_{name}", (problem, controls, outputs, ws, mesh_sign, split, hi))
+
+
+def _call(module, entry: str, args: tuple) -> None:
     warmup.prepare(module, entry, args, thread_count)    # a first compile: the step in a second process
     getattr(module, entry)(*args)
 

@@ -47,11 +47,11 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
 #: kv_old (K_v one step before the start); per lane: p_rows (its parameter column),
 #: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
 #: side and the surface tables (rows of events.surface_tables); the per-step scan's
-#: member-innermost copies of the mesh surfaces' sides, levels and tolerances (2 nm LANES)
-#: and its flags per lane: a K_v turning point, a surface crossed
+#: member-innermost buffer SC (the mesh surfaces' sides, levels and tolerances, open gaps,
+#: impact and crossing counts: lanes.SCAN_SEGMENTS) and its flags per lane (a K_v turning
+#: point, a surface crossed)
 Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old tau_mid active evaluations side "
-                            "surface_position surface_rate surface_level surface_tol mesh_side mesh_level mesh_tol "
-                            "turning crossed")
+                            "surface_position surface_rate surface_level surface_tol SC turning crossed")
 
 # rows of Outputs.stats
 ACCEPTED, REJECTED, EVENTS, RHS_EVALUATIONS, STATUS, SETTLED = 0, 1, 2, 3, 4, 5

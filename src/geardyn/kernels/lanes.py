@@ -177,6 +177,24 @@ def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
     return lines
 
 
+#: segments of the block's scan buffer SC (core/block.py `_scan_lanes`), in vectors of LANES
+#: per mesh surface (2 nm) or mesh (nm): the surfaces' sides, levels and tolerances, whether
+#: each mesh's gap is open (1.0 or 0.0), the period's impact counts per surface, then one
+#: vector of crossing counts. One buffer, so that the scan's loop stores
+#: into a single array and LLVM needs one run-time alias check to vectorise it
+SCAN_SEGMENTS = (("SIDE", 2), ("LEVEL", 2), ("TOL", 2), ("GAP", 1), ("IMPACTS", 2), ("CROSSINGS", 0))
+
+
+def scan_layout(equations, lanes: int = LANES) -> dict[str, int]:
+    """Offsets (in numbers) of the segments of the scan buffer SC, and its size."""
+    layout, offset = {}, 0
+    for name, per_mesh in SCAN_SEGMENTS:
+        layout[name] = offset
+        offset += (per_mesh * equations.n_mesh or 1) * lanes
+    layout["size"] = offset
+    return layout
+
+
 def observed_rows(equations) -> int:
     """Rows of each half of the block's OB: x, v and K_v of every mesh (the first rows of `observe`)."""
     return 3 * equations.n_mesh
@@ -189,7 +207,8 @@ def lane_source(methods, equations, lanes: int = LANES) -> str:
     layout = block_layout(equations, stages)
     lines = [f"LANES = {lanes}",
              "S_Y, S_F, S_H, S_W = " + ", ".join(str(layout[segment] * lanes) for segment in ("y", "f", "h", "W")),
-             f"OB_ROWS = {observed_rows(equations)}", f"OB_1 = {observed_rows(equations) * lanes}", ""]
+             f"OB_ROWS = {observed_rows(equations)}", f"OB_1 = {observed_rows(equations) * lanes}",
+             *(f"SC_{name} = {offset}" for name, offset in scan_layout(equations, lanes).items() if name != "size"), ""]
     for name in block_methods(methods):
         method = name.removesuffix("_tangent")
         lines.append(f"IS_TANGENT_{name} = {name != method}")

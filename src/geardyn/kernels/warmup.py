@@ -91,8 +91,8 @@ def _blocks(method: str, pr, ct, out, ws, bs, mesh_sign) -> list[tuple[str, tupl
             ("observe_lanes", (bs.S, F8, F8, bs.P, pr.cf, bs.OB), False),
             ("rhs", (ws.y, ws.f, F8, F8, bs.p_rows[0], pr.cf), False),
             ("observe", (ws.y, F8, F8, bs.p_rows[0], pr.cf, ws.obs0), False),
-            ("_scan_lanes", (bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.mesh_side, bs.mesh_level, bs.mesh_tol,
-                             bs.turning, bs.crossed, BOOL), False),
+            ("_scan_lanes", (bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.SC, bs.turning, bs.crossed, BOOL, BOOL),
+             False),
             _record_crossings(pr, ct, out, ws, mesh_sign),
             ("settled_period", (out, I8, I8, ct), False)]
 

@@ -9,13 +9,16 @@ Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
 states (y, f, then the step sizes; the lane step writes its end over them), OB the
 meshes' observed points (x, v, K_v: all that the block's observers read) at the step's
 start and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of
-the step end before the start. The per-step bookkeeping is a scan of all lanes at once that
-compares numbers only, in loops the compiler vectorises (`_scan_lanes`): K_v into the
-period's extremes, a K_v turning point in the last three step ends (the scalar path's
-parabola, `refine_peak`), a side change of a mesh surface. Only a lane with a turning
-point or a crossing gets the scalar path's own observers (`refine_peak`,
-`record_crossings`) on contiguous copies of its points; a period end gets sections, the
-extremes and the divergence check per lane.
+the step end before the start, SC the mesh surfaces for the scan. The per-step bookkeeping
+is a scan of all lanes at once that compares numbers only, in loops the compiler
+vectorises (`_scan_lanes`): K_v into the period's extremes, a K_v turning point in the
+last three step ends (the scalar path's parabola, `refine_peak`), a side change of a mesh
+surface. A run without a crossing buffer (every sweep and map) needs only counts of the
+side changes and of the impacts, and the scan keeps those itself, per lane and period,
+with selects. Only a lane with a turning point, or with a buffer a lane that crossed,
+gets the scalar path's own observers (`refine_peak`, `record_crossings`, on contiguous
+copies of its points); a period end gets sections, the extremes, the counts and the
+divergence check per lane.
 
 Every lane computes the scalar path's expressions in the scalar path's order, extremes
 are maxima and minima of the same numbers, so a member's results are the same bit for
@@ -54,6 +57,8 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
     P = ct.n_periods            # the longest member's periods
     tangent = IS_TANGENT_METHOD  # noqa: F821 (lanes.py; a constant per copy)
     S, OB, KV_MAX, KV_MIN, KV_OLD = bs.S, bs.OB, bs.kv_max, bs.kv_min, bs.kv_old
+    # without a crossing buffer the scan counts crossings and impacts itself (_scan_lanes)
+    counting = out.cross_tau.shape[0] == 0
     for first in range(lo, hi, LANES):  # noqa: F821
         L = min(LANES, hi - first)  # noqa: F821
         # ---- the start: each real member as on the scalar path, spare lanes copy the last one
@@ -86,7 +91,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 for e in range(n_surfaces()):  # noqa: F821
                     value, rate = surface(e, ws.obs0, surfaces)  # noqa: F821
                     bs.side[l, e] = side_of(value, rate, surfaces[3][e], 1)  # noqa: F821
-                _mirror_surfaces(bs, l)
+                _mirror_surfaces(bs, l, p)
                 record_section(out, 0, m, ws.obs0)  # noqa: F821 (observers.py)
                 if ct.series_stride > 0:
                     record_series(out, 0, m, ws.obs0)  # noqa: F821
@@ -101,8 +106,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                                      bs.P, pr.cf)
                 observe_lanes(S, cw_end, sw_end, bs.P, pr.cf, OB)  # noqa: F821 (lanes.py)
                 done += 1
-                _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.mesh_side, bs.mesh_level, bs.mesh_tol, bs.turning,
-                            bs.crossed, done >= 2)
+                _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.SC, bs.turning, bs.crossed, done >= 2, counting)
                 # the scalar observers only where a lane was flagged (or series are recorded)
                 flagged = False
                 for l in range(LANES):  # noqa: F821
@@ -159,6 +163,8 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 m = first + l
                 last = pr.periods[m]
                 _flush_kv(out, k - 1, m, KV_MAX, KV_MIN, l)
+                if counting:
+                    _flush_counts(out, k - 1, m, bs.SC, l, mesh_sign)
                 # the period's end is the next period's first point
                 _start_kv(KV_MAX, KV_MIN, OB, l)
                 lane_row(OB, l, ws.obs0, OB_ROWS)  # noqa: F821
@@ -198,11 +204,18 @@ def _start_kv(kv_max, kv_min, OB, l):
         kv_min[j * LANES + l] = kv if kv < math.inf else math.inf  # noqa: F821
 
 
-def _scan_lanes(OB, kv_max, kv_min, kv_old, side, level, tol, turning, crossed, with_turning):
+def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, counting):
     """The step's bookkeeping for every lane at once, in loops over the lanes that the
     compiler vectorises (compares and selects only): K_v into the period's extremes; which
     lanes have a K_v turning point in their last three step ends (with_turning: there are
-    three), and which cross a mesh surface (events.side_of, written as selects)."""
+    three); and the mesh surfaces' side changes (events.side_of, written as selects).
+
+    counting (the run keeps no crossings): the side changes are counted here, into each
+    lane's crossings and, out of an open gap onto the surface's flank, its impacts of the
+    period, and the sides move to the step end, so no lane is flagged for them. Otherwise
+    a lane that crossed is flagged, and `record_crossings` places its crossings and moves
+    its sides. SC: one buffer (lanes.SCAN_SEGMENTS), so that the counting loop stores into
+    one array at constant distances, which LLVM can prove apart and vectorise."""
     for l in range(LANES):  # noqa: F821
         turning[l] = False
         crossed[l] = False
@@ -216,28 +229,65 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, side, level, tol, turning, crossed, 
             turning[l] |= with_turning & (((middle >= before) & (middle >= kv)) | ((middle <= before) & (middle <= kv)))
     for e in range(2 * N_MESH):  # noqa: F821
         j = e // 2
-        for l in range(LANES):  # noqa: F821
-            value = OB[OB_1 + j * LANES + l] - level[e * LANES + l]  # noqa: F821
-            rate = OB[OB_1 + (N_MESH + j) * LANES + l]  # noqa: F821
-            bound, previous = tol[e * LANES + l], side[e * LANES + l]  # noqa: F821
-            new = -1.0 if rate < 0.0 else previous
-            new = 1.0 if rate > 0.0 else new
-            new = -1.0 if value < -bound else new
-            new = 1.0 if value > bound else new
-            crossed[l] |= new != previous
+        level_sign = 1.0 if e % 2 == 0 else -1.0
+        if counting:
+            for l in range(LANES):  # noqa: F821
+                previous, new = _side_change(OB, SC, e, j, l)
+                changed = new != previous
+                SC[SC_CROSSINGS + l] += 1.0 if changed else 0.0  # noqa: F821
+                open_flank = changed & (new == level_sign) & (SC[SC_GAP + j * LANES + l] > 0.0)  # noqa: F821
+                SC[SC_IMPACTS + e * LANES + l] += 1.0 if open_flank else 0.0  # noqa: F821
+                SC[SC_SIDE + e * LANES + l] = new  # noqa: F821
+        else:
+            for l in range(LANES):  # noqa: F821
+                previous, new = _side_change(OB, SC, e, j, l)
+                crossed[l] |= new != previous
 
 
-def _mirror_surfaces(bs, l):
-    """Lane l's mesh surfaces (levels, tolerances, sides) into the scan's lane-innermost copies."""
+def _side_change(OB, SC, e, j, l):
+    """(side at the step start, side at its end) of lane l's mesh surface e (j: its mesh)."""
+    value = OB[OB_1 + j * LANES + l] - SC[SC_LEVEL + e * LANES + l]  # noqa: F821
+    rate = OB[OB_1 + (N_MESH + j) * LANES + l]  # noqa: F821
+    bound, previous = SC[SC_TOL + e * LANES + l], SC[SC_SIDE + e * LANES + l]  # noqa: F821
+    new = -1.0 if rate < 0.0 else previous
+    new = 1.0 if rate > 0.0 else new
+    new = -1.0 if value < -bound else new
+    new = 1.0 if value > bound else new
+    return previous, new
+
+
+def _flush_counts(out, k, m, SC, l, mesh_sign):
+    """Lane l's crossings and impacts counted in the scan (a run without a crossing buffer)
+    into member m's outputs, its impacts into period k (drive or back flank as
+    `record_crossings` tells them); the lane's counts back to zero."""
     for e in range(2 * N_MESH):  # noqa: F821
-        bs.mesh_level[e * LANES + l] = bs.surface_level[l, e]  # noqa: F821
-        bs.mesh_tol[e * LANES + l] = bs.surface_tol[l, e]  # noqa: F821
+        j = e // 2
+        impacts = int(SC[SC_IMPACTS + e * LANES + l])  # noqa: F821
+        if (1 if e % 2 == 0 else -1) == mesh_sign[j]:
+            out.impacts_drive[k, j, m] += impacts
+        else:
+            out.impacts_back[k, j, m] += impacts
+        SC[SC_IMPACTS + e * LANES + l] = 0.0  # noqa: F821
+    out.cross_count[m] += int(SC[SC_CROSSINGS + l])  # noqa: F821
+    SC[SC_CROSSINGS + l] = 0.0  # noqa: F821
+
+
+def _mirror_surfaces(bs, l, p):
+    """Lane l's mesh surfaces (levels, tolerances, sides), whether its gaps are open (p: its
+    parameters), and zero counts into the scan's lane-innermost buffer SC."""
+    for e in range(2 * N_MESH):  # noqa: F821
+        bs.SC[SC_LEVEL + e * LANES + l] = bs.surface_level[l, e]  # noqa: F821
+        bs.SC[SC_TOL + e * LANES + l] = bs.surface_tol[l, e]  # noqa: F821
+        bs.SC[SC_IMPACTS + e * LANES + l] = 0.0  # noqa: F821
+    for j in range(N_MESH):  # noqa: F821
+        bs.SC[SC_GAP + j * LANES + l] = 1.0 if p[O_MESH_GAP + j] > 0.0 else 0.0  # noqa: F821
+    bs.SC[SC_CROSSINGS + l] = 0.0  # noqa: F821
     _mirror_sides(bs, l)
 
 
 def _mirror_sides(bs, l):
     for e in range(2 * N_MESH):  # noqa: F821
-        bs.mesh_side[e * LANES + l] = bs.side[l, e]  # noqa: F821
+        bs.SC[SC_SIDE + e * LANES + l] = bs.side[l, e]  # noqa: F821
 
 
 def _surfaces(bs, l):
