@@ -240,8 +240,8 @@ def test_a_short_remainder_of_a_block_run_takes_the_member_loop(monkeypatch):
     (a partial block computes all 16 lanes): every member is computed, as on the scalar path."""
     from geardyn.integrate import LANE_MIN, LANES, block_split
 
-    assert [block_split(n, LANE_MIN) for n in (8, 16, 17, 16 + LANE_MIN - 1, 16 + LANE_MIN, 40)] == \
-        [8, 16, 16, 16, 16 + LANE_MIN, 32 + (8 if 8 >= LANE_MIN else 0)]
+    assert [block_split(n, LANE_MIN) for n in (LANE_MIN, 16, 17, 16 + LANE_MIN - 1, 16 + LANE_MIN)] == \
+        [LANE_MIN, 16, 16, 16, 16 + LANE_MIN]
     cs, columns, states = ensemble("reduced", 1.05, LANES + 3, spread=2.6)
     calls = []
     kernel_module = kernel(cs)

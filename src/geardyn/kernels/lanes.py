@@ -180,8 +180,8 @@ def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
 #: segments of the block's scan buffer SC (core/block.py `_scan_lanes`), in vectors of LANES
 #: per mesh surface (2 nm) or mesh (nm): the surfaces' sides, levels and tolerances, whether
 #: each mesh's gap is open (1.0 or 0.0), the period's impact counts per surface, then one
-#: vector of crossing counts. One buffer, so that the scan's loop stores
-#: into a single array and LLVM needs one run-time alias check to vectorise it
+#: vector of crossing counts. One buffer, so that the scan's loop stores into a single
+#: array and LLVM needs one run-time alias check to vectorise it
 SCAN_SEGMENTS = (("SIDE", 2), ("LEVEL", 2), ("TOL", 2), ("GAP", 1), ("IMPACTS", 2), ("CROSSINGS", 0))
 
 
