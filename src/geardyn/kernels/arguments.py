@@ -48,7 +48,7 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
 #: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
 #: side and the surface tables (rows of events.surface_tables); the per-step scan's
 #: member-innermost buffer SC (the mesh surfaces' sides, levels and tolerances, open gaps,
-#: impact and crossing counts: lanes.SCAN_SEGMENTS) and its flags per lane (a K_v turning
+#: impact counts: lanes.SCAN_SEGMENTS) and its flags per lane (a K_v turning
 #: point, a surface crossed)
 Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old tau_mid active evaluations side "
                             "surface_position surface_rate surface_level surface_tol SC turning crossed")

@@ -179,10 +179,11 @@ def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
 
 #: segments of the block's scan buffer SC (core/block.py `_scan_lanes`), in vectors of LANES
 #: per mesh surface (2 nm) or mesh (nm): the surfaces' sides, levels and tolerances, whether
-#: each mesh's gap is open (1.0 or 0.0), the period's impact counts per surface, then one
-#: vector of crossing counts. One buffer, so that the scan's loop stores into a single
-#: array and LLVM needs one run-time alias check to vectorise it
-SCAN_SEGMENTS = (("SIDE", 2), ("LEVEL", 2), ("TOL", 2), ("GAP", 1), ("IMPACTS", 2), ("CROSSINGS", 0))
+#: each mesh's gap is open (1.0 or 0.0; a copy of the parameter, so the scan reads one
+#: array besides OB), the period's impact counts per surface. One buffer, so that the
+#: scan's loop stores into a single array and LLVM needs one run-time alias check to
+#: vectorise it
+SCAN_SEGMENTS = (("SIDE", 2), ("LEVEL", 2), ("TOL", 2), ("GAP", 1), ("IMPACTS", 2))
 
 
 def scan_layout(equations, lanes: int = LANES) -> dict[str, int]:
@@ -190,7 +191,7 @@ def scan_layout(equations, lanes: int = LANES) -> dict[str, int]:
     layout, offset = {}, 0
     for name, per_mesh in SCAN_SEGMENTS:
         layout[name] = offset
-        offset += (per_mesh * equations.n_mesh or 1) * lanes
+        offset += per_mesh * equations.n_mesh * lanes
     layout["size"] = offset
     return layout
 

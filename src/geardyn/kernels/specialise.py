@@ -114,7 +114,7 @@ INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv",
                     "surface", "n_surfaces", "surface_tables", "renormalise_tangent", "start_extremes",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
                     "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces", "_mirror_surfaces",
-                    "_mirror_sides", "_side_change", "_flush_counts"})
+                    "_mirror_sides", "_side_change", "_flush_counts", "surface_sign"})
 #: gear trains with at most this many state numbers get their fixed steps inlined (inlined_steps)
 INLINE_STEP_MAX_STATE = 4
 

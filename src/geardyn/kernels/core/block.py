@@ -14,7 +14,7 @@ is a scan of all lanes at once that compares numbers only, in loops the compiler
 vectorises (`_scan_lanes`): K_v into the period's extremes, a K_v turning point in the
 last three step ends (the scalar path's parabola, `refine_peak`), a side change of a mesh
 surface. A run without a crossing buffer (every sweep and map) needs only counts of the
-side changes and of the impacts, and the scan keeps those itself, per lane and period,
+impacts and the surfaces' sides, and the scan keeps those itself, per lane and period,
 with selects. Only a lane with a turning point, or with a buffer a lane that crossed,
 gets the scalar path's own observers (`refine_peak`, `record_crossings`, on contiguous
 copies of its points); a period end gets sections, the extremes, the counts and the
@@ -210,9 +210,9 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, 
     lanes have a K_v turning point in their last three step ends (with_turning: there are
     three); and the mesh surfaces' side changes (events.side_of, written as selects).
 
-    counting (the run keeps no crossings): the side changes are counted here, into each
-    lane's crossings and, out of an open gap onto the surface's flank, its impacts of the
-    period, and the sides move to the step end, so no lane is flagged for them. Otherwise
+    counting (the run keeps no crossings, so nothing reads a crossing but its impact): a
+    side change out of an open gap onto the surface's flank adds to the lane's impacts of
+    the period, and the sides move to the step end, so no lane is flagged for them. Otherwise
     a lane that crossed is flagged, and `record_crossings` places its crossings and moves
     its sides. SC: one buffer (lanes.SCAN_SEGMENTS), so that the counting loop stores into
     one array at constant distances, which LLVM can prove apart and vectorise."""
@@ -229,13 +229,11 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, 
             turning[l] |= with_turning & (((middle >= before) & (middle >= kv)) | ((middle <= before) & (middle <= kv)))
     for e in range(2 * N_MESH):  # noqa: F821
         j = e // 2
-        level_sign = 1.0 if e % 2 == 0 else -1.0
+        level_sign = surface_sign(e)  # noqa: F821 (events.py)
         if counting:
             for l in range(LANES):  # noqa: F821
                 previous, new = _side_change(OB, SC, e, j, l)
-                changed = new != previous
-                SC[SC_CROSSINGS + l] += 1.0 if changed else 0.0  # noqa: F821
-                open_flank = changed & (new == level_sign) & (SC[SC_GAP + j * LANES + l] > 0.0)  # noqa: F821
+                open_flank = (new != previous) & (new == level_sign) & (SC[SC_GAP + j * LANES + l] > 0.0)  # noqa: F821
                 SC[SC_IMPACTS + e * LANES + l] += 1.0 if open_flank else 0.0  # noqa: F821
                 SC[SC_SIDE + e * LANES + l] = new  # noqa: F821
         else:
@@ -257,31 +255,28 @@ def _side_change(OB, SC, e, j, l):
 
 
 def _flush_counts(out, k, m, SC, l, mesh_sign):
-    """Lane l's crossings and impacts counted in the scan (a run without a crossing buffer)
-    into member m's outputs, its impacts into period k (drive or back flank as
-    `record_crossings` tells them); the lane's counts back to zero."""
+    """Lane l's impacts counted in the scan (a run without a crossing buffer) into period k
+    of member m (drive or back flank as `record_crossings` tells them); the lane's counts
+    back to zero."""
     for e in range(2 * N_MESH):  # noqa: F821
         j = e // 2
         impacts = int(SC[SC_IMPACTS + e * LANES + l])  # noqa: F821
-        if (1 if e % 2 == 0 else -1) == mesh_sign[j]:
+        if surface_sign(e) == mesh_sign[j]:  # noqa: F821
             out.impacts_drive[k, j, m] += impacts
         else:
             out.impacts_back[k, j, m] += impacts
         SC[SC_IMPACTS + e * LANES + l] = 0.0  # noqa: F821
-    out.cross_count[m] += int(SC[SC_CROSSINGS + l])  # noqa: F821
-    SC[SC_CROSSINGS + l] = 0.0  # noqa: F821
 
 
 def _mirror_surfaces(bs, l, p):
     """Lane l's mesh surfaces (levels, tolerances, sides), whether its gaps are open (p: its
-    parameters), and zero counts into the scan's lane-innermost buffer SC."""
+    parameters), and zero impact counts into the scan's lane-innermost buffer SC."""
     for e in range(2 * N_MESH):  # noqa: F821
         bs.SC[SC_LEVEL + e * LANES + l] = bs.surface_level[l, e]  # noqa: F821
         bs.SC[SC_TOL + e * LANES + l] = bs.surface_tol[l, e]  # noqa: F821
         bs.SC[SC_IMPACTS + e * LANES + l] = 0.0  # noqa: F821
     for j in range(N_MESH):  # noqa: F821
         bs.SC[SC_GAP + j * LANES + l] = 1.0 if p[O_MESH_GAP + j] > 0.0 else 0.0  # noqa: F821
-    bs.SC[SC_CROSSINGS + l] = 0.0  # noqa: F821
     _mirror_sides(bs, l)
 
 

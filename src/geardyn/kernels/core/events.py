@@ -33,8 +33,13 @@ def surface_tables(p, surfaces):
             gap = p[O_BEARING_GAP + i]  # noqa: F821
             position[e] = 3 * N_MESH + i  # noqa: F821
             rate[e] = 3 * N_MESH + N_BEARING + i  # noqa: F821
-        level[e] = gap if e % 2 == 0 else -gap
+        level[e] = surface_sign(e) * gap
         tol[e] = LANDING_TOLERANCE * (1.0 + abs(gap))
+
+
+def surface_sign(e):
+    """+1 for the upper surface of a pair (x - b: the flank the deformation reaches past +b), -1 for the lower."""
+    return 1 if e % 2 == 0 else -1
 
 
 def surface(e, obs, surfaces):

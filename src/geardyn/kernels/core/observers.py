@@ -95,7 +95,7 @@ def record_crossings(out, m, k, tau_step, mesh_sign, side, n_check, obs0, obs1, 
         new_side = side_of(value, rate, tol, side[e])  # noqa: F821
         if new_side != side[e] and e < 2 * N_MESH:  # noqa: F821
             j = e // 2
-            level_sign = 1 if e % 2 == 0 else -1
+            level_sign = surface_sign(e)  # noqa: F821 (events.py)
             if p[O_MESH_GAP + j] > 0.0 and new_side == level_sign:  # noqa: F821
                 # an impact is a crossing out of the gap into contact with a flank
                 if level_sign == mesh_sign[j]:
