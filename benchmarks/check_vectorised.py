@@ -4,7 +4,8 @@
 
 The block path (kernels/core/block.py) is fast only if LLVM turns the loop over the 16
 lanes of `rk_step_lanes_<method>[_tangent]`, `observe_lanes` and the block's scan
-`_scan_lanes` into vector code; a
+`_scan_lanes` into vector code (on a small gear train, inside the block entries numba
+inlines them into); a
 change to the generated equations or to the lane form can silently leave a loop scalar
 (LLVM's remark is then "too many memory checks needed"). This compiles the lane
 functions in a throw-away kernel cache (machine code loaded from numba's cache has no IR
@@ -34,6 +35,7 @@ def main() -> None:
     os.environ["GEARDYN_COMPILE_HELPER"] = "0"
 
     import numpy as np
+    from numba import types
 
     import geardyn
     import geardyn.integrate as integrate
@@ -48,26 +50,60 @@ def main() -> None:
         for tangent in (False, True):
             integrate.run_fixed(cs, columns, states, 1, 16, method=method, with_tangent=tangent)
     module = integrate.kernel(cs)
-    names = [name for name in dir(module) if name.startswith("rk_step_lanes_")] + ["observe_lanes"]
     ok = True
-    for name in sorted(names):
-        for ir in getattr(module, name).inspect_llvm().values():
-            # products: multiplications and fused multiply-adds (kernels/fused.py)
-            ok &= _report(name, "products", ir, r"fmul (?:fast )?<\d+ x double>|@llvm\.fma\.v\d+f64\(",
-                          r"fmul (?:fast )?double |@llvm\.fma\.f64\(")
-    # the block's scan (core/block.py) has no products: its selects, and the counts it adds
-    # up without a crossing buffer (a run-time flag, so both of its surface loops are in it)
-    for ir in module._scan_lanes.inspect_llvm().values():
-        ok &= _report("_scan_lanes", "selects", ir, r"select <\d+ x i1>", r"select i1 ")
-        ok &= _report("_scan_lanes", "additions", ir, r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")
+    # the lane steps numba does not inline (all but a small gear train's) on their own
+    for name in sorted(name for name in dir(module) if name.startswith("rk_step_lanes_")):
+        if not _inlined(module, name):
+            for ir in getattr(module, name).inspect_llvm().values():
+                ok &= _report(name, "products", ir, PRODUCTS, SCALAR_PRODUCTS)
+    # the scan and observe_lanes, compiled on their own; where numba inlines them (a small
+    # gear train), the block entries' own bodies must have at least as many vector
+    # operations (without them an entry has a handful: 4 selects, 8 products, 8 additions)
+    f8, vector, flags = types.float64, types.float64[::1], types.boolean[::1]
+    scan = (vector,) * 5 + (flags, flags, types.boolean, types.boolean)
+    checks = [("observe_lanes", "products", (vector, f8, f8, vector, vector, vector), PRODUCTS, SCALAR_PRODUCTS),
+              ("_scan_lanes", "selects", scan, r"select <\d+ x i1>", r"select i1 "),
+              ("_scan_lanes", "additions", scan, r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")]
+    least = []
+    for name, what, signature, vector_pattern, scalar_pattern in checks:
+        dispatcher = getattr(module, name)
+        dispatcher.compile(signature)
+        ir = dispatcher.inspect_llvm(signature)
+        least.append(len(re.findall(vector_pattern, ir)))
+        ok &= _report(name, what, ir, vector_pattern, scalar_pattern)
+    for entry in sorted(name for name in dir(module) if name.startswith("integrate_blocks_")):
+        for ir in getattr(module, entry).inspect_llvm().values():
+            body = _own_body(ir, entry)
+            for (name, what, _, vector_pattern, scalar_pattern), at_least in zip(checks, least):
+                if _inlined(module, name):
+                    ok &= _report(f"{entry}: {name}", what, body, vector_pattern, scalar_pattern, at_least)
     raise SystemExit(0 if ok else 1)
 
 
-def _report(name: str, what: str, ir: str, vector_pattern: str, scalar_pattern: str) -> bool:
+#: products: multiplications and fused multiply-adds (kernels/fused.py), on vectors and on scalars
+PRODUCTS = r"fmul (?:fast )?<\d+ x double>|@llvm\.fma\.v\d+f64\("
+SCALAR_PRODUCTS = r"fmul (?:fast )?double |@llvm\.fma\.f64\("
+
+
+def _inlined(module, name: str) -> bool:
+    return getattr(module, name).targetoptions.get("inline") == "always"
+
+
+def _own_body(ir: str, entry: str) -> str:
+    """The definition of the compiled function `entry` itself in its module's IR (which also
+    holds the callees it links and numba's wrappers)."""
+    for match in re.finditer(r"^define [^@]*@(\S+?)\(.*?^}", ir, re.M | re.S):
+        name = match.group(1)
+        if entry in name and not name.startswith(("cpython", "cfunc")):
+            return match.group(0)
+    raise SystemExit(f"{entry}: its definition is not in the IR")
+
+
+def _report(name: str, what: str, ir: str, vector_pattern: str, scalar_pattern: str, least: int = 1) -> bool:
     vector, scalar = len(re.findall(vector_pattern, ir)), len(re.findall(scalar_pattern, ir))
-    print(f"{name:32s} vector {what:9s} {vector:5d}   scalar (fallback loop) {scalar:5d}"
-          f"   {'vectorised' if vector else 'NOT VECTORISED'}")
-    return vector > 0
+    print(f"{name:45s} vector {what:9s} {vector:5d}   scalar (fallback loop) {scalar:5d}"
+          f"   {'vectorised' if vector >= least else 'NOT VECTORISED'}")
+    return vector >= least
 
 
 if __name__ == "__main__":

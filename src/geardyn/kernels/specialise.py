@@ -88,7 +88,8 @@ def module_source(equations: GeneratedEquations, fuse: bool = True) -> str:
 
 
 def inlined_steps(n_state: int) -> frozenset:
-    """The fixed steps numba inlines into the member loop for a state of n_state numbers.
+    """The fixed steps numba inlines into the member loop for a state of n_state numbers
+    (and what the block entries inline).
 
     A call of the step passes fifteen arrays (about a hundred words through the stack),
     which costs about as much as the whole step of the single pair. Measured (single
@@ -97,10 +98,21 @@ def inlined_steps(n_state: int) -> frozenset:
     (12) 171 -> 142 ns, but 13.3 -> 24.8 s, as its step is no longer compiled beside the
     loop in a second process (kernels/warmup.py); locomotive (22) 309 -> 335 ns, its larger
     body crowding the loop's registers. Embedded pairs keep the call: their loop steps in
-    two places."""
+    two places.
+
+    The block entries of such a train inline their lane steps, the per-step scan and
+    `observe_lanes` too: called every block-step with seven to eight arrays each, they
+    cost the single pair's ensemble 7.3-7.4 ns a member-step, inlined 6.0-6.1 (with only
+    the step called: 6.2-6.4; settled ensembles of 256, 4 alternating rounds). On the
+    locomotive, inlining the scan and `observe_lanes` made no difference this host could
+    resolve (48-59 against 50-60 ns, 4 rounds) and its first compile took 1-2 s longer,
+    so larger trains keep the calls. LLVM vectorises the inlined loops inside the entries
+    (benchmarks/check_vectorised.py)."""
     if n_state > INLINE_STEP_MAX_STATE:
         return frozenset()
-    return frozenset(f"rk_step_{name}" for name, tableau in METHODS.items() if not tableau.adaptive)
+    fixed = [name for name, tableau in METHODS.items() if not tableau.adaptive]
+    lanes = [f"rk_step_lanes_{name}" for name in block_methods(METHODS)]
+    return frozenset([f"rk_step_{name}" for name in fixed] + lanes + ["_scan_lanes", "observe_lanes"])
 
 
 _DEF = re.compile(r"^def (\w+)\(", re.MULTILINE)
