@@ -193,14 +193,16 @@ def _scalar_only(monkeypatch):
 
 @pytest.mark.parametrize("train, form, method, tangent", [("locomotive", "reduced", "rk4", False),
                                                           ("locomotive", "reduced", "rk38", True),
-                                                          ("three-gear-idler", "full", "rk4", True)])
+                                                          ("three-gear-idler", "full", "rk4", True),
+                                                          # its block entry inlines its step, scan and observing
+                                                          ("single-pair", "reduced", "rk4", False)])
 def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method, tangent, monkeypatch):
     """24 members (a block of 16 and a partial one of 8) in lane form against each member
     on the scalar path: states, sections, impacts, K_v extremes (refined peaks included),
     series, crossings, statistics, and with the tangent its vector and Lyapunov samples,
     serial and on two threads; one member diverges. With a crossing buffer the block
     hands a crossing lane to `record_crossings`; without one its scan counts the impacts
-    of both flanks itself. Both fixed-step tableaux, both forms, two gear trains (each
+    of both flanks itself. Both fixed-step tableaux, both forms, three gear trains (each
     case compiles one block entry: the cases share the scalar entries the other tests
     compile)."""
     M = 24

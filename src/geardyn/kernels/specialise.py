@@ -101,7 +101,7 @@ def inlined_steps(n_state: int) -> frozenset:
     two places.
 
     The block entries of such a train inline their lane steps, the per-step scan and
-    `observe_lanes` too: called every block-step with seven to eight arrays each, they
+    `observe_lanes` too: called every block-step with five, seven and four arrays, they
     cost the single pair's ensemble 7.3-7.4 ns a member-step, inlined 6.0-6.1 (with only
     the step called: 6.2-6.4; settled ensembles of 256, 4 alternating rounds). On the
     locomotive, inlining the scan and `observe_lanes` made no difference this host could
