@@ -51,32 +51,37 @@ def main() -> None:
             integrate.run_fixed(cs, columns, states, 1, 16, method=method, with_tangent=tangent)
     module = integrate.kernel(cs)
     ok = True
-    # the lane steps numba does not inline (all but a small gear train's) on their own
-    for name in sorted(name for name in dir(module) if name.startswith("rk_step_lanes_")):
-        if not _inlined(module, name):
-            for ir in getattr(module, name).inspect_llvm().values():
-                ok &= _report(name, "products", ir, PRODUCTS, SCALAR_PRODUCTS)
-    # the scan and observe_lanes, compiled on their own; where numba inlines them (a small
-    # gear train), the block entries' own bodies must have at least as many vector
-    # operations (without them an entry has a handful: 4 selects, 8 products, 8 additions)
+    # every lane function compiled on its own (a lane step numba does not inline, as the run
+    # compiled it); where numba inlines them (a small gear train), the block entries' own
+    # bodies must have at least as many vector operations as the functions they inline
+    # (an entry without them has a handful: 4 selects, 8 products, 8 additions)
     f8, vector, flags = types.float64, types.float64[::1], types.boolean[::1]
     scan = (vector,) * 5 + (flags, flags, types.boolean, types.boolean)
-    checks = [("observe_lanes", "products", (vector, f8, f8, vector, vector, vector), PRODUCTS, SCALAR_PRODUCTS),
-              ("_scan_lanes", "selects", scan, r"select <\d+ x i1>", r"select i1 "),
-              ("_scan_lanes", "additions", scan, r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")]
-    least = []
-    for name, what, signature, vector_pattern, scalar_pattern in checks:
+    selects, additions = (r"select <\d+ x i1>", r"select i1 "), (r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")
+    checks = [(name, "products", (vector,) * 3 + (f8, f8, vector, vector), (PRODUCTS, SCALAR_PRODUCTS))
+              for name in sorted(name for name in dir(module) if name.startswith("rk_step_lanes_"))]
+    checks += [("observe_lanes", "products", (vector, f8, f8, vector, vector, vector), (PRODUCTS, SCALAR_PRODUCTS)),
+               ("_scan_lanes", "selects", scan, selects), ("_scan_lanes", "additions", scan, additions)]
+    alone = {}
+    for name, what, signature, patterns in checks:
         dispatcher = getattr(module, name)
-        dispatcher.compile(signature)
-        ir = dispatcher.inspect_llvm(signature)
-        least.append(len(re.findall(vector_pattern, ir)))
-        ok &= _report(name, what, ir, vector_pattern, scalar_pattern)
+        if _inlined(module, name):
+            dispatcher.compile(signature)
+            ir = dispatcher.inspect_llvm(signature)
+        else:
+            ir = "".join(dispatcher.inspect_llvm().values())
+        alone[name, what] = len(re.findall(patterns[0], ir))
+        ok &= _report(name, what, ir, *patterns)
     for entry in sorted(name for name in dir(module) if name.startswith("integrate_blocks_")):
+        step = entry.replace("integrate_blocks_", "rk_step_lanes_")
+        inlined = [name for name in (step, "observe_lanes", "_scan_lanes") if _inlined(module, name)]
         for ir in getattr(module, entry).inspect_llvm().values():
             body = _own_body(ir, entry)
-            for (name, what, _, vector_pattern, scalar_pattern), at_least in zip(checks, least):
-                if _inlined(module, name):
-                    ok &= _report(f"{entry}: {name}", what, body, vector_pattern, scalar_pattern, at_least)
+            for what, patterns in (("products", (PRODUCTS, SCALAR_PRODUCTS)), ("selects", selects),
+                                   ("additions", additions)):
+                at_least = sum(alone.get((name, what), 0) for name in inlined)
+                if at_least:
+                    ok &= _report(f"{entry}: {' + '.join(inlined)}", what, body, *patterns, at_least)
     raise SystemExit(0 if ok else 1)
 
 
