@@ -83,13 +83,14 @@ def module_source(equations: GeneratedEquations, fuse: bool = True) -> str:
             template = inspect.getsource(function)
             text = text.replace(template, "\n\n".join(template.replace("_METHOD", f"_{name}") for name in names()))
         parts.append(f"# ---- {module.__name__}\n{text}")
-    inline = INLINE | inlined_steps(equations.n_state)
+    inline = INLINE | inlined_for_size(equations.n_state)
     return _DEF.sub(lambda match: _decorate(match, inline), "\n".join(parts))
 
 
-def inlined_steps(n_state: int) -> frozenset:
-    """The fixed steps numba inlines into the member loop for a state of n_state numbers
-    (and what the block entries inline).
+def inlined_for_size(n_state: int) -> frozenset:
+    """What numba inlines besides INLINE for a gear train of n_state state numbers: a
+    small train's fixed steps into the member loop, its lane steps, scan and observing
+    into the block entries.
 
     A call of the step passes fifteen arrays (about a hundred words through the stack),
     which costs about as much as the whole step of the single pair. Measured (single
@@ -127,7 +128,7 @@ INLINE = frozenset({"dead_zone", "record_section", "record_series", "record_kv",
                     "finite_and_bounded", "engagement_from_sides", "stage_phases", "_position_rate", "hermite",
                     "hermite_slope", "refine_peak", "lane_row", "_start_kv", "_flush_kv", "_surfaces", "_mirror_surfaces",
                     "_mirror_sides", "_side_change", "_flush_counts", "surface_sign"})
-#: gear trains with at most this many state numbers get their fixed steps inlined (inlined_steps)
+#: gear trains with at most this many state numbers get their steps inlined (inlined_for_size)
 INLINE_STEP_MAX_STATE = 4
 
 

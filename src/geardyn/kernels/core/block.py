@@ -208,7 +208,7 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, 
     """The step's bookkeeping for every lane at once, in loops over the lanes that the
     compiler vectorises (compares and selects only): K_v into the period's extremes; which
     lanes have a K_v turning point in their last three step ends (with_turning: there are
-    three); and the mesh surfaces' side changes (events.side_of, written as selects).
+    three); and the mesh surfaces' side changes (events.side_of, whose selects vectorise).
 
     counting (the run keeps no crossings, so nothing reads a crossing but its impact): a
     side change out of an open gap onto the surface's flank adds to the lane's impacts of
@@ -246,12 +246,8 @@ def _side_change(OB, SC, e, j, l):
     """(side at the step start, side at its end) of lane l's mesh surface e (j: its mesh)."""
     value = OB[OB_1 + j * LANES + l] - SC[SC_LEVEL + e * LANES + l]  # noqa: F821
     rate = OB[OB_1 + (N_MESH + j) * LANES + l]  # noqa: F821
-    bound, previous = SC[SC_TOL + e * LANES + l], SC[SC_SIDE + e * LANES + l]  # noqa: F821
-    new = -1.0 if rate < 0.0 else previous
-    new = 1.0 if rate > 0.0 else new
-    new = -1.0 if value < -bound else new
-    new = 1.0 if value > bound else new
-    return previous, new
+    previous = SC[SC_SIDE + e * LANES + l]  # noqa: F821
+    return previous, side_of(value, rate, SC[SC_TOL + e * LANES + l], previous)  # noqa: F821 (events.py)
 
 
 def _flush_counts(out, k, m, SC, l, mesh_sign):
