@@ -208,7 +208,8 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, 
     """The step's bookkeeping for every lane at once, in loops over the lanes that the
     compiler vectorises (compares and selects only): K_v into the period's extremes; which
     lanes have a K_v turning point in their last three step ends (with_turning: there are
-    three); and the mesh surfaces' side changes (events.side_of, whose selects vectorise).
+    three); and the mesh surfaces' side changes (events.side_of, inlined: LLVM turns its
+    branches into selects and vectorises them).
 
     counting (the run keeps no crossings, so nothing reads a crossing but its impact): a
     side change out of an open gap onto the surface's flank adds to the lane's impacts of

@@ -55,14 +55,16 @@ def engagement_from_sides(side, engaged):
 
 
 def side_of(value, rate, tol, previous):
-    """Side of a surface; on it (|value| <= tol), the side the trajectory is heading to.
-
-    Written as selects, the later ones taking precedence, so that the block's scan
-    (core/block.py), which calls it on every lane at once, vectorises."""
-    side = -1 if rate < 0.0 else previous
-    side = 1 if rate > 0.0 else side
-    side = -1 if value < -tol else side
-    return 1 if value > tol else side
+    """Side of a surface; on it (|value| <= tol), the side the trajectory is heading to."""
+    if value > tol:
+        return 1
+    if value < -tol:
+        return -1
+    if rate > 0.0:
+        return 1
+    if rate < 0.0:
+        return -1
+    return previous
 
 
 def surface_on_extension(e, theta, omega, s0, h, y, f, y1, f1, K, dense, p, cf, surfaces, z_tmp, obs_tmp):
