@@ -1,26 +1,16 @@
-"""The step in lane form: one call advances a block of LANES members at once.
+"""The step in lane form: one call advances a block of LANES members (core/block.py).
 
-A fixed-step ensemble can advance its members in lockstep: time runs in forcing periods
-and every member takes n_steps steps a period, so at a given step all sit at the same
-forcing phase and only their step sizes and parameters differ (kernels/core/block.py).
-This module writes, per fixed-step tableau, the scalar step of kernels/stages.py (the
-equations' statements in every stage: `stages.step_body`, without a tangent vector or
-with exactly one) inside a loop over the lanes,
-every element `a[k]` of a member's vectors becoming `a[k * LANES + l]`; and `observe`
-the same way. Each lane computes exactly the scalar step's expressions in their order,
-so a member's numbers are the same bit for bit in a block or alone.
+Per fixed-step tableau, the scalar step's statements (`stages.step_body`, with no
+tangent vector or exactly one) inside a loop over the lanes, each `a[k]` of a member's
+vectors becoming `a[k * LANES + l]`; `observe` the same way. Each lane computes the
+scalar step's expressions in their order, so a member's bits are the same in a block.
 
-What lets the compiler vectorise the loop: a literal trip count, a stride it can see,
-and few distinct arrays. The state, its derivative and the step sizes share one buffer
-`S` (segments at constant offsets, so the compiler proves by their distances that no
-store reaches a load of another lane): with the vectors apart, the run-time alias checks
-between every stored and every loaded array exceed LLVM's limit and the loop stays
-scalar (measured: 179 ns a member-step against 88 on the locomotive, 4-wide AVX2).
-
-The step works in place: a lane reads its state and derivative into locals first and
-writes the step's end over them last, so y1, f1 (and the tangent's W1) are the segments
-of y, f (W), and the block does not copy the step's end to the next step's start
-(768 numbers a block-step on the locomotive).
+For LLVM to vectorise the loop it needs a literal trip count, visible strides and few
+distinct arrays: state, derivative and step sizes share one buffer `S` at constant
+offsets, so the distances prove no store reaches another lane's load (with separate
+arrays the alias checks pass LLVM's limit and the loop stays scalar: 179 against 88 ns
+a member-step on the locomotive). The step works in place: each lane reads its state
+into locals first and writes the step's end over it last, so nothing is copied.
 """
 
 from __future__ import annotations

@@ -1,22 +1,12 @@
-"""The steps of every registered tableau, written out as code.
+"""The steps of every registered tableau, written out as code from the tableau.
 
-A Runge-Kutta step forms s + 1 weighted sums of its stage derivatives,
-out = base + h sum_l coefficient_l K_l (one per stage input, one with the weights b).
-Read from the tableau at run time, each sum is a loop over coefficients that are mostly
-zero, with a branch per term, and it costs as much as the equations. Written out with
-the tableau's nonzero coefficients as literals (`stage_input`), each sum is a few
-operations per component, summed in stage order. The tableau stays the single source:
-the text is made from it.
-
-The step itself is written out the same way, per tableau and per gear train: `rk_step`
-reads the state into scalars, forms each stage input with `stage_input`, writes the
-generated right-hand side's statements in place for each stage (no call, no array
-between stages) and stores the solution and its derivative. A fixed step keeps its
-stages in registers (half the time of the loop over stage arrays on the locomotive) and
-carries the tangent equations itself: with tangent vectors it stores only each stage's
-contacts, and after the state it steps every vector through the same stages. An
-embedded pair stores its stages into K and Z, as made, for what reads them after the
-step (the error estimate, dense output, and `tangent_step` once the step is accepted).
+`rk_step_<name>` reads the state into scalars, forms each stage input from the tableau's
+nonzero coefficients as literals (`stage_input`: a loop over mostly-zero coefficients
+cost as much as the equations), writes the generated right-hand side in place for each
+stage (no call, no array between stages) and stores the solution and its derivative. A
+fixed step keeps its stages in registers and steps its tangent vectors through the same
+stages itself; an embedded pair stores its stages into K and Z for its error estimate,
+dense output and `tangent_step`.
 """
 
 from __future__ import annotations
@@ -259,25 +249,19 @@ def _tangent_step_source(name: str, tableau: ButcherTableau, equations) -> list[
 
 
 def step_source(methods: dict[str, ButcherTableau], equations) -> str:
-    """Source of `rk_step_<name>` and `tangent_step_<name>` for every tableau, for one gear
-    train's generated equations (model/codegen.py: their bodies on scalars are written into
-    every stage). The member loop calls them by name (kernels/core/drive.py).
+    """Source of `rk_step_<name>` and `tangent_step_<name>` for every tableau, on one gear
+    train's generated equations (the member loop calls them by name: core/drive.py).
 
-    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1): cw, sw:
-    the phase at each stage; cw_end, sw_end: at the step end (for f1 when the method is
-    not FSAL; an FSAL method's last stage is f1). An embedded pair's step also stores the
-    stage derivatives in K and the stage inputs in Z (row i: stage i), which its error
-    estimate, dense output and tangent read after it. W, W1: the tangent vectors (n_tan,
-    n) at the step start and end: every step stores the contacts of its stages into
-    Z[i, n:] when W holds vectors (taken from each stage's own state: a step may cross a
-    surface inside it), and a fixed step also advances W to W1 itself, so its stages never
-    go to memory.
+    rk_step_<name>(y, f, h, cw, sw, cw_end, sw_end, p, cf, K, Z, y1, f1, W, W1): cw, sw
+    the phase at each stage, cw_end, sw_end at the step end (for f1 unless FSAL); an
+    embedded pair also stores stage derivatives in K and inputs in Z (row i: stage i).
+    W, W1 (n_tan, n): tangent vectors at the step's start and end; with vectors, each
+    stage's contacts go into Z[i, n:] (from its own state: a step may cross a surface),
+    and a fixed step advances W itself.
 
     tangent_step_<name>(W, h, cw, sw, Z, p, cf, W1, engaged, from_stages), embedded pairs
-    only: W (n_tan, n) tangent vectors over the step just accepted; stages the solution
-    does not need are skipped. from_stages: the contacts of stage i that the step stored
-    in Z[i, n:]; otherwise `engaged` holds the contacts of the step's interior (steps that end on the
-    surfaces they meet)."""
+    only: the vectors over the step just accepted, with the contacts of Z[i, n:]
+    (from_stages) or those of `engaged` (steps that end on the surfaces they meet)."""
     lines = []
     for name, tableau in methods.items():
         # the member loop's controller for this tableau (kernels/core/drive.py), as run_fixed

@@ -23,28 +23,19 @@ ORDER_TOLERANCE = 1e-13
 
 @lru_cache(maxsize=None)
 def rooted_trees(order: int) -> tuple:
-    """All rooted trees with `order` vertices, each a sorted tuple of its subtrees."""
+    """All rooted trees with `order` vertices, each a sorted tuple of its subtrees: every
+    tree of order q + 1 is a tree of order q with a leaf grafted onto one of its vertices."""
     if order == 1:
         return ((),)
-    trees = set()
-    for children in _forests(order - 1, order - 1):
-        trees.add(tuple(sorted(children)))
-    return tuple(sorted(trees))
+    return tuple(sorted({grown for tree in rooted_trees(order - 1) for grown in _grafted(tree)}))
 
 
-def _forests(vertices: int, largest: int) -> list[tuple]:
-    """Multisets of trees with `vertices` vertices in all, no tree larger than `largest`."""
-    if vertices == 0:
-        return [()]
-    out = []
-    for size in range(min(vertices, largest), 0, -1):
-        for tree in rooted_trees(size):
-            for rest in _forests(vertices - size, size):
-                # keep each multiset once: trees of one size in a fixed order
-                if rest and _size(rest[0]) == size and rest[0] > tree:
-                    continue
-                out.append((tree,) + rest)
-    return out
+def _grafted(tree: tuple):
+    """The trees made by adding one leaf to `tree`: at its root, or inside a subtree."""
+    yield tuple(sorted(tree + ((),)))
+    for i, child in enumerate(tree):
+        for grown in _grafted(child):
+            yield tuple(sorted(tree[:i] + (grown,) + tree[i + 1:]))
 
 
 def _size(tree: tuple) -> int:

@@ -1,28 +1,16 @@
 """The first compile of an entry, split over two processes.
 
-numba compiles an entry's callees one after another in Python (typing and lowering cost
-about a millisecond per generated line), so the first call of a member loop on a new
-gear train takes 20-30 s of one core, and its step is half of that. When the entry is
-not in numba's on-disk cache and a second core is free, `prepare` hands the step to a
-helper process, which compiles it into that cache; meanwhile this process compiles the
-entry's observers; then it waits for the helper, and the entry's own compile loads the
-step from the cache instead of compiling it.
+numba compiles an entry's callees one after another (about a millisecond per generated
+line), and the step is half of a new train's 20-30 s. When the entry is not in numba's
+disk cache and a second core is free, `prepare` has a helper process compile the step
+into that cache while this one compiles the observers; the entry then loads the step.
+Nothing computed depends on this; if anything fails (one core, GEARDYN_COMPILE_HELPER=0,
+a slow helper, another numba), the entry compiles what is missing itself.
 
-Nothing computed depends on this: the machine code is the same whichever process
-compiled it. If anything goes wrong (no second core, GEARDYN_COMPILE_HELPER=0, the
-helper fails or is slow, a numba whose cache looks different), the entry compiles what is
-missing itself, as it would without this module.
-
-The callee tables below mirror the call sites in core/drive.py and core/block.py: a
-callee whose arguments change there must change here, or it is compiled twice (once
-here, once by the entry). tests/test_warmup.py checks that every callee listed is
-compiled exactly once.
-
-Processes that need the same entry at the same time (Dask workers, test workers) take
-turns through a lock file: one compiles, the others then load its machine code.
-
-This file runs on its own as the helper (``python -P warmup.py``, without importing
-geardyn): it imports only the standard library and numba.
+The callee tables mirror the call sites in core/drive.py and core/block.py (a callee
+whose arguments change there must change here, or it compiles twice: tests/test_warmup.py
+checks each compiles once). Processes needing the same entry take turns through a lock
+file. Run as the helper (``python -P warmup.py``), it imports only stdlib and numba.
 """
 
 from __future__ import annotations

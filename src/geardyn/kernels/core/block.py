@@ -1,39 +1,23 @@
-"""The constant controller for a block of LANES members in lockstep (fixed-step ensembles).
+"""The constant controller for blocks of LANES members in lockstep (fixed-step ensembles).
 
-With fixed steps every member takes n_steps steps a forcing period and time runs in
-periods, so at a given step all members of a block sit at the same forcing phase: one
-call of the lane-form step (kernels/lanes.py) advances the whole block, with the stage
-phases of the shared table; only the step sizes and the parameters differ by lane.
+Time runs in periods and every member takes n_steps steps a period, so at a given step
+all lanes sit at the same forcing phase: one call of the lane step (kernels/lanes.py)
+advances the block. Buffers hold the member innermost (component r of lane l at
+r * LANES + l): S the states, OB the meshes' observed points (x, v, K_v) at the step's
+start and end, KV_MAX / KV_MIN / KV_OLD the K_v bookkeeping, SC the mesh surfaces.
 
-Buffers hold the member innermost, component r of lane l at r * LANES + l: S the
-states (y, f, then the step sizes; the lane step writes its end over them), OB the
-meshes' observed points (x, v, K_v: all that the block's observers read) at the step's
-start and end, KV_MAX / KV_MIN the K_v extremes of the current period, KV_OLD the K_v of
-the step end before the start, SC the mesh surfaces for the scan. The per-step bookkeeping
-is a scan of all lanes at once that compares numbers only, in loops the compiler
-vectorises (`_scan_lanes`): K_v into the period's extremes, a K_v turning point in the
-last three step ends (the scalar path's parabola, `refine_peak`), a side change of a mesh
-surface. A run without a crossing buffer (every sweep and map) needs only counts of the
-impacts and the surfaces' sides, and the scan keeps those itself, per lane and period,
-with selects. Only a lane with a turning point, or with a buffer a lane that crossed,
-gets the scalar path's own observers (`refine_peak`, `record_crossings`, on contiguous
-copies of its points); a period end gets sections, the extremes, the counts and the
-divergence check per lane.
+Each step's bookkeeping is one vectorised scan of all lanes (`_scan_lanes`): K_v
+extremes, K_v turning points, side changes and, without a crossing buffer, the impact
+counts. Only flagged lanes get the scalar path's observers (`refine_peak`,
+`record_crossings`); period ends get sections, counts and the divergence check per lane.
+Every lane computes the scalar path's expressions in its order, so a member's results
+are the same bits in a block or alone (tests/test_kernel.py). Spare lanes of a partial
+block copy its last member and are never recorded; a diverged member stops being
+recorded at the period end where it is found.
 
-Every lane computes the scalar path's expressions in the scalar path's order, extremes
-are maxima and minima of the same numbers, so a member's results are the same bit for
-bit in a block or on the scalar path (tests/test_kernel.py). A partial block fills its
-spare lanes with copies of its last member, computed and never recorded. A member that
-diverges stops at the period end where it is found, as on the scalar path; its lane goes
-on being computed, and nothing more of it is recorded.
-
-A template: specialise.py writes one copy per fixed-step tableau and per tangent (none,
-or one vector per member: Lyapunov), METHOD replaced by `rk4`, `rk4_tangent`, ...; each
-calls its own lane step, and IS_TANGENT_<METHOD> is a constant, so a copy without the
-tangent holds none of its code. Only fixed-step runs without running extremes and with at
-most one tangent vector come here (geardyn.integrate decides); they leave the continuous
-extension unused, so the scalar workspace `ws` passed to the observers serves only for
-their types and copies.
+A template (METHOD: `rk4`, `rk4_tangent`, ...; IS_TANGENT_<METHOD> a constant) for
+fixed-step runs without running extremes and with at most one tangent vector; the
+scalar workspace `ws` serves the observers as scratch only.
 """
 
 import math
@@ -170,14 +154,14 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 lane_row(OB, l, ws.obs0, OB_ROWS)  # noqa: F821
                 record_section(out, k, m, ws.obs0)  # noqa: F821
                 lane_row(S[S_Y:], l, ws.y, n)  # noqa: F821
-                stop = S_OK if k >= last else -1  # noqa: F821 (drive.py)
-                if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
-                    stop = S_DIVERGED  # noqa: F821
+                stop = OK if k >= last else -1  # noqa: F821 (arguments.py)
+                if not finite_and_bounded(ws.y):  # noqa: F821 (arguments.py)
+                    stop = DIVERGED  # noqa: F821
                 elif ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
                     n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
                     if n_settled > 0:
-                        out.stats[ST_SETTLED, m] = n_settled  # noqa: F821 (drive.py)
-                        stop = S_OK  # noqa: F821
+                        out.stats[SETTLED, m] = n_settled  # noqa: F821 (arguments.py)
+                        stop = OK  # noqa: F821
                 if stop >= 0:
                     if k < last:
                         # stopping before its count, the scalar path has taken the next period's first point
@@ -205,18 +189,13 @@ def _start_kv(kv_max, kv_min, OB, l):
 
 
 def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, counting):
-    """The step's bookkeeping for every lane at once, in loops over the lanes that the
-    compiler vectorises (compares and selects only): K_v into the period's extremes; which
-    lanes have a K_v turning point in their last three step ends (with_turning: there are
-    three); and the mesh surfaces' side changes (events.side_of, inlined: LLVM turns its
-    branches into selects and vectorises them).
-
-    counting (the run keeps no crossings, so nothing reads a crossing but its impact): a
-    side change out of an open gap onto the surface's flank adds to the lane's impacts of
-    the period, and the sides move to the step end, so no lane is flagged for them. Otherwise
-    a lane that crossed is flagged, and `record_crossings` places its crossings and moves
-    its sides. SC: one buffer (lanes.SCAN_SEGMENTS), so that the counting loop stores into
-    one array at constant distances, which LLVM can prove apart and vectorise."""
+    """The step's bookkeeping for every lane at once, compares and selects only, so that
+    LLVM vectorises each loop: K_v into the period's extremes; a K_v turning point in the
+    last three step ends (with_turning: there are three); the mesh surfaces' side changes
+    (`side_of` inlined becomes selects). counting (no crossing buffer): an impact (out of
+    an open gap onto the surface's flank) adds to the lane's counts and the sides move
+    on; otherwise a lane that crossed is flagged for `record_crossings`. SC is one buffer
+    so the loop's stores need one run-time alias check."""
     for l in range(LANES):  # noqa: F821
         turning[l] = False
         crossed[l] = False
@@ -294,9 +273,9 @@ def _finish(pr, out, bs, ws, first, l, accepted, status):
     if pr.tangent.shape[0] > 0:
         for r in range(ws.y.shape[0]):
             pr.tangent[0, r, m] = bs.S[S_W + r * LANES + l]  # noqa: F821
-    out.stats[ST_ACCEPTED, m] = accepted  # noqa: F821 (drive.py)
-    out.stats[ST_REJECTED, m] = 0  # noqa: F821
-    out.stats[ST_EVENTS, m] = 0  # noqa: F821
-    out.stats[ST_RHS, m] = bs.evaluations[l]  # noqa: F821
-    out.stats[ST_STATUS, m] = status  # noqa: F821
+    out.stats[ACCEPTED, m] = accepted  # noqa: F821 (arguments.py)
+    out.stats[REJECTED, m] = 0  # noqa: F821
+    out.stats[EVENTS, m] = 0  # noqa: F821
+    out.stats[RHS_EVALUATIONS, m] = bs.evaluations[l]  # noqa: F821
+    out.stats[STATUS, m] = status  # noqa: F821
     bs.active[l] = False

@@ -25,9 +25,6 @@ BOUNDARY_STRETCH = 1.05
 MAX_REFINEMENTS = 4
 #: smallest step as a fraction of the period before giving up
 MIN_STEP_FRACTION = 1e-13
-ST_ACCEPTED, ST_REJECTED, ST_EVENTS, ST_RHS, ST_STATUS, ST_SETTLED = 0, 1, 2, 3, 4, 5
-S_OK, S_DIVERGED, S_MAX_STEPS, S_STEP_UNDERFLOW = 0, 1, 2, 3
-LIMIT = 1e6
 
 
 def initial_step(y, f, omega, period, p, cf, y_tmp, f_tmp, exponent, rtol, atol):
@@ -57,27 +54,20 @@ def initial_step(y, f, omega, period, p, cf, y_tmp, f_tmp, exponent, rtol, atol)
 
 def finite_and_bounded(y):
     for r in range(y.shape[0]):
-        if not abs(y[r]) <= LIMIT:     # also catches NaN
+        if not abs(y[r]) <= DIVERGENCE_LIMIT:  # noqa: F821 (also catches NaN)
             return False
     return True
 
 
 def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
     """Advance members lo..hi-1 one after another, member m by pr.periods[m] forcing periods; results
-    into out, states in place (the GIL is released; callers thread it).
+    into out, states in place (the GIL is released; callers thread it). ws: the task's scratch.
 
-    ws: the task's workspace (every scratch array, reused member after member). One function,
-    not a loop calling a member function: numba optimises every callee again inside each
-    caller, so a call level costs compile time.
-
-    A template: specialise.py writes one copy per tableau, METHOD replaced by its name, so
-    that each calls its own written-out step directly (a step chosen at run time among
-    all of them compiles every one into the loop, and runs slower), and IS_ADAPTIVE_<name>
-    is a constant (embedded pairs take the adaptive controller, the others the constant
-    one), so each copy holds one controller: numba drops the other controller's branches
-    before typing them, which is why a fixed-step copy may name a `tangent_step_<name>`
-    that only embedded pairs have (a fixed step advances the tangent itself). A process
-    compiles only the copies it calls.
+    One function, not a loop calling a member function: numba optimises every callee again
+    inside each caller. A template: specialise.py writes one copy per tableau (METHOD its
+    name), so each calls its own written-out step, and IS_ADAPTIVE_<name> is a constant:
+    numba drops the other controller's branches before typing them (so a fixed-step copy
+    may name a `tangent_step_<name>` only embedded pairs have).
     """
     for m in range(lo, hi):
         n = N_STATE  # noqa: F821 (generated constants)
@@ -145,7 +135,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
         accepted = 0
         rejected = 0
         events = 0
-        status = S_OK
+        status = OK  # noqa: F821 (arguments.py)
         # current period; an int64, not the literal 0, for which numba compiles its callees once more
         k = np.int64(0)
         s = 0.0                  # local time within it
@@ -155,7 +145,7 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
             # ---- propose a step
             if adaptive:
                 if accepted + rejected >= ct.max_steps:
-                    status = S_MAX_STEPS
+                    status = MAX_STEPS  # noqa: F821
                     break
                 remaining = period - s
                 h_proposed = h
@@ -217,11 +207,11 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                     previous_rejected = True
                     h = step * (MIN_FACTOR if err == math.inf else max(MIN_FACTOR, SAFETY * err ** -ct.error_exponent))
                     if h < MIN_STEP_FRACTION * period:
-                        status = S_STEP_UNDERFLOW if err < math.inf else S_DIVERGED
+                        status = STEP_UNDERFLOW if err < math.inf else DIVERGED  # noqa: F821
                         break
                     continue
                 if err == math.inf:
-                    status = S_DIVERGED
+                    status = DIVERGED  # noqa: F821
                     break
 
             # ---- the step is accepted: tangents, observers, advance
@@ -280,12 +270,12 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                 if adaptive and ct.samples_per_period > 0:
                     record_series(out, k * ct.samples_per_period, m, obs0)  # noqa: F821
                 if not finite_and_bounded(y):
-                    status = S_DIVERGED
+                    status = DIVERGED  # noqa: F821
                     break
                 if ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
                     n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
                     if n_settled > 0:
-                        out.stats[ST_SETTLED, m] = n_settled
+                        out.stats[SETTLED, m] = n_settled  # noqa: F821
                         break
             else:
                 s = s_step_end
@@ -304,15 +294,15 @@ def integrate_members_METHOD(pr, ct, out, ws, mesh_sign, lo, hi):
                         h = max(h, h_proposed)
                 previous_rejected = False
 
-        if status == S_OK and not finite_and_bounded(y):
-            status = S_DIVERGED
+        if status == OK and not finite_and_bounded(y):  # noqa: F821
+            status = DIVERGED  # noqa: F821
         for r in range(n):
             pr.state[r, m] = y[r]
         for t in range(n_tan):
             for r in range(n):
                 pr.tangent[t, r, m] = W[t, r]
-        out.stats[ST_ACCEPTED, m] = accepted
-        out.stats[ST_REJECTED, m] = rejected
-        out.stats[ST_EVENTS, m] = events
-        out.stats[ST_RHS, m] = n_rhs
-        out.stats[ST_STATUS, m] = status
+        out.stats[ACCEPTED, m] = accepted  # noqa: F821
+        out.stats[REJECTED, m] = rejected  # noqa: F821
+        out.stats[EVENTS, m] = events  # noqa: F821
+        out.stats[RHS_EVALUATIONS, m] = n_rhs  # noqa: F821
+        out.stats[STATUS, m] = status  # noqa: F821
