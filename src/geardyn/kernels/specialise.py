@@ -36,12 +36,12 @@ CORE_MODULES = (step, events, observers, drive, block)
 #: by the name, so each copy calls its own tableau's step)
 TEMPLATES = {drive: (drive.integrate_members_METHOD, lambda: list(METHODS)),
              block: (block.integrate_blocks_METHOD, lambda: block_methods(METHODS))}
-#: the generated file names this, so a change to `fma` makes new files (numba's cache of a
-#: file does not follow what it imports)
 #: arguments.py's stats rows, status codes and divergence limit, written into the text as
 #: literals (so the key hashes their values)
 SHARED_CONSTANTS = ("ACCEPTED", "REJECTED", "EVENTS", "RHS_EVALUATIONS", "STATUS", "SETTLED", "OK", "DIVERGED",
                     "MAX_STEPS", "STEP_UNDERFLOW", "DIVERGENCE_LIMIT")
+#: the generated file names this, so a change to `fma` makes new files (numba's cache of a
+#: file does not follow what it imports)
 _FUSED_DIGEST = hashlib.sha256(inspect.getsource(fused_module).encode()).hexdigest()[:12]
 _lock = threading.Lock()
 _loaded: dict[str, ModuleType] = {}
@@ -89,9 +89,10 @@ def inlined_for_size(n_state: int) -> frozenset:
     """What numba inlines besides INLINE for a train of n_state state numbers: a small
     train's fixed steps into the member loop, and its lane steps, scan and `observe_lanes`
     into the block entries. A call passes each array as seven words, which costs as much
-    as the single pair's whole step; a larger train's body crowds the loop's registers and
-    doubles its first compile (measured in benchmarks/README.md, seventh and fourteenth
-    sessions), so it keeps the calls."""
+    as the single pair's whole step. Inlined, a larger train's step ran slower (the
+    locomotive: its body crowds the loop's registers) or compiled nearly twice as long
+    (the idler), so larger trains keep the calls (benchmarks/README.md, seventh and
+    fourteenth sessions)."""
     if n_state > INLINE_STEP_MAX_STATE:
         return frozenset()
     fixed = [name for name, tableau in METHODS.items() if not tableau.adaptive]

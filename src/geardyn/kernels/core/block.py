@@ -155,7 +155,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 record_section(out, k, m, ws.obs0)  # noqa: F821
                 lane_row(S[S_Y:], l, ws.y, n)  # noqa: F821
                 stop = OK if k >= last else -1  # noqa: F821 (arguments.py)
-                if not finite_and_bounded(ws.y):  # noqa: F821 (arguments.py)
+                if not finite_and_bounded(ws.y):  # noqa: F821 (drive.py)
                     stop = DIVERGED  # noqa: F821
                 elif ct.settle_chunk > 0 and k % ct.settle_chunk == 0 and k >= ct.settle_from:
                     n_settled = settled_period(out, m, k, ct)  # noqa: F821 (observers.py)
