@@ -78,6 +78,32 @@ def test_row_without_flag_is_recomputed(system, full, tmp_path):
     assert compare_stores(full, path) == []
 
 
+def test_rows_are_written_as_zarr_writes_them(system, full, tmp_path):
+    """write_row writes each chunk file itself (RowChunks): the same bytes under the same
+    names as zarr's own writes of the same values, for every row variable, the checksum
+    and the flag, and zarr and the store's reader read them back."""
+    ref = zarr.open_group(str(full), mode="r", zarr_format=2)
+    mine, theirs = MapStore.create(tmp_path / "mine.zarr", _layout(system)), MapStore.create(tmp_path / "zarr.zarr",
+                                                                                               _layout(system))
+    names = mine.row_variables()
+    for iy in range(3):
+        row = {name: ref[name][iy, 0] for name in names}
+        mine.write_row(iy, 0, row)
+        for name in names + ["row_sha256", "row_done"]:
+            theirs._array(name)[iy, 0] = ref[name][iy, 0]
+    compared = 0
+    for name in names + ["row_sha256", "row_done"]:
+        for iy in range(3):
+            a, b = (tmp_path / f"{which}.zarr" / name / (f"{iy}.0" + ".0" * (ref[name].ndim - 2))
+                    for which in ("mine", "zarr"))
+            assert a.read_bytes() == b.read_bytes(), (name, iy)
+            compared += 1
+    assert compared == 3 * (len(names) + 2) and len(names) >= 10
+    assert not list((tmp_path / "mine.zarr").rglob("*.partial"))
+    assert compare_stores(full, tmp_path / "mine.zarr") == []
+    assert MapStore.open(tmp_path / "mine.zarr").verify().ok
+
+
 def test_creation_is_atomic(system, tmp_path):
     path = tmp_path / "new.zarr"
     leftover = tmp_path / ".new.zarr.creating-0123456789ab"     # a creation killed before its rename

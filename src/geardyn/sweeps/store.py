@@ -123,6 +123,8 @@ class MapStore:
         self.group = group
         self.path = path
         self._arrays: dict = {}          # zarr arrays by name, opened once (each lookup reads metadata)
+        self._row_chunks: dict = {}      # RowChunks by name (on disk only)
+        self._checksum: bool | None = None
 
     def _array(self, name: str):
         """An array for writing rows, opened once; every chunk is written, even one equal to the
@@ -261,19 +263,35 @@ class MapStore:
                 data = _strings(name, data)
             else:
                 data = data.astype(arr.dtype, copy=False)
-            converted[name] = (arr, data)
-        digest = row_digest((name, data) for name, (_, data) in converted.items())
-        # the row's arrays at once (each write waits on zarr's I/O loop: one after the other the
-        # waits add up, and the last rows of a map are written while no core computes)
-        def put(item):
-            arr, data = item
-            arr[iy, idir] = data
+            converted[name] = data
+        if self._has_checksum():
+            converted[CHECKSUM] = np.asarray(row_digest(converted.items()), dtype=CHECKSUM_DTYPE)
+        converted["row_done"] = np.asarray(True)      # last: the row is complete
+        if self.path is not None:                     # on disk: the chunk files, one after the other
+            for name, data in converted.items():
+                self._chunks(name).write((iy, idir), data)
+            return
 
-        # threads that write a row's arrays concurrently, shared by every store of the process
-        list(shared_pool("geardyn-store", 8).map(put, converted.values()))
-        if CHECKSUM in self.group:
-            self._array(CHECKSUM)[iy, idir] = digest
-        self._array("row_done")[iy, idir] = True         # last: the row is complete
+        # in memory, through zarr: the row's arrays at once (each write waits on zarr's I/O loop)
+        def put(item):
+            name, data = item
+            self._array(name)[iy, idir] = data
+
+        done = converted.pop("row_done")
+        list(shared_pool("geardyn-store", 8).map(put, converted.items()))
+        put(("row_done", done))
+
+    def _has_checksum(self) -> bool:
+        # asked once: a lookup in the group reads its metadata (3 ms)
+        if self._checksum is None:
+            self._checksum = CHECKSUM in self.group
+        return self._checksum
+
+    def _chunks(self, name: str) -> "RowChunks":
+        chunks = self._row_chunks.get(name)
+        if chunks is None:
+            chunks = self._row_chunks[name] = RowChunks(self._array(name), self.path / name)
+        return chunks
 
     # ---------------------------------------------------------------- integrity
     def verify(self, layout: Layout | None = None) -> "VerifyReport":
@@ -289,6 +307,8 @@ class MapStore:
 
         messages = []
         self._arrays.clear()                  # arrays may be recreated below
+        self._row_chunks.clear()
+        self._checksum = None
         defs = _definitions(layout)
         for name, reason in report.arrays.items():
             folder = self.path / name
@@ -663,6 +683,43 @@ def _remove(path: Path) -> None:
         shutil.rmtree(path)
     else:
         path.unlink()
+
+
+class RowChunks:
+    """Writes one row's chunk of a Zarr format 2 array on disk as the format defines it.
+
+    A chunk file holds the chunk's values in C order, passed through the array's filters
+    and compressor (its `.zarray`), named by the chunk's indices joined with the array's
+    dimension separator. Through zarr's own writes each chunk cost 2-4 ms of its event
+    loop and thread handoffs (a file write is 0.1 ms), so the 19 chunks of a paper-map row
+    took 74 ms, and the rows of the last row groups were written while no core computed
+    (2 s of a 12 s map). Written here, a row takes a few ms; zarr reads the files it would
+    have written (tests/test_store.py compares the bytes)."""
+
+    def __init__(self, array, folder: Path):
+        meta = array.metadata
+        if getattr(meta, "zarr_format", None) != 2 or meta.order != "C":
+            raise ValueError(f"{folder.name}: row chunks are written for C-ordered Zarr format 2 arrays")
+        if tuple(meta.chunks[:ROW_DIMS]) != (1,) * ROW_DIMS or tuple(meta.chunks[ROW_DIMS:]) != tuple(meta.shape[ROW_DIMS:]):
+            raise ValueError(f"{folder.name}: a row's chunk must be the whole row")
+        self.folder = folder
+        self.dtype = array.dtype
+        self.shape = tuple(meta.shape[ROW_DIMS:])
+        self.codecs = [*(meta.filters or ()), *([meta.compressor] if meta.compressor is not None else [])]
+        self.separator = meta.dimension_separator or "."
+        self.trailing = [0] * (len(meta.shape) - ROW_DIMS)
+
+    def write(self, row: tuple[int, int], data: np.ndarray) -> None:
+        """The chunk of `row` (y, direction) holding `data` (the row's values), written atomically."""
+        encoded = np.ascontiguousarray(np.asarray(data, dtype=self.dtype).reshape(self.shape))
+        for codec in self.codecs:
+            encoded = codec.encode(encoded)
+        key = self.separator.join(str(i) for i in (*row, *self.trailing))
+        path = self.folder / key
+        tmp = self.folder / f"{key}.{uuid.uuid4().hex}.partial"     # the name zarr gives its own
+        with open(tmp, "wb") as f:
+            f.write(encoded.tobytes() if isinstance(encoded, np.ndarray) else encoded)
+        os.replace(tmp, path)
 
 
 def _remove_partials(path: Path) -> None:
