@@ -691,10 +691,10 @@ class RowChunks:
     A chunk file holds the chunk's values in C order, passed through the array's filters
     and compressor (its `.zarray`), named by the chunk's indices joined with the array's
     dimension separator. Through zarr's own writes each chunk cost 2-4 ms of its event
-    loop and thread handoffs (a file write is 0.1 ms), so the 19 chunks of a paper-map row
-    took 74 ms, and the rows of the last row groups were written while no core computed
-    (2 s of a 12 s map). Written here, a row takes a few ms; zarr reads the files it would
-    have written (tests/test_store.py compares the bytes)."""
+    loop and thread handoffs (a file write is 0.1 ms): the 19 chunks of a paper-map row
+    took 75-85 ms, and the rows of the last row groups were written for 0.9-1.5 s while no
+    core computed. Written here, a row takes about a third of that (mostly its checksum),
+    and zarr reads the files it would have written (tests/test_store.py compares bytes)."""
 
     def __init__(self, array, folder: Path):
         meta = array.metadata
