@@ -693,7 +693,7 @@ class RowChunks:
     dimension separator. Through zarr's own writes each chunk cost 2-4 ms of its event
     loop and thread handoffs (a file write is 0.1 ms): the 19 chunks of a paper-map row
     took 75-85 ms, and the rows of the last row groups were written for 0.9-1.5 s while no
-    core computed. Written here, a row takes about a third of that (mostly its checksum),
+    core computed. Written here, a row takes about a third of that (26 ms, its checksum in it),
     and zarr reads the files it would have written (tests/test_store.py compares bytes)."""
 
     def __init__(self, array, folder: Path):
