@@ -700,7 +700,8 @@ class RowChunks:
         meta = array.metadata
         if getattr(meta, "zarr_format", None) != 2 or meta.order != "C":
             raise ValueError(f"{folder.name}: row chunks are written for C-ordered Zarr format 2 arrays")
-        if tuple(meta.chunks[:ROW_DIMS]) != (1,) * ROW_DIMS or tuple(meta.chunks[ROW_DIMS:]) != tuple(meta.shape[ROW_DIMS:]):
+        rows, row = tuple(meta.chunks[:ROW_DIMS]), tuple(meta.chunks[ROW_DIMS:])
+        if rows != (1,) * ROW_DIMS or row != tuple(meta.shape[ROW_DIMS:]):
             raise ValueError(f"{folder.name}: a row's chunk must be the whole row")
         self.folder = folder
         self.dtype = array.dtype
