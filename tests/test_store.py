@@ -104,6 +104,31 @@ def test_rows_are_written_as_zarr_writes_them(system, full, tmp_path):
     assert MapStore.open(tmp_path / "mine.zarr").verify().ok
 
 
+def test_rows_are_read_as_zarr_reads_them(system, full, tmp_path):
+    """The store's reader decodes the chunk files itself (RowChunks): every row variable and
+    the flags of a finished store and of one with rows never written (fill values), whole
+    and by int, negative and stepped selections (zarr takes no negative step), equal zarr's reads bit for bit."""
+    from geardyn.sweeps.store import RowChunks
+
+    ref = zarr.open_group(str(full), mode="r", zarr_format=2)
+    partial = MapStore.create(tmp_path / "partial.zarr", _layout(system))
+    partial.write_row(1, 0, {name: ref[name][1, 0] for name in partial.row_variables()})
+    selections = [(slice(None), slice(None)), (1, 0), (-1, slice(None)), (slice(0, None, 2), 0), (slice(1, 3), -1)]
+    checked = 0
+    for path in (full, tmp_path / "partial.zarr"):
+        group = zarr.open_group(str(path), mode="r", zarr_format=2)
+        for name in MapStore.open(path).row_variables() + ["row_done"]:
+            chunks = RowChunks(group[name], path / name)
+            for rows, directions in selections:
+                expected, got = np.asarray(group[name][rows, directions]), chunks.read_rows(rows, directions)
+                assert got.dtype == expected.dtype and got.shape == expected.shape, (name, rows, directions)
+                assert np.array_equal(got, expected, equal_nan=got.dtype.kind == "f"), (name, rows, directions)
+                checked += 1
+    assert checked == 2 * len(selections) * (len(partial.row_variables()) + 1)
+    assert list(np.asarray(open_map(tmp_path / "partial.zarr")["status"].values[0, :, 0])) == \
+        ["pending", str(ref["status"][1, 0, 0]), "pending"]
+
+
 def test_creation_is_atomic(system, tmp_path):
     path = tmp_path / "new.zarr"
     leftover = tmp_path / ".new.zarr.creating-0123456789ab"     # a creation killed before its rename

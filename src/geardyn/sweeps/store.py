@@ -343,7 +343,7 @@ class MapStore:
     def to_dataset(self, lazy: bool = False):
         """The store as a Dataset; lazy=True reads a row variable only where it is used."""
         try:
-            return _dataset(self.group, lazy)
+            return _dataset(self.group, lazy, self.path)
         except GeardynInputError:
             raise
         except Exception as exc:      # a damaged chunk or array: say so, not a codec traceback
@@ -686,7 +686,7 @@ def _remove(path: Path) -> None:
 
 
 class RowChunks:
-    """Writes one row's chunk of a Zarr format 2 array on disk as the format defines it.
+    """Writes and reads the row chunks of a Zarr format 2 array on disk as the format defines them.
 
     A chunk file holds the chunk's values in C order, passed through the array's filters
     and compressor (its `.zarray`), named by the chunk's indices joined with the array's
@@ -694,7 +694,9 @@ class RowChunks:
     loop and thread handoffs (a file write is 0.1 ms): the 19 chunks of a paper-map row
     took 75-85 ms, and the rows of the last row groups were written for 0.9-1.5 s while no
     core computed. Written here, a row takes about a third of that (26 ms, its checksum in it),
-    and zarr reads the files it would have written (tests/test_store.py compares bytes)."""
+    and zarr reads the files it would have written (tests/test_store.py compares bytes).
+    Reading a paper map whole took 0.77 s through zarr, and opening it was most of the end
+    of a map. `verify` reads through zarr still: a second, independent decoder."""
 
     def __init__(self, array, folder: Path):
         meta = array.metadata
@@ -709,18 +711,42 @@ class RowChunks:
         self.codecs = [*(meta.filters or ()), *([meta.compressor] if meta.compressor is not None else [])]
         self.separator = meta.dimension_separator or "."
         self.trailing = [0] * (len(meta.shape) - ROW_DIMS)
+        self.rows = tuple(meta.shape[:ROW_DIMS])
+        self.fill = meta.fill_value
+
+    def _path(self, row: tuple[int, int]) -> Path:
+        return self.folder / self.separator.join(str(i) for i in (*row, *self.trailing))
 
     def write(self, row: tuple[int, int], data: np.ndarray) -> None:
         """The chunk of `row` (y, direction) holding `data` (the row's values), written atomically."""
         encoded = np.ascontiguousarray(np.asarray(data, dtype=self.dtype).reshape(self.shape))
         for codec in self.codecs:
             encoded = codec.encode(encoded)
-        key = self.separator.join(str(i) for i in (*row, *self.trailing))
-        path = self.folder / key
-        tmp = self.folder / f"{key}.{uuid.uuid4().hex}.partial"     # the name zarr gives its own
+        path = self._path(row)
+        tmp = path.with_name(f"{path.name}.{uuid.uuid4().hex}.partial")     # the name zarr gives its own
         with open(tmp, "wb") as f:
             f.write(encoded.tobytes() if isinstance(encoded, np.ndarray) else encoded)
         os.replace(tmp, path)
+
+    def read(self, row: tuple[int, int]) -> np.ndarray:
+        """The values of `row`; the fill value where its chunk was never written (as zarr reads it)."""
+        try:
+            decoded = self._path(row).read_bytes()
+        except FileNotFoundError:
+            return np.full(self.shape, self.fill, dtype=self.dtype)
+        for codec in reversed(self.codecs):
+            decoded = codec.decode(decoded)
+        return np.frombuffer(decoded, dtype=self.dtype).reshape(self.shape)
+
+    def read_rows(self, rows, directions) -> np.ndarray:
+        """What zarr's array[rows, directions] gives (each an int or a slice), from the chunk files."""
+        picked = [range(n)[k] for n, k in zip(self.rows, (rows, directions))]
+        lists = [[k] if isinstance(k, int) else k for k in picked]
+        out = np.empty((len(lists[0]), len(lists[1])) + self.shape, dtype=self.dtype)
+        for a, i in enumerate(lists[0]):
+            for b, j in enumerate(lists[1]):
+                out[a, b] = self.read((i, j))
+        return out[tuple(0 if isinstance(k, int) else slice(None) for k in picked)]
 
 
 def _remove_partials(path: Path) -> None:
@@ -737,8 +763,9 @@ class _StoredArray(BackendArray):
     Dataset: transposing a lazy array in xarray would make every later selection vectorised,
     which xarray resolves with index arrays as large as the variable."""
 
-    def __init__(self, array):
+    def __init__(self, array, chunks: "RowChunks | None" = None):
         self.array = array
+        self.chunks = chunks             # on disk: read from the chunk files (RowChunks)
         shape = tuple(array.shape)
         self.shape = (shape[1], shape[0]) + shape[2:]
         self.dtype = _native(np.dtype(array.dtype))
@@ -748,7 +775,12 @@ class _StoredArray(BackendArray):
 
     def _read(self, key):
         key = tuple(key) + (slice(None),) * (len(self.shape) - len(key))
-        data = np.asarray(self.array[(key[1], key[0]) + key[2:]]).view(self.dtype)
+        if self.chunks is None:
+            data = np.asarray(self.array[(key[1], key[0]) + key[2:]])
+        else:
+            kept = tuple(slice(None) for k in key[:2] if not isinstance(k, (int, np.integer)))
+            data = self.chunks.read_rows(key[1], key[0])[kept + key[2:]]
+        data = data.view(self.dtype)
         if not isinstance(key[0], (int, np.integer)) and not isinstance(key[1], (int, np.integer)):
             data = data.swapaxes(0, 1)          # both axes kept: back to (direction, row, ...)
         return data
@@ -760,9 +792,10 @@ def _native(dtype: np.dtype) -> np.dtype:
     return dtype.newbyteorder("=") if dtype.byteorder not in "=|" and dtype.newbyteorder("=") == dtype else dtype
 
 
-def _dataset(group, lazy: bool = False):
+def _dataset(group, lazy: bool = False, path: Path | None = None):
     """The arrays of a store as a Dataset; lazy: the row variables stay on disk until used
-    (read chunk by chunk where selected), the rest (coordinates, constants, row_done) is read."""
+    (read chunk by chunk where selected), the rest (coordinates, constants, row_done) is read.
+    path: the store's folder, whose row chunks are then read directly (RowChunks)."""
     import xarray as xr
 
     attrs = dict(group.attrs)
@@ -778,11 +811,12 @@ def _dataset(group, lazy: bool = False):
         arr = group[name]
         a = dict(arr.attrs)
         dims = tuple(a.pop("_ARRAY_DIMENSIONS"))
+        chunks = RowChunks(arr, path / name) if path is not None and (name in row_vars or name == "row_done") else None
         if lazy and name in row_vars:
-            values = indexing.LazilyIndexedArray(_StoredArray(arr))
+            values = indexing.LazilyIndexedArray(_StoredArray(arr, chunks))
             dims = (dims[1], dims[0]) + dims[2:]
         else:
-            values = arr[...]
+            values = arr[...] if chunks is None else chunks.read_rows(slice(None), slice(None))
             values = values.view(_native(values.dtype)) if isinstance(values, np.ndarray) else values
         if name in coord_names:
             coords[name] = (dims, values, a)
