@@ -692,7 +692,7 @@ class RowChunks:
     and compressor (its `.zarray`), named by the chunk's indices joined with the array's
     dimension separator. Through zarr's own writes each chunk cost 2-4 ms of its event
     loop and thread handoffs (a file write is 0.1 ms): the 19 chunks of a paper-map row
-    took 75-85 ms, and the rows of the last row groups were written for 0.9-1.5 s while no
+    took 75-85 ms, and the rows of the last row groups were written for 0.9-2.2 s while no
     core computed. Written here, a row takes about a third of that (26 ms, its checksum in it),
     and zarr reads the files it would have written (tests/test_store.py compares bytes).
     Reading a paper map whole took 0.77 s through zarr, and opening it was most of the end
