@@ -58,9 +58,10 @@ def main() -> None:
     f8, vector, flags = types.float64, types.float64[::1], types.boolean[::1]
     scan = (vector,) * 5 + (flags, flags, types.boolean, types.boolean)
     selects, additions = (r"select <\d+ x i1>", r"select i1 "), (r"fadd (?:fast )?<\d+ x double>", r"fadd (?:fast )?double ")
-    checks = [(name, "products", (vector,) * 3 + (f8, f8, vector, vector), (PRODUCTS, SCALAR_PRODUCTS))
+    i8 = types.int64
+    checks = [(name, "products", (vector,) * 3 + (f8, f8, vector, vector, i8), (PRODUCTS, SCALAR_PRODUCTS))
               for name in sorted(name for name in dir(module) if name.startswith("rk_step_lanes_"))]
-    checks += [("observe_lanes", "products", (vector, f8, f8, vector, vector, vector), (PRODUCTS, SCALAR_PRODUCTS)),
+    checks += [("observe_lanes", "products", (vector, f8, f8, vector, vector, vector, i8), (PRODUCTS, SCALAR_PRODUCTS)),
                ("_scan_lanes", "selects", scan, selects), ("_scan_lanes", "additions", scan, additions)]
     alone = {}
     for name, what, signature, patterns in checks:

@@ -297,8 +297,8 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
     n_rows, n_sw, eq = problem.par.shape[0], 2 * (nm + nb), equations(system)
     return Block(S=zeros(block_size(eq, METHODS)), P=zeros(n_rows * LANES), OB=zeros(2 * observed_rows(eq) * LANES),
                  kv_max=zeros(nm * LANES), kv_min=zeros(nm * LANES), kv_old=zeros(nm * LANES),
-                 p_rows=zeros((LANES, n_rows)), period=zeros(LANES), tau_old=zeros(LANES),
-                 tau_mid=zeros(LANES), active=zeros(LANES, dtype=np.bool_),
+                 p_rows=zeros((LANES, n_rows)), member=zeros(LANES, dtype=np.int64), period=zeros(LANES),
+                 tau_old=zeros(LANES), tau_mid=zeros(LANES),
                  evaluations=zeros(LANES, dtype=np.int64), side=zeros((LANES, n_sw), dtype=np.int64),
                  surface_position=zeros((LANES, n_sw), dtype=np.int64),
                  surface_rate=zeros((LANES, n_sw), dtype=np.int64), surface_level=zeros((LANES, n_sw)),

@@ -45,12 +45,12 @@ Workspace = namedtuple("Workspace", "p y f y1 f1 z_tmp f_tmp K Z cw sw W W1 obs0
 #: step writes its end over its start), P (parameters), OB (the meshes' observed points
 #: at the step's start and end), kv_max, kv_min (the period's K_v extremes),
 #: kv_old (K_v one step before the start); per lane: p_rows (its parameter column),
-#: period, tau_old, tau_mid (times of the last two step ends), active, evaluations,
+#: member (its index, -1 once stopped), period, tau_old, tau_mid (times of the last two step ends), evaluations,
 #: side and the surface tables (rows of events.surface_tables); the per-step scan's
 #: member-innermost buffer SC (the mesh surfaces' sides, levels and tolerances, open gaps,
 #: impact counts: lanes.SCAN_SEGMENTS) and its flags per lane (a K_v turning
 #: point, a surface crossed)
-Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows period tau_old tau_mid active evaluations side "
+Block = namedtuple("Block", "S P OB kv_max kv_min kv_old p_rows member period tau_old tau_mid evaluations side "
                             "surface_position surface_rate surface_level surface_tol SC turning crossed")
 
 # rows of Outputs.stats

@@ -23,6 +23,11 @@ from geardyn.kernels.stages import _open_dead_zones, carries_tangent, step_body
 #: (stages, states, parameters) stays in the L1 cache (32 lanes measured 8 % faster per
 #: member than 16, but a map's row group of 16 to 31 members would fill few of them)
 LANES = 16
+#: lanes a group of the loops over a block's lanes: each loop runs over the live groups only
+#: (`groups`, members that have stopped are packed out of them, core/block.py), and LLVM
+#: vectorises its inner loop of VECTOR lanes once its small-trip-count limit is lowered
+#: to VECTOR (specialise.py)
+VECTOR = 4
 #: segments of the block state buffer S, in vectors of LANES: y, f = f(y) (a step writes
 #: its end y1, f1 = f(y1) over them), then the step sizes (one per lane)
 SEGMENTS = ("y", "f")
@@ -81,17 +86,23 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
 
     suffix = "_tangent" if tangent else ""
     what = ", and one tangent vector per lane" if tangent else ""
-    lines = [f"def rk_step_lanes_{name}{suffix}(S, cw, sw, cw_end, sw_end, P, cf):",
-             f'    """One {tableau.name} step of every lane{what} (generated; kernels/lanes.py)."""']
+    lines = [f"def rk_step_lanes_{name}{suffix}(S, cw, sw, cw_end, sw_end, P, cf, groups):",
+             f'    """One {tableau.name} step of the lanes of the first `groups` groups{what} (generated; kernels/lanes.py)."""']
     for part in _packed_contacts(parts, n, n_contacts, layout["Z"] * lanes, lanes):
         before, inside = _hoist(part)
-        loop = [f"    for l in range({lanes}):", f"        h = S[{layout['h'] * lanes} + l]"]
-        loop += ["    " + vectors(index(line)) for line in inside]
+        loop = [*_lane_loop(), f"            h = S[{layout['h'] * lanes} + l]"]
+        loop += ["        " + vectors(index(line)) for line in inside]
         leftover = re.findall(r"\b(?:y|f|y1|f1|p|K|Z|W|W1)\[", "\n".join(loop))
         if leftover:
             raise ValueError(f"{name}: the lane form of the step still indexes {sorted(set(leftover))}")
         lines += before + loop
     return lines
+
+
+def _lane_loop() -> list[str]:
+    """The loop over the live lanes, l = lane, in groups of VECTOR (its body at 12 spaces)."""
+    return ["    for g in range(groups):", f"        base = {VECTOR} * g", f"        for i in range({VECTOR}):",
+            "            l = base + i"]
 
 
 _CONTACT_STORE = re.compile(r"^(\s*)Z\[(\d+), (\d+)\] = (.*)$")
@@ -158,11 +169,11 @@ def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
     order = [q for q in equations.observe_order if q < rows]
     before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in order])
     body, stores = body[:-len(order)], body[-len(order):]
-    lines = ["def observe_lanes(S, cw, sw, P, cf, OB):",
-             '    """observe at every lane\'s step end into OB[OB_1:], the meshes\' rows (generated; kernels/lanes.py)."""',
-             *before, f"    for l in range({lanes}):"]
-    lines += ["    " + _open_dead_zones(index(line)) for line in body]
-    lines += [f"        OB[{(rows + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
+    lines = ["def observe_lanes(S, cw, sw, P, cf, OB, groups):",
+             '    """observe at the live lanes\' step ends into OB[OB_1:], the meshes\' rows (generated; kernels/lanes.py)."""',
+             *before, *_lane_loop()]
+    lines += ["        " + _open_dead_zones(index(line)) for line in body]
+    lines += [f"            OB[{(rows + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
               for q, store in zip(order, stores)]
     return lines
 
@@ -196,7 +207,7 @@ def lane_source(methods, equations, lanes: int = LANES) -> str:
     and of `observe`, and the block's layout constants (read by kernels/core/block.py)."""
     stages = max(tableau.stages for tableau in methods.values())
     layout = block_layout(equations, stages)
-    lines = [f"LANES = {lanes}",
+    lines = [f"LANES = {lanes}", f"VECTOR = {VECTOR}",
              "S_Y, S_F, S_H, S_W = " + ", ".join(str(layout[segment] * lanes) for segment in ("y", "f", "h", "W")),
              f"OB_ROWS = {observed_rows(equations)}", f"OB_1 = {observed_rows(equations) * lanes}",
              *(f"SC_{name} = {offset}" for name, offset in scan_layout(equations, lanes).items() if name != "size"), ""]

@@ -24,7 +24,7 @@ import numba
 from geardyn.kernels import arguments
 from geardyn.kernels import fused as fused_module
 from geardyn.kernels.core import block, drive, events, observers, step
-from geardyn.kernels.lanes import block_methods, lane_source
+from geardyn.kernels.lanes import VECTOR, block_methods, lane_source
 from geardyn.kernels.stages import step_source
 from geardyn.kernels.tableau import METHODS
 from geardyn.kernels.warmup import load_module
@@ -68,7 +68,11 @@ def module_source(equations: GeneratedEquations, fuse: bool = True) -> str:
     (the fused text follows from it and fused.py's digest, and fusing takes 0.3 s)."""
     generated = fused_module.fused if fuse else str
     parts = ['"""geardyn: integration core specialised for one gear train (generated; do not edit)."""',
-             "import math", "import numba", "import numpy as np",
+             "import math", "import llvmlite.binding", "import numba", "import numpy as np",
+             "# LLVM's loop vectoriser leaves loops of fewer than 16 iterations scalar; the lane",
+             "# loops' inner loops have VECTOR (kernels/lanes.py). Process-wide, set before numba",
+             "# compiles this file's functions; it changes no result (nothing is reassociated).",
+             f'llvmlite.binding.set_option("geardyn", "-vectorizer-min-trip-count={VECTOR}")',
              f"from geardyn.kernels.fused import fma  # kernels/fused.py {_FUSED_DIGEST}", "",
              *(f"{name} = {getattr(arguments, name)!r}" for name in SHARED_CONSTANTS), "",
              generated(equations.source), "# ---- the steps of every tableau (kernels/stages.py)",

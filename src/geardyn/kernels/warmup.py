@@ -75,8 +75,8 @@ def _member_loop(method: str, adaptive: bool, pr, ct, out, ws, mesh_sign) -> lis
 def _blocks(method: str, pr, ct, out, ws, bs, mesh_sign) -> list[tuple[str, tuple, bool]]:
     """The same for core/block.py's entry (`method` with its _tangent suffix, if any)."""
     row = ct.table_cos[0]
-    return [(f"rk_step_lanes_{method}", (bs.S, row, row, F8, F8, bs.P, pr.cf), True),
-            ("observe_lanes", (bs.S, F8, F8, bs.P, pr.cf, bs.OB), False),
+    return [(f"rk_step_lanes_{method}", (bs.S, row, row, F8, F8, bs.P, pr.cf, I8), True),
+            ("observe_lanes", (bs.S, F8, F8, bs.P, pr.cf, bs.OB, I8), False),
             ("rhs", (ws.y, ws.f, F8, F8, bs.p_rows[0], pr.cf), False),
             ("observe", (ws.y, F8, F8, bs.p_rows[0], pr.cf, ws.obs0), False),
             ("_scan_lanes", (bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.SC, bs.turning, bs.crossed, BOOL, BOOL),

@@ -45,9 +45,11 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
     counting = out.cross_tau.shape[0] == 0
     for first in range(lo, hi, LANES):  # noqa: F821
         L = min(LANES, hi - first)  # noqa: F821
-        # ---- the start: each real member as on the scalar path, spare lanes copy the last one
-        for l in range(LANES):  # noqa: F821
+        groups = -(-L // VECTOR)  # noqa: F821 (lanes.py)
+        # ---- the start: each real member as on the scalar path, a last group's spare lanes copy the last one
+        for l in range(groups * VECTOR):  # noqa: F821
             m = first + min(l, L - 1)
+            bs.member[l] = m
             p = bs.p_rows[l]
             for r in range(n_rows):
                 p[r] = pr.par[r, m]
@@ -67,7 +69,6 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
             bs.period[l] = 2.0 * math.pi / p[0]
             S[S_H + l] = bs.period[l] / n_steps  # noqa: F821
             bs.tau_mid[l] = 0.0
-            bs.active[l] = l < L
             bs.evaluations[l] = 1
             if l < L:
                 surfaces = _surfaces(bs, l)
@@ -87,19 +88,17 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 nxt = 0 if step_index + 1 == n_steps else step_index + 1
                 cw_end, sw_end = ct.table_cos[nxt, 0], ct.table_sin[nxt, 0]
                 rk_step_lanes_METHOD(S, ct.table_cos[step_index], ct.table_sin[step_index], cw_end, sw_end,  # noqa: F821
-                                     bs.P, pr.cf)
-                observe_lanes(S, cw_end, sw_end, bs.P, pr.cf, OB)  # noqa: F821 (lanes.py)
+                                     bs.P, pr.cf, groups)
+                observe_lanes(S, cw_end, sw_end, bs.P, pr.cf, OB, groups)  # noqa: F821 (lanes.py)
                 done += 1
                 _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.SC, bs.turning, bs.crossed, done >= 2, counting)
                 # the scalar observers only where a lane was flagged (or series are recorded)
                 flagged = False
-                for l in range(LANES):  # noqa: F821
+                for l in range(n_active):
                     flagged |= bs.turning[l] | bs.crossed[l]
                 if flagged or ct.series_stride > 0:
-                    for l in range(L):
-                        if not bs.active[l]:
-                            continue
-                        m = first + l
+                    for l in range(n_active):
+                        m = bs.member[l]
                         h = S[S_H + l]  # noqa: F821
                         s = step_index * h
                         tau = k * bs.period[l] + (s + h)     # the scalar path's refine_kv time, from the run's start
@@ -121,30 +120,32 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                         if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
                             lane_row(OB[OB_1:], l, ws.obs1, OB_ROWS)  # noqa: F821
                             record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
-                # every lane's last two step-end times and evaluations, in one pass over the lanes
-                for l in range(LANES):  # noqa: F821
-                    h = S[S_H + l]  # noqa: F821
-                    bs.tau_old[l] = bs.tau_mid[l]
-                    bs.tau_mid[l] = k * bs.period[l] + (step_index * h + h)
-                    bs.evaluations[l] += evaluations_per_step if bs.active[l] else 0
+                # every live lane's last two step-end times and evaluations, in one pass over the lanes
+                for g in range(groups):
+                    base = VECTOR * g  # noqa: F821
+                    for i in range(VECTOR):  # noqa: F821
+                        l = base + i
+                        h = S[S_H + l]  # noqa: F821
+                        bs.tau_old[l] = bs.tau_mid[l]
+                        bs.tau_mid[l] = k * bs.period[l] + (step_index * h + h)
+                        bs.evaluations[l] += evaluations_per_step
                 # the step's end is the next step's start
                 for j in range(N_MESH):  # noqa: F821
-                    for l in range(LANES):  # noqa: F821
+                    for l in range(groups * VECTOR):  # noqa: F821
                         KV_OLD[j * LANES + l] = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
                 for q in range(OB_1):  # noqa: F821
                     OB[q] = OB[OB_1 + q]  # noqa: F821
             # ---- the period's end
-            for l in range(L):
-                if tangent and ct.renormalise and bs.active[l]:
+            for l in range(n_active):
+                if tangent and ct.renormalise:
                     lane_row(S[S_W:], l, ws.W[0], n)  # noqa: F821
-                    renormalise_tangent(out, k, first + l, ws.W)  # noqa: F821 (observers.py)
+                    renormalise_tangent(out, k, bs.member[l], ws.W)  # noqa: F821 (observers.py)
                     for r in range(n):
                         S[S_W + r * LANES + l] = ws.W[0, r]  # noqa: F821
             k += 1
-            for l in range(L):
-                if not bs.active[l]:
-                    continue
-                m = first + l
+            stopped = 0
+            for l in range(n_active):
+                m = bs.member[l]
                 last = pr.periods[m]
                 _flush_kv(out, k - 1, m, KV_MAX, KV_MIN, l)
                 if counting:
@@ -166,8 +167,12 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                     if k < last:
                         # stopping before its count, the scalar path has taken the next period's first point
                         _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
-                    _finish(pr, out, bs, ws, first, l, k * n_steps, stop)
-                    n_active -= 1
+                    _finish(pr, out, bs, ws, l, k * n_steps, stop)
+                    bs.member[l] = -1
+                    stopped += 1
+            if stopped > 0:
+                n_active = _pack_lanes(bs, n_active)
+                groups = -(-n_active // VECTOR)  # noqa: F821
 
 
 def _flush_kv(out, k, m, kv_max, kv_min, l):
@@ -195,7 +200,9 @@ def _scan_lanes(OB, kv_max, kv_min, kv_old, SC, turning, crossed, with_turning, 
     (`side_of` inlined becomes selects). counting (no crossing buffer): an impact (out of
     an open gap onto the surface's flank) adds to the lane's counts and the sides move
     on; otherwise a lane that crossed is flagged for `record_crossings`. SC is one buffer
-    so the loop's stores need one run-time alias check."""
+    so the loop's stores need one run-time alias check. All LANES lanes, not only the
+    live groups: with a run-time trip count LLVM cannot bound the accesses ("cannot
+    identify array bounds") and leaves these loops scalar."""
     for l in range(LANES):  # noqa: F821
         turning[l] = False
         crossed[l] = False
@@ -265,9 +272,9 @@ def _surfaces(bs, l):
     return bs.surface_position[l], bs.surface_rate[l], bs.surface_level[l], bs.surface_tol[l]
 
 
-def _finish(pr, out, bs, ws, first, l, accepted, status):
-    """Member first + l stops after `accepted` steps: its state (in ws.y) out, its statistics."""
-    m = first + l
+def _finish(pr, out, bs, ws, l, accepted, status):
+    """Lane l's member stops after `accepted` steps: its state (in ws.y) out, its statistics."""
+    m = bs.member[l]
     for r in range(ws.y.shape[0]):
         pr.state[r, m] = ws.y[r]
     if pr.tangent.shape[0] > 0:
@@ -278,4 +285,38 @@ def _finish(pr, out, bs, ws, first, l, accepted, status):
     out.stats[EVENTS, m] = 0  # noqa: F821
     out.stats[RHS_EVALUATIONS, m] = bs.evaluations[l]  # noqa: F821
     out.stats[STATUS, m] = status  # noqa: F821
-    bs.active[l] = False
+
+
+def _pack_lanes(bs, n_lanes):
+    """Move the lanes still running (member >= 0) of the first n_lanes to the front, in
+    their order, so the loops over the lanes run over fewer groups; their count. Only
+    at a period's end: every lane's state is then in the block's buffers."""
+    kept = 0
+    for l in range(n_lanes):
+        if bs.member[l] < 0:
+            continue
+        if l != kept:
+            for flat in (bs.S, bs.P, bs.OB, bs.kv_max, bs.kv_min, bs.kv_old, bs.SC):
+                _move_lane(flat, l, kept)
+            for table in (bs.p_rows, bs.surface_level, bs.surface_tol):
+                _move_row(table, l, kept)
+            for table in (bs.side, bs.surface_position, bs.surface_rate):
+                _move_row(table, l, kept)
+            bs.member[kept] = bs.member[l]
+            bs.period[kept] = bs.period[l]
+            bs.tau_old[kept] = bs.tau_old[l]
+            bs.tau_mid[kept] = bs.tau_mid[l]
+            bs.evaluations[kept] = bs.evaluations[l]
+        kept += 1
+    return kept
+
+
+def _move_row(table, source, target):
+    for c in range(table.shape[1]):
+        table[target, c] = table[source, c]
+
+
+def _move_lane(flat, source, target):
+    """Lane `source` of a member-innermost buffer into lane `target`."""
+    for q in range(flat.shape[0] // LANES):  # noqa: F821
+        flat[q * LANES + target] = flat[q * LANES + source]  # noqa: F821
