@@ -109,9 +109,9 @@ def assert_member_equal(one, full, m):
 @pytest.mark.parametrize("form", ["reduced", "full"])
 @pytest.mark.parametrize("path", ["rk4", "rk38", "dopri5"])
 def test_a_member_does_not_depend_on_the_grouping(form, path):
-    # 5 members: the scalar path throughout (fewer than LANE_MIN_TANGENT); the block path has its own test
-    assert geardyn.integrate.LANE_MIN_TANGENT > 5
-    cs, columns, states = ensemble(form, 1.05, 5)
+    # 2 members: the scalar path throughout (fewer than LANE_MIN_TANGENT); the block path has its own test
+    assert geardyn.integrate.LANE_MIN_TANGENT > 2
+    cs, columns, states = ensemble(form, 1.05, 2)
     if path == "dopri5":
         run = lambda c, s, **kw: run_adaptive(cs, c, s, 3, samples_per_period=16, crossing_capacity=300,
                                               with_tangent=True, **kw)
@@ -238,23 +238,23 @@ def test_the_block_path_gives_the_scalar_numbers_bit_for_bit(train, form, method
 
 
 def test_a_short_remainder_of_a_block_run_takes_the_member_loop(monkeypatch):
-    """A block-path task of 16 q + r members runs a last r < LANE_MIN on the member loop
-    (a partial block computes all 16 lanes): every member is computed, as on the scalar path."""
+    """A block-path task of 16 q + r members runs a last r < LANE_MIN on the member loop:
+    every member is computed, as on the scalar path."""
     from geardyn.integrate import LANE_MIN, LANES, block_split
 
     assert [block_split(n, LANE_MIN) for n in (LANE_MIN, 16, 17, 16 + LANE_MIN - 1, 16 + LANE_MIN)] == \
         [LANE_MIN, 16, 16, 16, 16 + LANE_MIN]
-    cs, columns, states = ensemble("reduced", 1.05, LANES + 3, spread=2.6)
+    cs, columns, states = ensemble("reduced", 1.05, LANES + LANE_MIN - 1, spread=2.6)
     calls = []
     kernel_module = kernel(cs)
     for name in ("integrate_blocks_rk4", "integrate_members_rk4"):
         entry = getattr(kernel_module, name)
         monkeypatch.setattr(kernel_module, name, lambda *a, _e=entry, _n=name: (calls.append((_n, a[-2], a[-1])), _e(*a)))
     mixed = run_fixed(cs, columns, states, 3, 64)
-    assert calls == [("integrate_blocks_rk4", 0, LANES), ("integrate_members_rk4", LANES, LANES + 3)]
+    assert calls == [("integrate_blocks_rk4", 0, LANES), ("integrate_members_rk4", LANES, LANES + LANE_MIN - 1)]
     monkeypatch.undo()
     _scalar_only(monkeypatch)
-    for m in range(LANES + 3):
+    for m in range(LANES + LANE_MIN - 1):
         assert_member_equal(run_fixed(cs, columns[:, [m]], states[:, [m]], 3, 64), mixed, m)
 
 

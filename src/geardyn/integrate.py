@@ -44,15 +44,15 @@ MIN_TASK = 4
 TASKS_PER_THREAD = 8
 #: a fixed-step task of at least this many members advances in blocks of LANES members in
 #: lockstep (kernels/core/block.py: the step in lane form, vectorised across members);
-#: smaller ones (single trajectories, continuation chains, shooting, small ensembles) keep
-#: the scalar member loop, which needs no second compile. Both give the same numbers bit
-#: for bit, so this changes no result, only speed and which entry compiles. The
-#: break-even, measured interleaved on the locomotive (benchmarks/README.md): 7 members
-#: without a tangent vector, between 5 and 6 with one (a block's tangent step costs less
-#: per member against the scalar one than its state step does)
-LANE_MIN = 8
-#: the same with one tangent vector per member (Lyapunov windows)
-LANE_MIN_TANGENT = 6
+#: smaller ones (single trajectories, continuation chains, shooting) keep the scalar
+#: member loop, which needs no second compile. Both give the same numbers bit for bit, so
+#: this changes no result, only speed and which entry compiles. A block computes only its
+#: live groups of 4 lanes, so the break-even, measured on the locomotive (benchmarks/README.md,
+#: sixteenth session), is 3 members with and without a tangent vector (2: 165 against
+#: 140 ns a member-step, 3: 112 against 134)
+LANE_MIN = 3
+#: the same with one tangent vector per member (Lyapunov windows: 3 members 162 against 222 ns)
+LANE_MIN_TANGENT = 3
 
 
 #: scratch arrays start on a cache line: numpy aligns small arrays to 16 bytes only, and a
@@ -318,9 +318,8 @@ def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
 
 def block_split(members: int, smallest: int) -> int:
     """How many of a block-path task's members go in blocks: all but a last partial block
-    of fewer than `smallest` (LANE_MIN) members, which the member loop takes instead. A
-    partial block computes all LANES lanes, so 17 members would cost two blocks; as 16 in
-    a block and 1 alone they cost about 1.2 blocks."""
+    of fewer than `smallest` (LANE_MIN) members, which the member loop takes instead (a
+    block of one or two members costs more per member than the member loop)."""
     remainder = members % LANES
     return members - remainder if 0 < remainder < smallest else members
 

@@ -30,13 +30,13 @@ from geardyn.schema import Motion, MotionKind, Status
 #: fixed-step transients settle inside the kernel (`_settle_in_kernel`); False: chunk by chunk
 #: in Python, the same test on the same points (what the tests compare the kernel with)
 SETTLE_IN_KERNEL = True
-#: ... for at most this many members at once. In the kernel a block of 16 members runs until
-#: its slowest member has settled; chunk by chunk, the members still settling are packed
-#: into full blocks again after every chunk, which wins for larger ensembles whose
-#: transients differ (a 10^4-member census of the locomotive in batches of 64: 20.4 s of CPU
-#: chunk by chunk, 26.1 s in the kernel), while a chain or a map's row group of up to 16
-#: members gains (benchmarks/README.md)
-SETTLE_IN_KERNEL_MAX_MEMBERS = 16
+#: ... for at most this many members at once (a map's row groups, a census batch). In the
+#: kernel a block packs out its settled members and steps only its live groups of 4 lanes;
+#: chunk by chunk, the members still settling are packed into full blocks again after
+#: every chunk, with a call and a test in Python per chunk. In the kernel was faster for
+#: these sizes (a 151 x 52 map in row groups of 26: 20.1-21.2 against 23.2-24.0 s of CPU;
+#: a 3000-start census in batches of 64: 3.6-4.0 against 4.3-4.5 s, benchmarks/README.md)
+SETTLE_IN_KERNEL_MAX_MEMBERS = 64
 #: fixed-step windows of shorter lengths ride in the spare lanes of longer ones' blocks
 #: (`_recorded_windows`); False: one call per length, the same numbers (what the tests
 #: compare with)
@@ -234,9 +234,9 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
                       with_tangent: bool):
     """(R, the members recording R periods, their run) for every window length R of `members`:
     one kernel call per R, except that on fixed steps the spare lanes of a length's last
-    block (integrate.LANES members in lockstep, a block running as long as its longest
-    member) take members of shorter windows, which then cost nothing; every member's
-    numbers are those of a call of its own R. A block for the few members of a long window
+    block (integrate.LANES members in lockstep) take members of shorter windows, which
+    stop and leave the block at their own R; every member's numbers are those of a call
+    of its own R. A block for the few members of a long window
     would cost more than their scalar steps, so only lengths with enough members for the
     block path open blocks (integrate.LANE_MIN)."""
     if members.size == 0:

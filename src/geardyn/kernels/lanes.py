@@ -1,9 +1,11 @@
 """The step in lane form: one call advances a block of LANES members (core/block.py).
 
 Per fixed-step tableau, the scalar step's statements (`stages.step_body`, with no
-tangent vector or exactly one) inside a loop over the lanes, each `a[k]` of a member's
-vectors becoming `a[k * LANES + l]`; `observe` the same way. Each lane computes the
-scalar step's expressions in their order, so a member's bits are the same in a block.
+tangent vector or exactly one) inside a loop over the block's live lanes, each `a[k]` of
+a member's vectors becoming `a[k * LANES + l]`; `observe` the same way. Each lane
+computes the scalar step's expressions in their order, so a member's bits are the same
+in a block. The loop runs over `groups` groups of VECTOR lanes (the block packs stopped
+members out, core/block.py), its inner loop with a literal trip count.
 
 For LLVM to vectorise the loop it needs a literal trip count, visible strides and few
 distinct arrays: state, derivative and step sizes share one buffer `S` at constant
