@@ -43,7 +43,7 @@ def main() -> None:
 
     system = geardyn.load(args.system)
     cs = system.compile(args.form)
-    M = integrate.LANE_MIN
+    M = max(integrate.lane_min(cs, False), integrate.lane_min(cs, True))
     columns = np.repeat(cs.column[:, None], M, axis=1)
     states = np.repeat(initial_state(system, args.form)[:, None], M, axis=1)
     for method in integrate.FIXED_METHODS:

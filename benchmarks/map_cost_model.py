@@ -23,8 +23,11 @@ wall time on the workers (groups handed out in order, each to the first free wor
   always recording;
 * perfect packing: every member-step at the full-block cost (a bound no layout reaches).
 
-A window length with fewer than `integrate.LANE_MIN` members is priced on the scalar path,
-as the kernel runs it. Python's share (classification, calls) is not in the model; on the
+A window length with fewer than `integrate.LANE_MIN` members is priced on the scalar path.
+The "lockstep" prices are those of blocks that step all their lanes to the end of their
+slowest member, as the kernel did until the sixteenth session; its blocks now pack stopped
+members out and step their live groups of 4 lanes only (core/block.py), which lies
+between "lockstep" and "perfect packing". Python's share (classification, calls) is not in the model; on the
 paper's map it is about a sixth of the thread CPU (cProfile of one row group).
 """
 

@@ -189,6 +189,8 @@ def _member(run, m):
 def _scalar_only(monkeypatch):
     monkeypatch.setattr(geardyn.integrate, "LANE_MIN", 10**9)
     monkeypatch.setattr(geardyn.integrate, "LANE_MIN_TANGENT", 10**9)
+    monkeypatch.setattr(geardyn.integrate, "LANE_MIN_ALL_LANES", 10**9)
+    monkeypatch.setattr(geardyn.integrate, "LANE_MIN_ALL_LANES_TANGENT", 10**9)
 
 
 @pytest.mark.parametrize("train, form, method, tangent", [("locomotive", "reduced", "rk4", False),

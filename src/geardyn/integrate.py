@@ -20,7 +20,7 @@ import numpy as np
 from geardyn.errors import GeardynInputError
 from geardyn.kernels import arguments, warmup
 from geardyn.kernels.arguments import Block, Controls, Outputs, Problem, Workspace
-from geardyn.kernels.lanes import LANES, block_size, observed_rows, scan_layout
+from geardyn.kernels.lanes import LANES, all_lanes, block_size, observed_rows, scan_layout
 from geardyn.kernels.specialise import kernel_module
 from geardyn.kernels.tableau import ADAPTIVE_METHODS, FIXED_METHODS, METHODS, ButcherTableau
 from geardyn.model.codegen import GeneratedEquations, generate
@@ -53,6 +53,9 @@ TASKS_PER_THREAD = 8
 LANE_MIN = 3
 #: the same with one tangent vector per member (Lyapunov windows: 3 members 162 against 222 ns)
 LANE_MIN_TANGENT = 3
+#: the same for a train whose blocks step all their lanes (lanes.ALL_LANES_MAX_STATE), the
+#: break-evens measured when every block did (7 members, 5-6 with the tangent vector)
+LANE_MIN_ALL_LANES, LANE_MIN_ALL_LANES_TANGENT = 8, 6
 
 
 #: scratch arrays start on a cache line: numpy aligns small arrays to 16 bytes only, and a
@@ -306,14 +309,17 @@ def _new_block(system: CompiledSystem, problem: Problem, controls: Controls) -> 
                  turning=zeros(LANES, dtype=np.bool_), crossed=zeros(LANES, dtype=np.bool_))
 
 
-def _lane_min(problem: Problem) -> int:
-    return LANE_MIN_TANGENT if problem.tangent.shape[0] == 1 else LANE_MIN
+def lane_min(system: CompiledSystem, tangent: bool) -> int:
+    """The fewest members of a fixed-step task that take the block path (LANE_MIN ...)."""
+    if all_lanes(2 * system.n_coord):
+        return LANE_MIN_ALL_LANES_TANGENT if tangent else LANE_MIN_ALL_LANES
+    return LANE_MIN_TANGENT if tangent else LANE_MIN
 
 
-def _in_blocks(problem: Problem, controls: Controls, members: int) -> bool:
+def _in_blocks(system: CompiledSystem, problem: Problem, controls: Controls, members: int) -> bool:
     """Whether a task of `members` members takes the block path (kernels/core/block.py)."""
     return (not controls.adaptive and problem.tangent.shape[0] <= 1 and not controls.track_extremes
-            and controls.n_periods > 0 and members >= _lane_min(problem))
+            and controls.n_periods > 0 and members >= lane_min(system, problem.tangent.shape[0] == 1))
 
 
 def block_split(members: int, smallest: int) -> int:
@@ -331,8 +337,8 @@ def _task(system, problem, controls, outputs, mesh_sign, lo, hi, cached) -> None
     module, name = kernel(system), METHOD_NAMES[controls.method]
     ws = _workspace(system, problem, controls) if cached else _new_workspace(system, problem, controls)
     split = lo
-    if _in_blocks(problem, controls, hi - lo):
-        split = lo + block_split(hi - lo, _lane_min(problem))
+    if _in_blocks(system, problem, controls, hi - lo):
+        split = lo + block_split(hi - lo, lane_min(system, problem.tangent.shape[0] == 1))
         bs = _workspace(system, problem, controls, block=True) if cached else _new_block(system, problem, controls)
         entry = f"integrate_blocks_{name}{'_tangent' if problem.tangent.shape[0] else ''}"
         _call(module, entry, (problem, controls, outputs, ws, bs, mesh_sign, lo, split))
@@ -352,7 +358,7 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
     mesh_sign = np.ascontiguousarray(system.mesh_sign, dtype=float)
     M = problem.state.shape[1]
     bounds = task_bounds(M, thread_count() if parallel else 1, max(min_task, 1),
-                         _in_blocks(problem, controls, min(M, LANES)))
+                         _in_blocks(system, problem, controls, min(M, LANES)))
     if len(bounds) <= 2:
         _task(system, problem, controls, outputs, mesh_sign, 0, M, True)
         return

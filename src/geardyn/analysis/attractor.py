@@ -238,10 +238,11 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
     stop and leave the block at their own R; every member's numbers are those of a call
     of its own R. A block for the few members of a long window
     would cost more than their scalar steps, so only lengths with enough members for the
-    block path open blocks (integrate.LANE_MIN)."""
+    block path open blocks (integrate.lane_min)."""
     if members.size == 0:
         return
-    for call in _window_calls(members, record, with_tangent, options.adaptive or not RECORD_IN_SPARE_LANES):
+    smallest = integrate.lane_min(cs, with_tangent)
+    for call in _window_calls(members, record, smallest, options.adaptive or not RECORD_IN_SPARE_LANES):
         periods = record[call]
         mixed = periods.min() < periods.max()
         run = integrate_periods(cs, columns[:, call], state[:, call], periods if mixed else int(periods[0]),
@@ -251,9 +252,9 @@ def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_ste
             yield int(R), call[rows], _window(run, rows, int(R)) if mixed else run
 
 
-def _window_calls(members, record, with_tangent: bool, one_length_per_call: bool) -> list[np.ndarray]:
-    """The members of each recording call (see `_recorded_windows`), longer windows first."""
-    smallest = integrate.LANE_MIN_TANGENT if with_tangent else integrate.LANE_MIN
+def _window_calls(members, record, smallest: int, one_length_per_call: bool) -> list[np.ndarray]:
+    """The members of each recording call (see `_recorded_windows`), longer windows first;
+    smallest: the fewest members that take the block path."""
     calls, spare = [], 0
     for R in np.unique(record[members])[::-1]:
         group = members[record[members] == R]

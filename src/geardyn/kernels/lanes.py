@@ -30,6 +30,10 @@ LANES = 16
 #: vectorises its inner loop of VECTOR lanes once its small-trip-count limit is lowered
 #: to VECTOR (specialise.py)
 VECTOR = 4
+#: trains of at most this many state numbers keep one loop over all LANES lanes: their
+#: step is so short that each group's run-time alias checks cost more than the lanes
+#: packed out save (the single pair's ensemble: 8.1-8.4 against 6.5-6.7 ns a member-step)
+ALL_LANES_MAX_STATE = 4
 #: segments of the block state buffer S, in vectors of LANES: y, f = f(y) (a step writes
 #: its end y1, f1 = f(y1) over them), then the step sizes (one per lane)
 SEGMENTS = ("y", "f")
@@ -92,8 +96,9 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
              f'    """One {tableau.name} step of the lanes of the first `groups` groups{what} (generated; kernels/lanes.py)."""']
     for part in _packed_contacts(parts, n, n_contacts, layout["Z"] * lanes, lanes):
         before, inside = _hoist(part)
-        loop = [*_lane_loop(), f"            h = S[{layout['h'] * lanes} + l]"]
-        loop += ["        " + vectors(index(line)) for line in inside]
+        head, indent = _lanes_loop(equations, lanes)
+        loop = [*head, f"    {indent}h = S[{layout['h'] * lanes} + l]"]
+        loop += [indent + vectors(index(line)) for line in inside]
         leftover = re.findall(r"\b(?:y|f|y1|f1|p|K|Z|W|W1)\[", "\n".join(loop))
         if leftover:
             raise ValueError(f"{name}: the lane form of the step still indexes {sorted(set(leftover))}")
@@ -105,6 +110,19 @@ def _lane_loop() -> list[str]:
     """The loop over the live lanes, l = lane, in groups of VECTOR (its body at 12 spaces)."""
     return ["    for g in range(groups):", f"        base = {VECTOR} * g", f"        for i in range({VECTOR}):",
             "            l = base + i"]
+
+
+def _lanes_loop(equations, lanes: int) -> tuple[list[str], str]:
+    """(the loop's head, its body's indent beyond the function's): over the live groups
+    (`_lane_loop`), or over all lanes for a train of at most ALL_LANES_MAX_STATE numbers."""
+    if all_lanes(equations.n_state):
+        return [f"    for l in range({lanes}):"], "    "
+    return _lane_loop(), "        "
+
+
+def all_lanes(n_state: int) -> bool:
+    """Whether the lane loops of a train of n_state numbers run over all LANES lanes."""
+    return n_state <= ALL_LANES_MAX_STATE
 
 
 _CONTACT_STORE = re.compile(r"^(\s*)Z\[(\d+), (\d+)\] = (.*)$")
@@ -170,12 +188,13 @@ def _lane_observe(equations, lanes: int, layout: dict[str, int]) -> list[str]:
     index = _lane_index({"p": ("P", 0)}, lanes)
     order = [q for q in equations.observe_order if q < rows]
     before, body = _hoist(body + [f"OB[{q}] = {outputs[q]}" for q in order])
+    head, indent = _lanes_loop(equations, lanes)
     body, stores = body[:-len(order)], body[-len(order):]
     lines = ["def observe_lanes(S, cw, sw, P, cf, OB, groups):",
              '    """observe at the live lanes\' step ends into OB[OB_1:], the meshes\' rows (generated; kernels/lanes.py)."""',
-             *before, *_lane_loop()]
-    lines += ["        " + _open_dead_zones(index(line)) for line in body]
-    lines += [f"            OB[{(rows + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
+             *before, *head]
+    lines += [indent + _open_dead_zones(index(line)) for line in body]
+    lines += [f"    {indent}OB[{(rows + q) * lanes} + l] = {_open_dead_zones(store.split(' = ', 1)[1])}"
               for q, store in zip(order, stores)]
     return lines
 

@@ -46,8 +46,8 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
     for first in range(lo, hi, LANES):  # noqa: F821
         L = min(LANES, hi - first)  # noqa: F821
         groups = -(-L // VECTOR)  # noqa: F821 (lanes.py)
-        # ---- the start: each real member as on the scalar path, a last group's spare lanes copy the last one
-        for l in range(groups * VECTOR):  # noqa: F821
+        # ---- the start: each real member as on the scalar path, spare lanes copy the last one
+        for l in range(LANES):  # noqa: F821
             m = first + min(l, L - 1)
             bs.member[l] = m
             p = bs.p_rows[l]
