@@ -94,7 +94,7 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                 _scan_lanes(OB, KV_MAX, KV_MIN, KV_OLD, bs.SC, bs.turning, bs.crossed, done >= 2, counting)
                 # the scalar observers only where a lane was flagged (or series are recorded)
                 flagged = False
-                for l in range(n_active):
+                for l in range(LANES):  # noqa: F821 (all lanes: a literal trip count, vectorised)
                     flagged |= bs.turning[l] | bs.crossed[l]
                 if flagged or ct.series_stride > 0:
                     for l in range(n_active):
@@ -120,18 +120,16 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                         if ct.series_stride > 0 and (k * n_steps + step_index + 1) % ct.series_stride == 0:
                             lane_row(OB[OB_1:], l, ws.obs1, OB_ROWS)  # noqa: F821
                             record_series(out, (k * n_steps + step_index + 1) // ct.series_stride, m, ws.obs1)  # noqa: F821
-                # every live lane's last two step-end times and evaluations, in one pass over the lanes
-                for g in range(groups):
-                    base = VECTOR * g  # noqa: F821
-                    for i in range(VECTOR):  # noqa: F821
-                        l = base + i
-                        h = S[S_H + l]  # noqa: F821
-                        bs.tau_old[l] = bs.tau_mid[l]
-                        bs.tau_mid[l] = k * bs.period[l] + (step_index * h + h)
-                        bs.evaluations[l] += evaluations_per_step
+                # every lane's last two step-end times and evaluations, in one pass over the lanes
+                # (all lanes, as the scan: loops this short cost less whole than cut at run time)
+                for l in range(LANES):  # noqa: F821
+                    h = S[S_H + l]  # noqa: F821
+                    bs.tau_old[l] = bs.tau_mid[l]
+                    bs.tau_mid[l] = k * bs.period[l] + (step_index * h + h)
+                    bs.evaluations[l] += evaluations_per_step
                 # the step's end is the next step's start
                 for j in range(N_MESH):  # noqa: F821
-                    for l in range(groups * VECTOR):  # noqa: F821
+                    for l in range(LANES):  # noqa: F821
                         KV_OLD[j * LANES + l] = OB[(2 * N_MESH + j) * LANES + l]  # noqa: F821
                 for q in range(OB_1):  # noqa: F821
                     OB[q] = OB[OB_1 + q]  # noqa: F821
