@@ -106,18 +106,14 @@ def _lane_step(name: str, tableau, equations, lanes: int, tangent: bool) -> list
     return lines
 
 
-def _lane_loop() -> list[str]:
-    """The loop over the live lanes, l = lane, in groups of VECTOR (its body at 12 spaces)."""
-    return ["    for g in range(groups):", f"        base = {VECTOR} * g", f"        for i in range({VECTOR}):",
-            "            l = base + i"]
-
-
 def _lanes_loop(equations, lanes: int) -> tuple[list[str], str]:
-    """(the loop's head, its body's indent beyond the function's): over the live groups
-    (`_lane_loop`), or over all lanes for a train of at most ALL_LANES_MAX_STATE numbers."""
+    """(the head of the loop over the lanes, l = lane; its body's indent beyond the
+    function's): over the live groups of VECTOR lanes, or over all lanes for a train of at
+    most ALL_LANES_MAX_STATE numbers."""
     if all_lanes(equations.n_state):
         return [f"    for l in range({lanes}):"], "    "
-    return _lane_loop(), "        "
+    return ["    for g in range(groups):", f"        base = {VECTOR} * g", f"        for i in range({VECTOR}):",
+            "            l = base + i"], "        "
 
 
 def all_lanes(n_state: int) -> bool:
