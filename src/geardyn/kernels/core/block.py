@@ -166,7 +166,6 @@ def integrate_blocks_METHOD(pr, ct, out, ws, bs, mesh_sign, lo, hi):
                         # stopping before its count, the scalar path has taken the next period's first point
                         _flush_kv(out, k, m, KV_MAX, KV_MIN, l)
                     _finish(pr, out, bs, ws, l, k * n_steps, stop)
-                    bs.member[l] = -1
                     stopped += 1
             if stopped > 0:
                 n_active = _pack_lanes(bs, n_active)
@@ -271,7 +270,8 @@ def _surfaces(bs, l):
 
 
 def _finish(pr, out, bs, ws, l, accepted, status):
-    """Lane l's member stops after `accepted` steps: its state (in ws.y) out, its statistics."""
+    """Lane l's member stops after `accepted` steps: its state (in ws.y) out, its statistics;
+    the lane is marked free (member -1) for `_pack_lanes`."""
     m = bs.member[l]
     for r in range(ws.y.shape[0]):
         pr.state[r, m] = ws.y[r]
@@ -283,6 +283,7 @@ def _finish(pr, out, bs, ws, l, accepted, status):
     out.stats[EVENTS, m] = 0  # noqa: F821
     out.stats[RHS_EVALUATIONS, m] = bs.evaluations[l]  # noqa: F821
     out.stats[STATUS, m] = status  # noqa: F821
+    bs.member[l] = -1
 
 
 def _pack_lanes(bs, n_lanes):
