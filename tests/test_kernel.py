@@ -142,6 +142,13 @@ def test_task_bounds_cut_whole_blocks_and_cover_every_member():
                 assert (sizes[:-1] >= MIN_TASK).all()
     # 301 members on two threads: more tasks than threads (a core that finishes early takes the next)
     assert len(task_bounds(301, 2, MIN_TASK, True)) - 1 == TASKS_PER_THREAD * 2
+    # ... the larger tasks first: 19 blocks in 16 tasks are 3 of two blocks, then 13 of one (the
+    # last one partial), so no core is left with a two-block task while the other idles
+    sizes = np.diff(task_bounds(301, 2, MIN_TASK, True)).tolist()
+    assert sizes == [2 * LANES] * 3 + [LANES] * 12 + [301 - 18 * LANES]
+    # the member loop's units of MIN_TASK members: 19 units (the last of 3) in 16 tasks
+    assert np.diff(task_bounds(18 * MIN_TASK + 3, 2, MIN_TASK, False)).tolist() == \
+        [2 * MIN_TASK] * 3 + [MIN_TASK] * 12 + [3]
 
 
 def test_every_scratch_array_starts_on_a_cache_line():

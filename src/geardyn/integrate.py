@@ -362,12 +362,27 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
     if len(bounds) <= 2:
         _task(system, problem, controls, outputs, mesh_sign, 0, M, True)
         return
-    pool = shared_pool("geardyn-kernel", thread_count())
+    # the calling thread takes tasks too: it would otherwise sleep through the run, and on
+    # a virtual machine waking a sleeping core costs up to a millisecond at each end
+    tasks = iter(list(zip(bounds[:-1].tolist(), bounds[1:].tolist())))
+    taking = threading.Lock()
+
+    def take_tasks() -> None:
+        while True:
+            with taking:
+                lo_hi = next(tasks, None)
+            if lo_hi is None:
+                return
+            _task(system, problem, controls, outputs, mesh_sign, *lo_hi, True)
+
     # the pool's threads keep their workspaces (thread-local), as the calling thread does
-    futures = [pool.submit(_task, system, problem, controls, outputs, mesh_sign, int(lo), int(hi), True)
-               for lo, hi in zip(bounds[:-1], bounds[1:])]
-    for future in futures:
-        future.result()
+    pool = shared_pool("geardyn-kernel", thread_count())
+    helpers = [pool.submit(take_tasks) for _ in range(min(thread_count(), len(bounds) - 1) - 1)]
+    try:
+        take_tasks()
+    finally:
+        for helper in helpers:       # every task has ended before the outputs are read
+            helper.result()
 
 
 def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> np.ndarray:
@@ -378,7 +393,9 @@ def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> n
     so a parallel run is cut into up to TASKS_PER_THREAD tasks per thread, and the pool's
     threads take them as they come free. Every task but the last holds at least min_task
     members; a block-path run is cut at whole blocks, so every task but the last is made
-    of full blocks (the last holds what remains)."""
+    of full blocks (the last holds what remains). The larger tasks come first (a task one
+    unit larger than the rest, taken last, would leave the other cores idle while it
+    runs), so the cores finish within about one unit of each other."""
     if threads <= 1 or members < 2 * min_task:
         return np.array([0, members])
     unit = LANES if in_blocks else min_task
@@ -386,7 +403,10 @@ def task_bounds(members: int, threads: int, min_task: int, in_blocks: bool) -> n
     n_tasks = min(units, TASKS_PER_THREAD * threads)
     if n_tasks <= 1:
         return np.array([0, members])
-    return np.minimum(np.linspace(0, units, n_tasks + 1).astype(int) * unit, members)
+    smaller, larger = divmod(units, n_tasks)
+    sizes = np.full(n_tasks, smaller)
+    sizes[:larger] += 1
+    return np.minimum(np.concatenate(([0], np.cumsum(sizes))) * unit, members)
 
 
 def _problem(system, parameters, state, tau0, tangent_vectors, periods) -> Problem:
