@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_PERIOD_TOLERANCE, classify_mesh,
-                                       detect_period, impact_state)
+                                       detect_period, impact_state, impacts_per_period)
 from geardyn.analysis.simulate import simulate
 
 
@@ -57,6 +57,22 @@ def test_impact_counts_use_whole_response_periods_only():
     back = np.r_[5, np.tile([0, 1, 0], 10)]
     m = classify_mesh(section, drive, back)
     assert m.npq == "3-3-1"
+
+
+def test_impacts_per_period_of_many_meshes_by_hand():
+    """p of one count sequence for several periods at once, each worked out by hand:
+    counts 0, 0, 2, 3 (5 in all) over 4 forcing periods."""
+    counts = np.array([0, 0, 2, 3])
+    periods = np.array([1, 2, 3, 4, 5, 0])
+    drive = np.repeat(counts[:, None], periods.size, axis=1)
+    p, q = impacts_per_period(drive, 2 * drive, periods)
+    # n = 1: 5 / 4 repeats = 1.25 -> 1; n = 2: 5 / 2 = 2.5 -> 2 (half to even, as round());
+    # n = 3: the last whole period, 0 + 2 + 3 -> 5; n = 4: 5; n = 5 > 4 periods and n = 0
+    # (no period): the window's total, 5
+    assert p.tolist() == [1, 2, 5, 5, 5, 5]
+    assert q.tolist() == [2, 5, 10, 10, 10, 10]      # 2.5 -> 2, 5 -> 5 (10 / 2 periods), ...
+    assert all(classify_mesh(None, counts, 2 * counts, period=int(n)).impacts_drive == want
+               for n, want in zip(periods, p.tolist()))
 
 
 def test_noise_below_the_tolerance_keeps_the_period():

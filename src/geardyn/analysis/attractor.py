@@ -17,8 +17,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from geardyn.analysis.classify import (DEFAULT_LYAPUNOV_TOLERANCE, DEFAULT_MAX_PERIOD,
-                                       DEFAULT_PERIOD_TOLERANCE, classify_mesh, detect_periods,
-                                       settled_periods)
+                                       DEFAULT_PERIOD_TOLERANCE, detect_periods, impacts_per_period,
+                                       motion_of, settled_periods)
 from geardyn.analysis.lyapunov import from_log_growth
 from geardyn.errors import GeardynInputError
 from geardyn import integrate
@@ -333,25 +333,28 @@ def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: Solv
 def _classify_run(results, run, batch, members, rows, columns, n_steps, options, lyapunov, done_transient, R,
                   mesh_sign, nm, samples):
     """results[m] for members m recorded in `run` at column rows[k]."""
-    status = member_status(run)
-    for m, i in zip(members, rows):
+    status = member_status(run).tolist()        # plain ints: a numpy int against an enum is slow
+    omegas, transients = columns[0].tolist(), done_transient.tolist()
+    for m, i in zip(members.tolist(), rows.tolist()):
         if status[i] != Status.OK:
             results[m] = PointResult.failed_point(Status(status[i]), nm, samples, run.state[:, i], n_steps,
-                                                  int(done_transient[m]))
+                                                  transients[m])
             continue
-        results[m] = _classify(run, i, columns[0, m], n_steps, options, lyapunov, int(done_transient[m]), R,
-                               mesh_sign, batch)
+        results[m] = _classify(run, i, omegas[m], n_steps, options, lyapunov, transients[m], R, mesh_sign, batch)
 
 
 class _RecordedGroup:
     """What `_classify` needs of every member of one recorded run, computed for all members
     in array operations (the same numbers as member by member: periods by `detect_periods`,
-    extremes and sigma_n slices are exact)."""
+    impacts by `impacts_per_period`, extremes and sigma_n slices are exact)."""
 
     def __init__(self, run, options: SolverOptions, mesh_sign):
         K, nm, M = run.section_x.shape
         sections = np.stack([run.section_x, run.section_v], axis=3).reshape(K, nm * M, 2)
         self.period = detect_periods(sections, options.max_period, options.period_tolerance).reshape(nm, M)
+        # every mesh's p and q at once, as plain ints for the Motions (_classify)
+        drive, back = impacts_per_period(run.impacts_drive, run.impacts_back, self.period)
+        self.motion_numbers = np.stack([self.period, drive, back], axis=2).transpose(1, 0, 2).tolist()
         sign = np.asarray(mesh_sign, dtype=float)[:, None]
         self.kv_high, self.kv_low = drive_flank_extremes(run.kv_max.max(axis=0), run.kv_min.min(axis=0), sign)
         S = options.value("samples")
@@ -407,13 +410,9 @@ def _classify(run, i, omega, n_steps, options: SolverOptions, lyapunov: bool, tr
               mesh_sign, batch: _RecordedGroup | None = None) -> PointResult:
     if batch is None:
         batch = _RecordedGroup(run, options, mesh_sign)
-    nm = run.section_x.shape[1]
     period_len = 2 * math.pi / omega
     lyap = from_log_growth(run.log_growth[:, i], period_len) if lyapunov else float("nan")
-    motions = [classify_mesh(None, run.impacts_drive[:, j, i], run.impacts_back[:, j, i], lyap,
-                             max_period=options.max_period, tolerance=options.period_tolerance,
-                             lyapunov_tolerance=options.lyapunov_tolerance, period=batch.period[j, i])
-               for j in range(nm)]
+    motions = [motion_of(n, p, q, lyap, options.lyapunov_tolerance) for n, p, q in batch.motion_numbers[i]]
     return PointResult(
         status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=batch.kv_high[:, i].copy(),
         kv_min=batch.kv_low[:, i].copy(), poincare_x=batch.poincare_x[i].copy(),

@@ -121,18 +121,41 @@ def classify_mesh(section: np.ndarray, impacts_drive: np.ndarray, impacts_back: 
     :func:`detect_periods` over many meshes at once); the section is then not looked at.
     """
     n = detect_period(section, max_period, tolerance) if period is None else int(period)
-    drive = np.asarray(impacts_drive, dtype=int)
-    back = np.asarray(impacts_back, dtype=int)
-    if n > 0:
-        repeats = len(drive) // n
-        if repeats == 0:
-            p, q = int(drive.sum()), int(back.sum())
-        else:
-            used = slice(len(drive) - repeats * n, len(drive))
-            p = int(round(drive[used].sum() / repeats))
-            q = int(round(back[used].sum() / repeats))
-        return Motion(MotionKind.PERIODIC, n, p, q)
-    return Motion(motion_kind(lyapunov, lyapunov_tolerance), 0, int(drive.sum()), int(back.sum()))
+    p, q = impacts_per_period(impacts_drive, impacts_back, n)
+    return motion_of(n, int(p), int(q), lyapunov, lyapunov_tolerance)
+
+
+def impacts_per_period(impacts_drive: np.ndarray, impacts_back: np.ndarray, period) -> tuple[np.ndarray, np.ndarray]:
+    """(p, q) of many meshes at once, as :func:`classify_mesh` counts them.
+
+    impacts_*: (K, ...) impacts in each of K forcing periods; period: (...) each mesh's
+    response period n (0: none). A periodic mesh's p and q are its mean impacts per
+    response period over the last whole repeats of n in the window, rounded to the nearest
+    integer (half to even); a mesh without a period, or with n > K, gets the window's totals.
+    """
+    drive = np.asarray(impacts_drive, dtype=np.int64)
+    back = np.asarray(impacts_back, dtype=np.int64)
+    K = drive.shape[0]
+    n = np.asarray(period, dtype=np.int64)
+    repeats = np.where(n > 0, K // np.maximum(n, 1), 0)
+    averaged = repeats > 0
+    first = np.where(averaged, K - repeats * n, 0)[None]       # the first period counted
+    divisor = np.where(averaged, repeats, 1)
+
+    def counted(impacts):
+        running = np.concatenate([np.zeros((1,) + impacts.shape[1:], dtype=np.int64), np.cumsum(impacts, axis=0)])
+        return np.rint((running[K] - np.take_along_axis(running, first, axis=0)[0]) / divisor).astype(np.int64)
+
+    return counted(drive), counted(back)
+
+
+def motion_of(period: int, p: int, q: int, lyapunov: float = np.nan,
+              lyapunov_tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> Motion:
+    """The Motion of a mesh with response period n (0: none; its kind then from the
+    Lyapunov exponent) and impact counts p, q from :func:`impacts_per_period`."""
+    if period > 0:
+        return Motion(MotionKind.PERIODIC, period, p, q)
+    return Motion(motion_kind(lyapunov, lyapunov_tolerance), 0, p, q)
 
 
 def motion_kind(lyapunov: float, tolerance: float = DEFAULT_LYAPUNOV_TOLERANCE) -> MotionKind:
