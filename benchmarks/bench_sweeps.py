@@ -11,6 +11,7 @@ extrapolates by the total number of periods of the sweep (periods at low omega a
 longer: the extrapolation uses simulated time, not periods).
 
     python benchmarks/bench_sweeps.py --map --dask          # the map on 1 and on 2 Dask workers
+    python benchmarks/bench_sweeps.py --map --dask --pairs 3   # ... three alternating pairs, their median
     python benchmarks/bench_sweeps.py --map-size 1001 11    # any map size (x values, rows)
     python benchmarks/bench_sweeps.py --skip-sweep --big-map
 
@@ -202,6 +203,9 @@ def main():
     parser.add_argument("--big-map", action="store_true", help="also time the 1001 x 101 map")
     parser.add_argument("--map-size", nargs=2, type=int, metavar=("NX", "NY"), help="also time an NX x NY map")
     parser.add_argument("--dask", action="store_true", help="time the maps on 1 and 2 local Dask workers too")
+    parser.add_argument("--pairs", type=int, default=1, metavar="N",
+                        help="with --dask: N alternating (1 worker, 2 workers) pairs, each pair's ratio and the median "
+                             "(the host's speed drifts between runs)")
     parser.add_argument("--in-memory", action="store_true", help="maps without a store (held in memory)")
     parser.add_argument("--skip-sweep", action="store_true", help="no Fig. 2 sweep, no solve_ivp")
     parser.add_argument("--child", nargs=3, type=int, help=argparse.SUPPRESS)
@@ -224,11 +228,17 @@ def main():
     for nx, ny in sizes:
         report_map(paper_map(nx, ny, in_memory=args.in_memory))
         if args.dask:
-            one = paper_map(nx, ny, 1, args.in_memory)
-            report_map(one)
-            two = paper_map(nx, ny, 2, args.in_memory)
-            report_map(two)
-            print(f"  two Dask workers / one: {one['wall'] / two['wall']:.2f}x faster")
+            ratios = []
+            for _ in range(max(args.pairs, 1)):
+                one = paper_map(nx, ny, 1, args.in_memory)
+                report_map(one)
+                two = paper_map(nx, ny, 2, args.in_memory)
+                report_map(two)
+                ratios.append(one["wall"] / two["wall"])
+                print(f"  two Dask workers / one: {ratios[-1]:.2f}x faster")
+            if len(ratios) > 1:
+                print(f"  two Dask workers / one, {len(ratios)} alternating pairs: median {np.median(ratios):.2f}x "
+                      f"({', '.join(f'{r:.2f}' for r in ratios)})")
 
 
 if __name__ == "__main__":
