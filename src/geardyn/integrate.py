@@ -364,7 +364,7 @@ def _run_kernel(system: CompiledSystem, problem: Problem, controls: Controls, ou
         return
     # the calling thread takes tasks too: it would otherwise sleep through the run, and on
     # a virtual machine waking a sleeping core costs up to a millisecond at each end
-    tasks = iter(list(zip(bounds[:-1].tolist(), bounds[1:].tolist())))
+    tasks = zip(bounds[:-1].tolist(), bounds[1:].tolist())
     taking = threading.Lock()
 
     def take_tasks() -> None:
