@@ -205,20 +205,6 @@ def test_in_memory_equals_store(system, reference, monkeypatch):
     assert lazy.identical(ds) and open_map(reference, lazy=True).identical(ds)
 
 
-def test_a_store_that_cannot_be_made_stops_the_map_with_its_error(system, tmp_path, monkeypatch):
-    """A new store is made while the first row groups run; if making it fails, the map stops
-    with that error once a group is done (nothing computed can be stored)."""
-    from geardyn.sweeps import store as store_module
-
-    def full_disk(cls, path, layout, **kw):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(store_module.MapStore, "create", classmethod(full_disk))
-    with pytest.raises(OSError, match="No space left"):
-        parameter_map(system, config=CFG, store=tmp_path / "m.zarr", group_size=1, **AXES)
-    assert not (tmp_path / "m.zarr").exists()
-
-
 def test_memory_check_counts_only_rows_in_flight_with_a_store(system, reference, monkeypatch):
     """A store holds the finished rows: the estimate counts the row groups in flight (one per
     worker plus one waiting for the writer), so a limit below the whole map refuses the map in

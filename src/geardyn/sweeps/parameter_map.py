@@ -19,7 +19,6 @@ import json
 import math
 import threading
 import uuid
-from concurrent.futures import wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -32,7 +31,6 @@ from geardyn.model.files import as_system
 from geardyn.schema import DIRECTIONS  # noqa: F401  (re-exported for the CLI)
 from geardyn.sizes import check_memory, map_bytes, map_store_bytes
 from geardyn.sweeps.store import holds_store_lock
-from geardyn.threads import shared_pool
 from geardyn.units import engineering_keywords
 
 #: the paper's map (Fig. 5): omega in [0.1, 3.1] (301 values) x b in [0, 1] (31 values)
@@ -550,21 +548,9 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
 
     runner = make_executor(executor, client=client, scheduler=scheduler, workers=workers)
     owned = runner is not executor
-    new_store = None
-
-    def ready():
-        nonlocal ms
-        if ms is None:
-            ms = new_store.result()
-        return ms
-
     try:
         if ms is None:
-            # a new store is made while the first tasks run (its 27 arrays took 0.2-0.5 s, before
-            # any core computed); what would refuse it was checked above (an existing path) and
-            # by holds_store_lock (an unwritable place); its first row waits for it (`ready`)
-            new_store = shared_pool("geardyn-store-create", 1).submit(MapStore.create, store, layout,
-                                                                     overwrite=overwrite)
+            ms = MapStore.create(store, layout, overwrite=overwrite)
         if hasattr(progress, "start"):
             progress.start(len(pending) * len(xs), len(pending), int(done.sum()))
         n_workers = max(int(getattr(runner, "workers", 1) or 1), 1)
@@ -578,9 +564,8 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
                            [len(t.slots) * len(xs) for t in tasks])
 
         def on_done(i, rows):
-            writing = ready()
             for (iy, idir), values in zip(tasks[i].slots, rows):
-                writing.write_row(iy, idir, values)
+                ms.write_row(iy, idir, values)
             tracker.task_done(i, len(rows))
 
         local = isinstance(runner, LocalExecutor)
@@ -606,11 +591,9 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
                 except Exception:  # pragma: no cover
                     pass
     finally:
-        if new_store is not None:
-            wait([new_store])       # nothing is left making the store once the map has returned
         if owned:
             runner.close()
-    return _finish(ready(), throw)
+    return _finish(ms, throw)
 
 
 def _finish(ms, throw: bool):
