@@ -530,8 +530,8 @@ def parameter_map(system, *, direction: str = "up", options=None, config=None, s
     check_memory(map_memory(system, config, rows, len(xs), store is not None, workers, group_size),
                  "axes", f"{len(xs)} x {len(ys)}")
     layout, pairs = map_layout(system, x, xs, y, ys, directions, direction, config, form)
-    # an existing store is checked first, the executor started next, a new store created last
-    # (beside the first tasks): a refused resume or an unreachable scheduler leaves nothing behind
+    # an existing store is checked first, the executor started next, a new store created last:
+    # a refused resume or an unreachable scheduler leaves nothing behind
     ms = None
     if store is not None and Path(store).exists():
         if resume:
