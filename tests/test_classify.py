@@ -281,6 +281,42 @@ def test_settling_in_the_kernel_equals_the_chunk_by_chunk_loop(grouping, monkeyp
     assert_points_equal(kernel, loop)
 
 
+def test_a_point_batch_holds_each_points_own_values():
+    """settle_batch: every variable of `fields()` for member m is what member m's own
+    PointResult gives (its properties, labels rendered from its Motions), for periodic,
+    chaotic and diverged members, with several step counts in one ensemble; and the
+    batch's points are settle_points' points."""
+    import geardyn
+    import geardyn.analysis.attractor as attractor
+    from geardyn.analysis.simulate import initial_state
+    from geardyn.options import SolverOptions
+
+    system = geardyn.load("locomotive")
+    cs = system.compile("reduced")
+    omegas = np.array([0.05, 0.3, 1.2, 2.1, 2.8, 1.0])
+    columns = np.repeat(cs.column[:, None], omegas.size, axis=1)
+    columns[cs.layout.omega] = omegas
+    states = np.repeat(initial_state(system, "reduced")[:, None], omegas.size, axis=1)
+    states[0, -1] = np.nan                      # the last member diverges at once
+    options = SolverOptions(min_steps=64, chunk=8, transient_min=8, transient_max=32, max_period=8,
+                            record_min=8, samples=16)
+    fastest = attractor.omega_max(system)
+    batch = attractor.settle_batch(cs, columns, states, fastest, options)
+    points = attractor.settle_points(cs, columns, states, fastest, options)
+    assert_points_equal(batch.points(), points)
+    assert len(set(batch.steps_per_period.tolist())) > 1 and "diverged" in batch.status and "ok" in batch.status
+    fields = batch.fields()
+    for m, point in enumerate(points):
+        for name in ("period", "impacts_drive", "impacts_back", "impact_state", "motion", "motion_nti",
+                     "motion_kind", "kv_max", "kv_min", "poincare_x", "poincare_v", "final_state"):
+            mine, its = np.asarray(fields[name][m]), np.asarray(getattr(point, name))
+            assert mine.shape == its.shape and np.array_equal(mine, its, equal_nan=mine.dtype.kind == "f"), name
+        for name in ("status", "lyapunov", "transient_periods", "record_periods", "steps_per_period"):
+            mine, its = fields[name][m], getattr(point, name)
+            assert mine == its or (name == "lyapunov" and np.isnan(mine) and np.isnan(its)), (name, mine, its)
+    assert batch.failed.tolist() == [p.failed for p in points]
+
+
 def assert_points_equal(first, second):
     """Every field of every PointResult the same (NaN equal to NaN)."""
     assert len(first) == len(second)

@@ -128,37 +128,40 @@ def test_plan_groups_caps_the_group_at_max_group(monkeypatch):
     assert fitting_group_size(system, opts, 101, 1001, 2) == 32
 
 
-def test_row_buffer_keeps_the_sections_without_padding():
+def test_row_block_keeps_the_sections_without_padding():
     """PaddedSamples: a point keeps its columns up to its last number; the dense row is the
-    same bits as the points' own arrays (NaN inside a point's samples stays)."""
-    from geardyn.sweeps.results import RowBuffer
+    same bits as the points' own arrays (NaN inside a point's samples stays); every other
+    variable of a row is its points' values, the rows filled one x at a time."""
+    from geardyn.analysis.attractor import PointBatch, PointResult
+    from geardyn.schema import Motion, MotionKind
+    from geardyn.sweeps.results import RowBlock
 
-    class Point:       # the fields RowBuffer reads of a PointResult
-        def __init__(self, k, filled):
-            self.period = self.impacts_drive = self.impacts_back = self.impact_state = np.ones(3, dtype=int)
-            self.kv_max = self.kv_min = np.full(3, 0.5 + k)
-            self.lyapunov, self.transient_periods, self.record_periods, self.steps_per_period = -0.1, 16, 16, 64
-            self.motion = self.motion_nti = self.motion_kind = ["1-0-0"] * 3
-            self.status = "ok"
-            self.poincare_x = np.full((3, 256), np.nan)
-            self.poincare_x[:, :filled] = np.arange(3 * filled).reshape(3, filled) + 0.25 * k
-            if filled > 2:
-                self.poincare_x[1, 1] = np.nan
-            self.poincare_v = np.full((3, 256), np.nan)     # the padding is numpy's NaN, as the kernels' outputs
-            self.poincare_v[:, :filled] = -self.poincare_x[:, :filled]
-            self.final_state = np.full(22, float(k))
+    def point(k, filled):
+        x = np.full((3, 256), np.nan)
+        x[:, :filled] = np.arange(3 * filled).reshape(3, filled) + 0.25 * k
+        if filled > 2:
+            x[1, 1] = np.nan
+        v = np.full((3, 256), np.nan)     # the padding is numpy's NaN, as the kernels' outputs
+        v[:, :filled] = -x[:, :filled]
+        return PointResult("ok", [Motion(MotionKind.PERIODIC, 1, k, 0)] * 3, -0.1, np.full(3, 0.5 + k),
+                           np.full(3, 0.5 - k), x, v, 16, 16 + k, 64, np.full(22, float(k)))
 
-    points = [Point(k, filled) for k, filled in enumerate((16, 0, 256, 3))]
-    row = RowBuffer(len(points), 256)
-    for k, point in enumerate(points):
-        row.put(k, point)
-    for name in ("poincare_x", "poincare_v"):
-        dense = np.asarray(row.arrays[name])
-        expected = np.stack([getattr(p, name) for p in points])
-        assert dense.shape == (4, 3, 256)
-        assert dense.tobytes() == expected.tobytes()
-        assert row.arrays[name].nbytes == 8 * 3 * (16 + 0 + 256 + 3)
-    assert np.array_equal(row.arrays["kv_max"][:, 0], [0.5, 1.5, 2.5, 3.5])
+    points = [point(k, filled) for k, filled in enumerate((16, 0, 256, 3))]
+    block = RowBlock(2, 2, 256)               # row 0 gets points 0 and 1, row 1 points 2 and 3
+    for k in range(2):
+        block.put(k, PointBatch.from_points([points[k], points[2 + k]]))
+    rows = block.rows()
+    for c, mine in enumerate(([points[0], points[1]], [points[2], points[3]])):
+        for name in ("poincare_x", "poincare_v"):
+            dense = np.asarray(rows[c][name])
+            assert dense.shape == (2, 3, 256)
+            assert dense.tobytes() == np.stack([getattr(p, name) for p in mine]).tobytes()
+        assert np.array_equal(rows[c]["kv_max"][:, 0], [p.kv_max[0] for p in mine])
+        assert rows[c]["record_periods"].tolist() == [p.record_periods for p in mine]
+        assert rows[c]["motion"].tolist() == [p.motion for p in mine]
+        assert rows[c]["status"].tolist() == ["ok", "ok"]
+        assert np.array_equal(rows[c]["final_state"], np.stack([p.final_state for p in mine]))
+    assert rows[0]["poincare_x"].nbytes == 8 * 3 * (16 + 0) and rows[1]["poincare_x"].nbytes == 8 * 3 * (256 + 3)
 
 
 def test_executor_streams_results_to_on_done():

@@ -10,6 +10,7 @@ Members never interact, so a point's result does not depend on its ensemble.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, asdict
 from types import SimpleNamespace
@@ -103,11 +104,114 @@ class PointResult:
     def failed_point(cls, status: Status, n_mesh: int, samples: int, state: np.ndarray, n_steps: int,
                      transient: int) -> "PointResult":
         """A point whose run did not complete: no classification, NaN loads and sections."""
+        batch = PointBatch.empty(1, n_mesh, samples, np.asarray(state).shape[0])
+        batch.set_failed(0, status, state, n_steps, transient)
+        return batch.point(0)
+
+
+@dataclass
+class PointBatch:
+    """The settled points of an ensemble as arrays over its members (member first): for
+    every member what a PointResult holds for one point.
+
+    Settling fills one batch for all its members in array operations
+    (`settle_batch`); a map's row group takes a batch whole into its rows' arrays
+    (`sweeps.results.RowBlock`), so a point never becomes an object of its own there.
+    """
+
+    status: list                     # a schema.Status label per member
+    motions: list                    # per member, a schema.Motion per mesh
+    lyapunov: np.ndarray             # (M,)
+    kv_max: np.ndarray               # (M, nm)
+    kv_min: np.ndarray
+    poincare_x: np.ndarray           # (M, nm, samples), NaN-padded
+    poincare_v: np.ndarray
+    transient_periods: np.ndarray    # (M,) int
+    record_periods: np.ndarray
+    steps_per_period: np.ndarray
+    final_state: np.ndarray          # (M, n_state)
+
+    @classmethod
+    def empty(cls, members: int, n_mesh: int, samples: int, n_state: int) -> "PointBatch":
+        """A batch for `members` points, every field to be set (NaN, zero, None until then)."""
+        M = int(members)
+        return cls([None] * M, [None] * M, np.full(M, np.nan), np.full((M, n_mesh), np.nan),
+                   np.full((M, n_mesh), np.nan), np.full((M, n_mesh, samples), np.nan),
+                   np.full((M, n_mesh, samples), np.nan), np.zeros(M, dtype=np.int64), np.zeros(M, dtype=np.int64),
+                   np.zeros(M, dtype=np.int64), np.full((M, n_state), np.nan))
+
+    @classmethod
+    def from_points(cls, points) -> "PointBatch":
+        """The batch of a sequence of PointResult (at least one), in its order."""
+        points = list(points)
+        return cls([r.status for r in points], [list(r.motions) for r in points],
+                   np.array([r.lyapunov for r in points], dtype=float), np.stack([r.kv_max for r in points]),
+                   np.stack([r.kv_min for r in points]), np.stack([r.poincare_x for r in points]),
+                   np.stack([r.poincare_v for r in points]),
+                   np.array([r.transient_periods for r in points], dtype=np.int64),
+                   np.array([r.record_periods for r in points], dtype=np.int64),
+                   np.array([r.steps_per_period for r in points], dtype=np.int64),
+                   np.stack([r.final_state for r in points]))
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    @property
+    def failed(self) -> np.ndarray:
+        """(M,) bool: the members whose run did not complete."""
+        return np.array([Status.from_name(label).failed for label in self.status], dtype=bool)
+
+    def set_failed(self, m: int, status: Status, state: np.ndarray, n_steps: int, transient: int) -> None:
+        """Member m did not complete (PointResult.failed_point): no classification, NaN
+        loads and sections."""
         status = Status(status)
-        nan = np.full(n_mesh, np.nan)
-        return cls(status.label, [Motion.failed(status)] * n_mesh, float("nan"), nan.copy(), nan.copy(),
-                   np.full((n_mesh, samples), np.nan), np.full((n_mesh, samples), np.nan), transient, 0, n_steps,
-                   state)
+        self.status[m] = status.label
+        self.motions[m] = [Motion.failed(status)] * self.kv_max.shape[1]
+        self.lyapunov[m] = np.nan
+        for values in (self.kv_max, self.kv_min, self.poincare_x, self.poincare_v):
+            values[m] = np.nan
+        self.transient_periods[m], self.record_periods[m], self.steps_per_period[m] = transient, 0, n_steps
+        self.final_state[m] = state
+
+    def point(self, m: int) -> PointResult:
+        """Member m as a PointResult of its own (copies: it does not keep the batch alive)."""
+        return PointResult(status=self.status[m], motions=list(self.motions[m]), lyapunov=float(self.lyapunov[m]),
+                           kv_max=self.kv_max[m].copy(), kv_min=self.kv_min[m].copy(),
+                           poincare_x=self.poincare_x[m].copy(), poincare_v=self.poincare_v[m].copy(),
+                           transient_periods=int(self.transient_periods[m]),
+                           record_periods=int(self.record_periods[m]), steps_per_period=int(self.steps_per_period[m]),
+                           final_state=self.final_state[m].copy())
+
+    def points(self) -> list[PointResult]:
+        return [self.point(m) for m in range(len(self))]
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """The schema's point variables over the members: name -> array (M, ...) (per mesh:
+        (M, nm); strings as object arrays of str), and ``final_state`` (M, n_state)."""
+        M, nm = self.kv_max.shape
+        table = [_motion_fields(motion) for row in self.motions for motion in row]
+        numbers = np.array([entry[:4] for entry in table], dtype=np.int64).reshape(M, nm, 4)
+        labels = np.empty((M * nm, 3), dtype=object)
+        labels[:] = [entry[4:] for entry in table]
+        labels = labels.reshape(M, nm, 3)
+        status = np.empty(M, dtype=object)
+        status[:] = self.status
+        out = {name: numbers[:, :, c] for c, name in enumerate(("period", "impacts_drive", "impacts_back",
+                                                                 "impact_state"))}
+        out.update(kv_max=self.kv_max, kv_min=self.kv_min, lyapunov=self.lyapunov,
+                   transient_periods=self.transient_periods, record_periods=self.record_periods,
+                   steps_per_period=self.steps_per_period)
+        out.update({name: labels[:, :, c] for c, name in enumerate(("motion", "motion_nti", "motion_kind"))})
+        out.update(status=status, poincare_x=self.poincare_x, poincare_v=self.poincare_v,
+                   final_state=self.final_state)
+        return out
+
+
+@functools.lru_cache(maxsize=4096)
+def _motion_fields(motion: Motion) -> tuple:
+    """A Motion's stored numbers and labels (a few motions recur over a whole map)."""
+    return (motion.period, motion.impacts_drive, motion.impacts_back, motion.impact_state, motion.npq,
+            motion.nti, motion.kind.value)
 
 
 def point_status(motions) -> Status:
@@ -148,6 +252,13 @@ def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndar
     same state, so every classification is that of ``"all"``); the periodic members'
     ``lyapunov`` is then NaN. The tangent roughly doubles a period's cost.
     """
+    return settle_batch(compiled, columns, states, fastest_mode, options, form=form, lyapunov_of=lyapunov_of).points()
+
+
+def settle_batch(compiled: CompiledSystem, columns: np.ndarray, states: np.ndarray, fastest_mode: float,
+                 options: SolverOptions | None = None, *, form: str = "reduced",
+                 lyapunov_of: str = "all") -> PointBatch:
+    """`settle_points` as one PointBatch over the members (the same numbers)."""
     if lyapunov_of not in ("all", "irregular"):
         raise GeardynInputError("lyapunov_of", lyapunov_of, "must be 'all' or 'irregular'")
     options = SolverOptions() if options is None else options
@@ -163,13 +274,12 @@ def settle_points(compiled: CompiledSystem, columns: np.ndarray, states: np.ndar
     else:
         n_steps = np.array([steps_per_period(w, f, options.value("resolution"), options.value("min_steps"))
                             for w, f in zip(omegas, fastest)])
-    results: list[PointResult | None] = [None] * M
+    batch = PointBatch.empty(M, compiled.n_mesh, options.value("samples"), states.shape[0])
     for N in np.unique(n_steps):
         members = np.flatnonzero(n_steps == N)
-        for m, res in zip(members, _settle_group(compiled, columns[:, members], states[:, members], int(N),
-                                                 options, form, lyapunov_of == "irregular")):
-            results[m] = res
-    return results  # type: ignore[return-value]
+        _settle_group(compiled, columns[:, members], states[:, members], int(N), options, form,
+                      lyapunov_of == "irregular", batch, members)
+    return batch
 
 
 def integrate_periods(cs: CompiledSystem, columns, states, periods, n_steps: int, options: SolverOptions,
@@ -184,9 +294,10 @@ def integrate_periods(cs: CompiledSystem, columns, states, periods, n_steps: int
 
 
 def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverOptions, form: str,
-                  lazy_tangent: bool = False) -> list[PointResult]:
+                  lazy_tangent: bool, batch: PointBatch, where: np.ndarray) -> None:
+    """Settle and classify the members of `columns` (one step count): member m into
+    batch member where[m]."""
     M = columns.shape[1]
-    nm = cs.n_mesh
     state = states.copy()
     done_transient = np.zeros(M, dtype=int)
     detected = np.zeros(M, dtype=int)
@@ -201,33 +312,30 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
         in_kernel = early and not options.adaptive and SETTLE_IN_KERNEL and M <= SETTLE_IN_KERNEL_MAX_MEMBERS
         settle = _settle_in_kernel if in_kernel else _settle_in_chunks
         settle(cs, columns, state, n_steps, options, transient_max, chunk, early, done_transient, detected, failed)
-    results: list[PointResult | None] = [None] * M
     if options.periods is not None:
         record = np.full(M, int(options.periods))
     else:
         record = np.where(detected > 0, np.maximum(options.value("record_min"), 2 * detected), options.record_max)
-    samples = options.value("samples")
     lyapunov = options.lyapunov_for(form)
     for m in np.flatnonzero(failed):
-        results[m] = PointResult.failed_point(Status(failed[m]), nm, samples, state[:, m], n_steps,
-                                              int(done_transient[m]))
+        batch.set_failed(where[m], Status(failed[m]), state[:, m], n_steps, int(done_transient[m]))
     members = np.flatnonzero(failed == 0)
     plain = members[detected[members] > 0] if lyapunov and lazy_tangent else members[:0]
     tangent = np.setdiff1d(members, plain)
     # periodic while settling: the window without the tangent first; a mesh without a period
     # there (lambda decides its kind) or a failed run: again with the tangent
     again = []
+    classified = SimpleNamespace(batch=batch, where=where, columns=columns, n_steps=n_steps, options=options,
+                                 transients=done_transient, mesh_sign=cs.mesh_sign)
     for R, group, run in _recorded_windows(cs, columns, state, plain, record, n_steps, options, False):
-        batch = _RecordedGroup(run, options, cs.mesh_sign)
-        needs = (batch.period == 0).any(axis=0) | (member_status(run) != Status.OK)
-        _classify_run(results, run, batch, group[~needs], np.flatnonzero(~needs), columns, n_steps, options,
-                      False, done_transient, R, cs.mesh_sign, nm, samples)
+        recorded = _RecordedGroup(run, options, cs.mesh_sign)
+        needs = (recorded.period == 0).any(axis=0) | (member_status(run) != Status.OK)
+        _classify_run(classified, run, recorded, group[~needs], np.flatnonzero(~needs), False, R)
         again.append(group[needs])
     tangent = np.union1d(tangent, np.concatenate([plain[:0], *again]))
     for R, group, run in _recorded_windows(cs, columns, state, tangent, record, n_steps, options, lyapunov):
-        _classify_run(results, run, _RecordedGroup(run, options, cs.mesh_sign), group, np.arange(group.size),
-                      columns, n_steps, options, lyapunov, done_transient, R, cs.mesh_sign, nm, samples)
-    return results  # type: ignore[return-value]
+        _classify_run(classified, run, _RecordedGroup(run, options, cs.mesh_sign), group, np.arange(group.size),
+                      lyapunov, R)
 
 
 def _recorded_windows(cs: CompiledSystem, columns, state, members, record, n_steps, options: SolverOptions,
@@ -330,21 +438,36 @@ def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: Solv
     failed[~ok] = status[~ok]
 
 
-def _classify_run(results, run, batch, members, rows, columns, n_steps, options, lyapunov, done_transient, R,
-                  mesh_sign, nm, samples):
-    """results[m] for members m recorded in `run` at column rows[k]."""
-    status = member_status(run).tolist()        # plain ints: a numpy int against an enum is slow
-    omegas, transients = columns[0].tolist(), done_transient.tolist()
-    for m, i in zip(members.tolist(), rows.tolist()):
-        if status[i] != Status.OK:
-            results[m] = PointResult.failed_point(Status(status[i]), nm, samples, run.state[:, i], n_steps,
-                                                  transients[m])
-            continue
-        results[m] = _classify(run, i, omegas[m], n_steps, options, lyapunov, transients[m], R, mesh_sign, batch)
+def _classify_run(into, run, recorded, members, rows, lyapunov: bool, R: int) -> None:
+    """Members `members` recorded over R periods in `run` at its columns `rows`, classified
+    into their batch members (into: the batch, `where`, and the group's columns, step
+    count, options, transients and mesh signs); array operations but for the Motions."""
+    batch, where = into.batch, into.where
+    status = member_status(run)[rows]
+    ok = status == Status.OK
+    for m, i, code in zip(members[~ok], rows[~ok], status[~ok]):
+        batch.set_failed(where[m], Status(int(code)), run.state[:, i], into.n_steps, int(into.transients[m]))
+    members, rows = members[ok], rows[ok]
+    at = where[members]
+    batch.kv_max[at] = recorded.kv_high[:, rows].T
+    batch.kv_min[at] = recorded.kv_low[:, rows].T
+    batch.poincare_x[at] = recorded.poincare_x[rows]
+    batch.poincare_v[at] = recorded.poincare_v[rows]
+    batch.final_state[at] = run.state[:, rows].T
+    batch.transient_periods[at] = into.transients[members]
+    batch.record_periods[at] = R
+    batch.steps_per_period[at] = into.n_steps
+    tolerance = into.options.lyapunov_tolerance
+    for m, i, omega in zip(at.tolist(), rows.tolist(), into.columns[0, members].tolist()):
+        lyap = from_log_growth(run.log_growth[:, i], 2 * math.pi / omega) if lyapunov else float("nan")
+        motions = [motion_of(n, p, q, lyap, tolerance) for n, p, q in recorded.motion_numbers[i]]
+        batch.lyapunov[m] = lyap
+        batch.motions[m] = motions
+        batch.status[m] = point_status(motions).label
 
 
 class _RecordedGroup:
-    """What `_classify` needs of every member of one recorded run, computed for all members
+    """What `_classify_run` needs of every member of one recorded run, computed for all members
     in array operations (the same numbers as member by member: periods by `detect_periods`,
     impacts by `impacts_per_period`, extremes and sigma_n slices are exact)."""
 
@@ -352,7 +475,7 @@ class _RecordedGroup:
         K, nm, M = run.section_x.shape
         sections = np.stack([run.section_x, run.section_v], axis=3).reshape(K, nm * M, 2)
         self.period = detect_periods(sections, options.max_period, options.period_tolerance).reshape(nm, M)
-        # every mesh's p and q at once, as plain ints for the Motions (_classify)
+        # every mesh's p and q at once, as plain ints for the Motions (_classify_run)
         drive, back = impacts_per_period(run.impacts_drive, run.impacts_back, self.period)
         self.motion_numbers = np.stack([self.period, drive, back], axis=2).transpose(1, 0, 2).tolist()
         sign = np.asarray(mesh_sign, dtype=float)[:, None]
@@ -405,17 +528,3 @@ def _features(cs: CompiledSystem, column: np.ndarray, state: np.ndarray, G: np.n
     v = G @ state[n:] + cs.te_in_deformation * rate
     return np.concatenate([x, v])
 
-
-def _classify(run, i, omega, n_steps, options: SolverOptions, lyapunov: bool, transient, R,
-              mesh_sign, batch: _RecordedGroup | None = None) -> PointResult:
-    if batch is None:
-        batch = _RecordedGroup(run, options, mesh_sign)
-    period_len = 2 * math.pi / omega
-    lyap = from_log_growth(run.log_growth[:, i], period_len) if lyapunov else float("nan")
-    motions = [motion_of(n, p, q, lyap, options.lyapunov_tolerance) for n, p, q in batch.motion_numbers[i]]
-    return PointResult(
-        status=point_status(motions).label, motions=motions, lyapunov=lyap, kv_max=batch.kv_high[:, i].copy(),
-        kv_min=batch.kv_low[:, i].copy(), poincare_x=batch.poincare_x[i].copy(),
-        poincare_v=batch.poincare_v[i].copy(),        # copies: a point must not keep its whole batch alive
-        transient_periods=transient, record_periods=R, steps_per_period=n_steps,
-        final_state=run.state[:, i].copy())

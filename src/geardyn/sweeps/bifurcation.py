@@ -158,7 +158,7 @@ def assemble(system, parameter, vals, directions, points, options: SolverOptions
     compiled = system.compile(form)
     pairs = list(compiled.mesh_labels)
     samples = options.value("samples")
-    data = stack_points(points, pairs, samples, (schema.DIRECTION, parameter))
+    data = stack_points(points, samples, (schema.DIRECTION, parameter))
     data["final_state"] = ((schema.DIRECTION, parameter, schema.STATE), final_states(points),
                            schema.attrs("final_state"))
     gaps = np.array([system.with_params(**{parameter: float(v)}).mesh_gaps for v in vals])

@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from geardyn.analysis.attractor import PointResult, omega_max, settle_points
+from geardyn.analysis.attractor import PointBatch, PointResult, omega_max, settle_batch
 from geardyn.model.states import initial_state
 from geardyn.options import SolverOptions
 from geardyn.model.dimensionless import DimensionlessSystem
@@ -39,11 +39,12 @@ def _changes_step(parameter: str) -> bool:
 
 
 def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None,
-              sink: Callable[[int, int, PointResult], None] | None = None) -> list[list[PointResult]]:
+              sink: Callable[[int, PointBatch], None] | None = None) -> list[list[PointResult]]:
     """Results[chain][value index] for every chain of the group.
 
-    With `sink`, each result is handed over as ``sink(chain, value index, result)`` when
-    its point is settled and not kept (the lists returned are empty)."""
+    With `sink`, the points of every chain at each value are handed over together as
+    ``sink(value index, batch)`` (a PointBatch, member c being chain c) and not kept (the
+    lists returned are empty)."""
     chains = [group.system.with_params(**row) for row in group.rows]
     compiled = chains[0].compile(group.form)
     states = np.stack([initial_state(s, group.form) for s in chains], axis=1)
@@ -61,18 +62,18 @@ def run_group(group: ChainGroup, progress: Callable[[int], None] | None = None,
             columns = np.stack([p.compile(group.form).column for p in points], axis=1)
             if _changes_step(group.parameter):
                 fastest = np.array([omega_max(p) for p in points])
-        settled = settle_points(compiled, columns, states, fastest, group.config, form=group.form)
-        for c, res in enumerate(settled):
-            if sink is not None:
-                sink(c, k, res)
-            else:
-                results[c].append(res)
-            if not res.failed:
-                states[:, c] = res.final_state
-            else:
-                # a diverged point is flagged; the next one restarts from the static state
-                point = points[c] if points is not None else chains[c].with_params(omega=float(value))
-                states[:, c] = initial_state(point, group.form)
+        settled = settle_batch(compiled, columns, states, fastest, group.config, form=group.form)
+        if sink is not None:
+            sink(k, settled)
+        else:
+            for c, chain in enumerate(results):
+                chain.append(settled.point(c))
+        failed = settled.failed
+        states[:, ~failed] = settled.final_state[~failed].T
+        for c in np.flatnonzero(failed):
+            # a diverged point is flagged; the next one restarts from the static state
+            point = points[c] if points is not None else chains[c].with_params(omega=float(value))
+            states[:, c] = initial_state(point, group.form)
         if progress is not None:
             progress(len(chains))
     return results

@@ -66,19 +66,20 @@ class RowTask:
 def compute_rows(task: RowTask, progress: Callable[[int], None] | None = None) -> list[dict]:
     """Run a task's chains; per chain a dict of arrays over x (ascending) for the store.
 
-    Every point goes into its row's arrays as soon as it is settled (RowBuffer), so a
-    running group holds its rows as compact arrays, not one object per point."""
+    At every x the points of all chains go into the rows' arrays as soon as they are
+    settled (RowBlock), so a running group holds its rows as compact arrays, not one
+    object per point."""
     from geardyn.sweeps.continuation import run_group
-    from geardyn.sweeps.results import RowBuffer
+    from geardyn.sweeps.results import RowBlock
 
     n = len(task.group.values)
-    rows = [RowBuffer(n, task.group.config.value("samples")) for _ in task.slots]
+    block = RowBlock(len(task.slots), n, task.group.config.value("samples"))
 
-    def sink(c, k, result):
-        rows[c].put(n - 1 - k if task.descending else k, result)
+    def sink(k, batch):
+        block.put(n - 1 - k if task.descending else k, batch)
 
     run_group(task.group, progress, sink)
-    return [row.arrays for row in rows]
+    return block.rows()
 
 
 def _run_remote(task: RowTask) -> list[dict]:
@@ -184,7 +185,7 @@ def map_layout(system, x, xs, y, ys, directions, direction, config, form):
     probe[0] = PointResult.failed_point(schema.Status.DIVERGED, nm, S, np.zeros(n_state), 64, 0)
     variables = []
     lead = (y, "direction")
-    for name, (dims, values, attrs) in stack_points(probe, pairs, S, (x,)).items():
+    for name, (dims, values, attrs) in stack_points(probe, S, (x,)).items():
         kind = np.asarray(values).dtype.kind
         dtype = STRING_DTYPE if kind in "OU" else ("int64" if kind in "iub" else "float64")
         variables.append(Variable(name, lead + tuple(dims), dtype, dict(attrs)))

@@ -1,55 +1,41 @@
-"""Assemble PointResults into the schema's variables (shared by simulate, bifurcation and map)."""
+"""Assemble settled points into the schema's variables (shared by simulate, bifurcation and map)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from geardyn import schema
-from geardyn.analysis.attractor import PointResult
+from geardyn.analysis.attractor import PointBatch
 
-#: variable name -> (extractor, has pair dimension)
-FIELDS = {
-    "period": (lambda r: r.period, True),
-    "impacts_drive": (lambda r: r.impacts_drive, True),
-    "impacts_back": (lambda r: r.impacts_back, True),
-    "impact_state": (lambda r: r.impact_state, True),
-    "kv_max": (lambda r: r.kv_max, True),
-    "kv_min": (lambda r: r.kv_min, True),
-    "lyapunov": (lambda r: r.lyapunov, False),
-    "transient_periods": (lambda r: r.transient_periods, False),
-    "record_periods": (lambda r: r.record_periods, False),
-    "steps_per_period": (lambda r: r.steps_per_period, False),
-}
-#: string variables per mesh, rendered from the typed motions at this edge
-LABELS = {"motion": lambda r: r.motion, "motion_nti": lambda r: r.motion_nti, "motion_kind": lambda r: r.motion_kind}
+#: the row variables held as PaddedSamples
+SAMPLED = ("poincare_x", "poincare_v")
 
 
-def stack_points(points: np.ndarray, pairs: list[str], samples: int, lead_dims: tuple[str, ...]) -> dict:
+def stack_points(points: np.ndarray, samples: int, lead_dims: tuple[str, ...]) -> dict:
     """Data variables for an object array of PointResult with shape = lead dims."""
     shape = points.shape
-    nm = len(pairs)
     out = {}
-    flat = points.ravel()
-    for name, (get, per_pair) in FIELDS.items():
-        values = np.array([get(r) for r in flat])
-        if per_pair:
-            out[name] = (lead_dims + (schema.PAIR,), values.reshape(shape + (nm,)), schema.attrs(name))
-        else:
-            out[name] = (lead_dims, values.reshape(shape), schema.attrs(name))
-    for name, get in LABELS.items():
-        out[name] = (lead_dims + (schema.PAIR,), np.array([get(r) for r in flat], dtype=object).reshape(shape + (nm,)),
-                     schema.attrs(name))
-    out["status"] = (lead_dims, np.array([r.status for r in flat], dtype=object).reshape(shape), schema.attrs("status"))
-    px = np.array([r.poincare_x[:, :samples] for r in flat]).reshape(shape + (nm, samples))
-    pv = np.array([r.poincare_v[:, :samples] for r in flat]).reshape(shape + (nm, samples))
-    out["poincare_x"] = (lead_dims + (schema.PAIR, schema.SAMPLE), px, schema.attrs("poincare_x"))
-    out["poincare_v"] = (lead_dims + (schema.PAIR, schema.SAMPLE), pv, schema.attrs("poincare_v"))
+    for name, values in PointBatch.from_points(points.ravel()).fields().items():
+        if name == "final_state":
+            continue
+        dims = lead_dims + (schema.PAIR, schema.SAMPLE)[:values.ndim - 1]
+        if name in SAMPLED:
+            values = values[:, :, :samples]
+        out[name] = (dims, values.reshape(shape + values.shape[1:]), schema.attrs(name))
     return out
 
 
 def final_states(points: np.ndarray) -> np.ndarray:
     """(lead..., n_state) final states of an object array of PointResult."""
     return np.array([r.final_state for r in points.ravel()]).reshape(points.shape + (-1,))
+
+
+def filled_columns(samples: np.ndarray) -> np.ndarray:
+    """(...): how many leading columns of each (..., nm, samples) block hold a number: one
+    past its last column with a number in any mesh (0 if none)."""
+    has_number = ~np.isnan(samples).all(axis=-2)
+    last = has_number.shape[-1] - np.argmax(has_number[..., ::-1], axis=-1)
+    return np.where(has_number.any(axis=-1), last, 0)
 
 
 class PaddedSamples:
@@ -68,8 +54,11 @@ class PaddedSamples:
 
     def __setitem__(self, k: int, samples: np.ndarray) -> None:
         samples = np.asarray(samples, dtype=np.float64)
-        filled = np.flatnonzero(~np.isnan(samples).all(axis=0))
-        self.pieces[k] = samples[:, :filled[-1] + 1].copy() if filled.size else samples[:, :0].copy()
+        self.keep(k, samples, int(filled_columns(samples)))
+
+    def keep(self, k: int, samples: np.ndarray, filled: int) -> None:
+        """Point k's samples (nm, samples), of which the first `filled` columns are kept."""
+        self.pieces[k] = samples[:, :filled].copy()
 
     def __array__(self, dtype=None, copy=None):
         dense = np.full(self.shape, np.nan)
@@ -83,46 +72,42 @@ class PaddedSamples:
         return sum(piece.nbytes for piece in self.pieces if piece is not None)
 
 
-#: the row variables held as PaddedSamples
-SAMPLED = ("poincare_x", "poincare_v")
+class RowBlock:
+    """The arrays of a row group's rows, filled one x at a time as its chains reach it.
 
-
-class RowBuffer:
-    """The arrays of one row of points, filled point by point as its chain reaches them.
-
-    ``arrays`` holds what :func:`stack_points` (with lead dims ``(x,)``) and
-    :func:`final_states` give for the row's points, the same values, but a point's
-    PointResult can be dropped as soon as it is put: a row group keeps one compact block
-    of arrays per row, not one Python object per point (parameter maps, whose finished
-    rows stream to a store), and the sigma_n points without their NaN padding
-    (PaddedSamples: ``np.asarray`` makes them dense). Strings stay Python strings (the
-    store checks their width).
+    ``put(k, batch)`` takes the PointBatch of every row's point k (member c is row c's) in
+    array operations; :meth:`rows` gives per row what :func:`stack_points` (with lead
+    dims ``(x,)``) and :func:`final_states` give for its points, the same values. So a row
+    group holds one compact block of arrays, not one Python object per point (parameter
+    maps, whose finished rows stream to a store), and the sigma_n points without their NaN
+    padding (PaddedSamples: ``np.asarray`` makes them dense). Strings stay Python strings
+    (the store checks their width).
     """
 
-    def __init__(self, n: int, samples: int):
-        self.n, self.samples = int(n), int(samples)
+    def __init__(self, rows: int, n: int, samples: int):
+        self.n_rows, self.n, self.samples = int(rows), int(n), int(samples)
         self.arrays: dict | None = None
 
-    def _values(self, r: PointResult) -> dict:
-        out = {name: get(r) for name, (get, _) in FIELDS.items()}
-        out.update({name: get(r) for name, get in LABELS.items()})
-        out["status"] = r.status
-        out["poincare_x"] = r.poincare_x[:, :self.samples]
-        out["poincare_v"] = r.poincare_v[:, :self.samples]
-        out["final_state"] = r.final_state
-        return out
-
-    def put(self, k: int, r: PointResult) -> None:
-        """Point `k` of the row (0 <= k < n) is `r`."""
-        values = self._values(r)
+    def put(self, k: int, batch: PointBatch) -> None:
+        """Point `k` (0 <= k < n) of every row."""
+        values = batch.fields()
         if self.arrays is None:
             self.arrays = {}
             for name, v in values.items():
-                a = np.asarray(v)
                 if name in SAMPLED:
-                    self.arrays[name] = PaddedSamples(self.n, a.shape[0], self.samples)
-                    continue
-                dtype = object if a.dtype.kind in "OUS" else (np.int64 if a.dtype.kind in "iub" else np.float64)
-                self.arrays[name] = np.empty((self.n,) + a.shape, dtype=dtype)
+                    self.arrays[name] = [PaddedSamples(self.n, v.shape[1], self.samples) for _ in range(self.n_rows)]
+                else:
+                    self.arrays[name] = np.empty((self.n_rows, self.n) + v.shape[1:], dtype=v.dtype)
         for name, v in values.items():
-            self.arrays[name][k] = v
+            if name in SAMPLED:
+                v = v[:, :, :self.samples]
+                for row, samples, filled in zip(self.arrays[name], v, filled_columns(v).tolist()):
+                    row.keep(k, samples, filled)
+            else:
+                self.arrays[name][:, k] = v
+
+    def rows(self) -> list[dict | None]:
+        """Per row, its arrays over x (None before the first put)."""
+        if self.arrays is None:
+            return [None] * self.n_rows
+        return [{name: values[c] for name, values in self.arrays.items()} for c in range(self.n_rows)]
