@@ -326,7 +326,7 @@ def _settle_group(cs: CompiledSystem, columns, states, n_steps, options: SolverO
     # there (lambda decides its kind) or a failed run: again with the tangent
     again = []
     classified = SimpleNamespace(batch=batch, where=where, columns=columns, n_steps=n_steps, options=options,
-                                 transients=done_transient, mesh_sign=cs.mesh_sign)
+                                 transients=done_transient)
     for R, group, run in _recorded_windows(cs, columns, state, plain, record, n_steps, options, False):
         recorded = _RecordedGroup(run, options, cs.mesh_sign)
         needs = (recorded.period == 0).any(axis=0) | (member_status(run) != Status.OK)
@@ -441,7 +441,7 @@ def _settle_in_kernel(cs: CompiledSystem, columns, state, n_steps, options: Solv
 def _classify_run(into, run, recorded, members, rows, lyapunov: bool, R: int) -> None:
     """Members `members` recorded over R periods in `run` at its columns `rows`, classified
     into their batch members (into: the batch, `where`, and the group's columns, step
-    count, options, transients and mesh signs); array operations but for the Motions."""
+    count, options and transients); array operations but for the Motions."""
     batch, where = into.batch, into.where
     status = member_status(run)[rows]
     ok = status == Status.OK
