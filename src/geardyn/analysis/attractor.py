@@ -451,8 +451,12 @@ def _classify_run(into, run, recorded, members, rows, lyapunov: bool, R: int) ->
     at = where[members]
     batch.kv_max[at] = recorded.kv_high[:, rows].T
     batch.kv_min[at] = recorded.kv_low[:, rows].T
-    batch.poincare_x[at] = recorded.poincare_x[rows]
-    batch.poincare_v[at] = recorded.poincare_v[rows]
+    # the last sigma_n points of the window, NaN-padded
+    K = run.section_x.shape[0]
+    kept = min(batch.poincare_x.shape[2], K - 1)
+    for into_points, sections in ((batch.poincare_x, run.section_x), (batch.poincare_v, run.section_v)):
+        into_points[at, :, kept:] = np.nan
+        into_points[at, :, :kept] = sections[K - kept:, :, rows].transpose(2, 1, 0)
     batch.final_state[at] = run.state[:, rows].T
     batch.transient_periods[at] = into.transients[members]
     batch.record_periods[at] = R
@@ -469,7 +473,7 @@ def _classify_run(into, run, recorded, members, rows, lyapunov: bool, R: int) ->
 class _RecordedGroup:
     """What `_classify_run` needs of every member of one recorded run, computed for all members
     in array operations (the same numbers as member by member: periods by `detect_periods`,
-    impacts by `impacts_per_period`, extremes and sigma_n slices are exact)."""
+    impacts by `impacts_per_period`, extremes are exact)."""
 
     def __init__(self, run, options: SolverOptions, mesh_sign):
         K, nm, M = run.section_x.shape
@@ -480,13 +484,6 @@ class _RecordedGroup:
         self.motion_numbers = np.stack([self.period, drive, back], axis=2).transpose(1, 0, 2).tolist()
         sign = np.asarray(mesh_sign, dtype=float)[:, None]
         self.kv_high, self.kv_low = drive_flank_extremes(run.kv_max.max(axis=0), run.kv_min.min(axis=0), sign)
-        S = options.value("samples")
-        k = min(S, K - 1)
-        self.poincare_x = np.full((M, nm, S), np.nan)
-        self.poincare_v = np.full((M, nm, S), np.nan)
-        if k > 0:
-            self.poincare_x[:, :, :k] = run.section_x[K - k:].transpose(2, 1, 0)
-            self.poincare_v[:, :, :k] = run.section_v[K - k:].transpose(2, 1, 0)
 
 
 def _deformation_matrix(cs: CompiledSystem) -> np.ndarray:

@@ -52,10 +52,6 @@ class PaddedSamples:
         self.shape = (int(n), int(nm), int(samples))
         self.pieces: list[np.ndarray | None] = [None] * self.shape[0]
 
-    def __setitem__(self, k: int, samples: np.ndarray) -> None:
-        samples = np.asarray(samples, dtype=np.float64)
-        self.keep(k, samples, int(filled_columns(samples)))
-
     def keep(self, k: int, samples: np.ndarray, filled: int) -> None:
         """Point k's samples (nm, samples), of which the first `filled` columns are kept."""
         self.pieces[k] = samples[:, :filled].copy()
